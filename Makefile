@@ -1,0 +1,49 @@
+# The two commands of the README: `make repro` (set up, then run the whole pipeline) and
+# `make test` (set up, then run the test suite). Both are idempotent: the virtual
+# environment is rebuilt only when environment.lock or pyproject.toml is newer than it.
+PYTHON ?= python3
+VENV := .venv
+BIN := $(VENV)/bin
+STAMP := $(VENV)/.installed
+
+# Pinned for determinism: BLAS threads, hash seed, fixed timestamps in written files.
+export OMP_NUM_THREADS := 1
+export OPENBLAS_NUM_THREADS := 1
+export MKL_NUM_THREADS := 1
+export PYTHONHASHSEED := 0
+export SOURCE_DATE_EPOCH := 0
+export MPLBACKEND := Agg
+export PYDEVD_DISABLE_FILE_VALIDATION := 1
+export PATH := $(CURDIR)/$(BIN):$(PATH)
+
+.PHONY: setup repro test lint lock clean-venv bench
+
+setup: $(STAMP)
+
+$(STAMP): environment.lock pyproject.toml
+	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
+	$(BIN)/python -m pip install --quiet --disable-pip-version-check --require-hashes -r environment.lock
+	$(BIN)/python -m pip install --quiet --disable-pip-version-check --no-deps --no-build-isolation -e .
+	$(BIN)/python -m ipykernel install --sys-prefix --name python3 --display-name "Python 3 (thesis .venv)" > /dev/null
+	test -d .dvc || $(BIN)/dvc init --quiet
+	touch $(STAMP)
+
+repro: $(STAMP)
+	$(BIN)/dvc repro
+
+test: $(STAMP)
+	$(BIN)/ruff check thesis_lib tests benchmarks
+	$(BIN)/python -m pytest
+
+bench: $(STAMP)
+	for f in benchmarks/bench_*.py; do $(BIN)/python $$f || exit 1; done
+
+lint: $(STAMP)
+	$(BIN)/ruff check thesis_lib tests benchmarks
+
+# Regenerate environment.lock from pyproject.toml (needs uv: `pip install uv`).
+lock:
+	./scripts/lock.sh
+
+clean-venv:
+	rm -rf $(VENV)

@@ -1,0 +1,3 @@
+from thesis_lib.cli import main
+
+raise SystemExit(main())

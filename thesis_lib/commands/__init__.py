@@ -1,0 +1,1 @@
+"""Subcommands of ``thesis``: one module each, each with ``register(subparsers)``."""

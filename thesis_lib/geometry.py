@@ -1,0 +1,154 @@
+"""Poses, frames and ray geometry, vectorised over many rays and many features.
+
+Conventions (``shared/spec/formats.md``): metres and radians; angles counter-clockwise
+positive; world frame x east, y north; robot frame x forward, y left; a pose is
+``[x, y, theta]``. Array shapes are given as ``(N, 2)`` for N points.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+TWO_PI = 2.0 * np.pi
+
+
+def wrap_angle(a):
+    """Angle(s) wrapped to ``[-pi, pi)``.
+
+    >>> float(wrap_angle(3 * np.pi / 2))
+    -1.5707963267948966
+    """
+    return (np.asarray(a, dtype=float) + np.pi) % TWO_PI - np.pi
+
+
+def unit(theta):
+    """Unit vectors ``(..., 2)`` pointing along angle(s) ``theta`` (radians)."""
+    theta = np.asarray(theta, dtype=float)
+    return np.stack([np.cos(theta), np.sin(theta)], axis=-1)
+
+
+def rotation(theta: float) -> np.ndarray:
+    """2x2 counter-clockwise rotation matrix for angle ``theta`` (radians)."""
+    c, s = np.cos(theta), np.sin(theta)
+    return np.array([[c, -s], [s, c]])
+
+
+def to_world(pose, points):
+    """Robot-frame points ``(N, 2)`` to world frame, for robot ``pose = [x, y, theta]``."""
+    pose = np.asarray(pose, dtype=float)
+    pts = np.asarray(points, dtype=float)
+    return pts @ rotation(pose[2]).T + pose[:2]
+
+
+def to_robot(pose, points):
+    """World-frame points ``(N, 2)`` to the frame of a robot at ``pose``."""
+    pose = np.asarray(pose, dtype=float)
+    pts = np.asarray(points, dtype=float)
+    return (pts - pose[:2]) @ rotation(pose[2])
+
+
+def compose(pose, delta):
+    """Pose reached by moving ``delta = [dx, dy, dtheta]`` (robot frame) from ``pose``."""
+    pose = np.asarray(pose, dtype=float)
+    delta = np.asarray(delta, dtype=float)
+    xy = pose[:2] + rotation(pose[2]) @ delta[:2]
+    return np.array([xy[0], xy[1], float(wrap_angle(pose[2] + delta[2]))])
+
+
+def ray_segment_distance(origins, directions, a, b):
+    """Distance along each ray to each segment, ``inf`` where a ray misses.
+
+    Parameters
+    ----------
+    origins, directions : (N, 2) arrays
+        Ray starts (m) and unit direction vectors.
+    a, b : (M, 2) arrays
+        Segment endpoints (m).
+
+    Returns
+    -------
+    (N, M) array of distances t >= 0 (m) with ``origin + t * direction`` on the segment.
+
+    >>> float(ray_segment_distance([[0, 0]], [[1, 0]], [[2, -1]], [[2, 1]])[0, 0])
+    2.0
+    """
+    o = np.asarray(origins, dtype=float)[:, None, :]
+    d = np.asarray(directions, dtype=float)[:, None, :]
+    a = np.asarray(a, dtype=float)[None, :, :]
+    e = np.asarray(b, dtype=float)[None, :, :] - a
+    denom = d[..., 0] * e[..., 1] - d[..., 1] * e[..., 0]
+    ao = a - o
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t = (ao[..., 0] * e[..., 1] - ao[..., 1] * e[..., 0]) / denom
+        s = (ao[..., 0] * d[..., 1] - ao[..., 1] * d[..., 0]) / denom
+    hit = (np.abs(denom) > 1e-12) & (t >= 0.0) & (s >= 0.0) & (s <= 1.0)
+    return np.where(hit, t, np.inf)
+
+
+def ray_circle_distance(origins, directions, centers, radii):
+    """Distance along each ray to the first crossing of each circle, ``inf`` on a miss.
+
+    A ray that starts inside a circle gets ``inf`` (a sensor is never inside a column).
+    Shapes: origins, directions ``(N, 2)``; centers ``(M, 2)``; radii ``(M,)``; result
+    ``(N, M)`` in metres.
+    """
+    o = np.asarray(origins, dtype=float)[:, None, :]
+    d = np.asarray(directions, dtype=float)[:, None, :]
+    c = np.asarray(centers, dtype=float)[None, :, :]
+    r = np.asarray(radii, dtype=float)[None, :]
+    oc = o - c
+    bq = np.sum(oc * d, axis=-1)
+    cq = np.sum(oc * oc, axis=-1) - r * r
+    disc = bq * bq - cq
+    with np.errstate(invalid="ignore"):
+        t = -bq - np.sqrt(disc)
+    hit = (disc >= 0.0) & (cq > 0.0) & (t >= 0.0)
+    return np.where(hit, t, np.inf)
+
+
+def point_segment_distance(points, a, b):
+    """Euclidean distance from each point ``(N, 2)`` to each segment ``a, b (M, 2)``: ``(N, M)``."""
+    p = np.asarray(points, dtype=float)[:, None, :]
+    a = np.asarray(a, dtype=float)[None, :, :]
+    e = np.asarray(b, dtype=float)[None, :, :] - a
+    ee = np.sum(e * e, axis=-1)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        s = np.where(ee > 0, np.sum((p - a) * e, axis=-1) / ee, 0.0)
+    s = np.clip(s, 0.0, 1.0)
+    q = a + s[..., None] * e
+    return np.hypot(p[..., 0] - q[..., 0], p[..., 1] - q[..., 1])
+
+
+def perpendicular_foot(points, a, b):
+    """Foot of the perpendicular from each point ``(N, 2)`` onto each *infinite* line a-b.
+
+    Returns ``(foot (N, M, 2), s (N, M))``, where ``s`` is the fraction along a-b
+    (0 at ``a``, 1 at ``b``): the foot lies on the segment when ``0 <= s <= 1``.
+    """
+    p = np.asarray(points, dtype=float)[:, None, :]
+    a = np.asarray(a, dtype=float)[None, :, :]
+    e = np.asarray(b, dtype=float)[None, :, :] - a
+    s = np.sum((p - a) * e, axis=-1) / np.sum(e * e, axis=-1)
+    return a + s[..., None] * e, s
+
+
+def mirror_points(points, a, b):
+    """Mirror images ``(N, M, 2)`` of points ``(N, 2)`` in the lines through ``a, b (M, 2)``."""
+    foot, _ = perpendicular_foot(points, a, b)
+    p = np.asarray(points, dtype=float)[:, None, :]
+    return 2.0 * foot - p
+
+
+def segments_intersect(p, q, a, b):
+    """Whether segments p-q ``(N, 2)`` cross segments a-b ``(M, 2)``: boolean ``(N, M)``.
+
+    Touching at an endpoint counts as crossing; collinear overlap does not.
+    """
+    p = np.asarray(p, dtype=float)
+    q = np.asarray(q, dtype=float)
+    d = q - p
+    length = np.hypot(d[:, 0], d[:, 1])
+    with np.errstate(divide="ignore", invalid="ignore"):
+        u = np.where(length[:, None] > 0, d / np.maximum(length, 1e-300)[:, None], 0.0)
+    t = ray_segment_distance(p, u, a, b)
+    return t <= length[:, None] + 1e-12

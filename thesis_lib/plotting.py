@@ -1,0 +1,86 @@
+"""Figure helpers: deterministic saving and the drawing of rooms, traces and maps.
+
+Plotting functions return ``(fig, ax)`` and never call ``show()``.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg", force=False)
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+SURFACE_COLOURS = {"specular": "#1f5fbf", "rough": "#a0522d", "unknown": "#555555"}
+SIMULATED_LABEL = "simulated data"
+
+
+def save_figure(fig, path: str | Path, dpi: int = 110) -> Path:
+    """Save a PNG with fixed metadata (no software version or date), so bytes repeat."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=dpi, metadata={"Software": None}, format="png")
+    plt.close(fig)
+    return path
+
+
+def label_simulated(ax, text: str = SIMULATED_LABEL) -> None:
+    """Mark a panel as showing simulated data (the project's rule)."""
+    ax.text(0.99, 0.01, text, transform=ax.transAxes, ha="right", va="bottom",
+            fontsize=7, color="#888888", style="italic")
+
+
+def draw_environment(env, ax=None, *, starts: bool = True, reflectors: bool = True,
+                     ideal: bool = False):
+    """Draw a room: walls coloured by surface, cylinders, edge reflectors, starts, goal."""
+    if ax is None:
+        fig, ax = plt.subplots(figsize=(5, 5))
+    else:
+        fig = ax.figure
+    if ideal:
+        draw_grid(env.ideal_grid(), ax, alpha=0.35)
+    for w in env.walls:
+        ax.plot([w.a[0], w.b[0]], [w.a[1], w.b[1]], color=SURFACE_COLOURS[w.surface],
+                lw=2.5 if w.surface == "specular" else 3.5, solid_capstyle="butt")
+    for c in env.cylinders:
+        ax.add_patch(plt.Circle(c.center, c.radius, color="#2e8b57"))
+    if reflectors:
+        refl = env.edge_reflectors()
+        if refl:
+            p = np.array([e.position for e in refl])
+            ax.plot(p[:, 0], p[:, 1], "x", color="#d62728", ms=5, mew=1.2)
+    if starts and env.starts:
+        s = np.array(env.starts)
+        ax.quiver(s[:, 0], s[:, 1], np.cos(s[:, 2]), np.sin(s[:, 2]), color="#444444",
+                  scale=25, width=0.004)
+        for k, st in enumerate(env.starts):
+            ax.annotate(str(k), st[:2], fontsize=6, xytext=(3, 3), textcoords="offset points")
+    if env.goal is not None:
+        ax.add_patch(plt.Circle(env.goal, env.goal_radius or 0.15, fill=False, ls="--",
+                                color="#9467bd"))
+    ax.set_aspect("equal")
+    ax.set_xlabel("x (m)")
+    ax.set_ylabel("y (m)")
+    return fig, ax
+
+
+GRID_COLOURS = {0: (1, 1, 1, 0), 1: (0.85, 0.95, 0.85, 1), 2: (1.0, 0.8, 0.4, 1),
+                3: (0.2, 0.2, 0.2, 1)}
+
+
+def draw_grid(grid, ax=None, alpha: float = 1.0):
+    """Draw a free-space map: free green, dangerous orange, occupied black, unknown blank."""
+    if ax is None:
+        fig, ax = plt.subplots(figsize=(5, 5))
+    else:
+        fig = ax.figure
+    rgba = np.array([GRID_COLOURS[int(c)] for c in range(4)])[grid.marks]
+    rgba[..., 3] *= alpha
+    rows, cols = grid.shape
+    x0, y0 = grid.origin
+    ax.imshow(rgba, origin="lower", interpolation="nearest",
+              extent=(x0, x0 + cols * grid.resolution, y0, y0 + rows * grid.resolution))
+    ax.set_aspect("equal")
+    return fig, ax
