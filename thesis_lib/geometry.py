@@ -152,3 +152,37 @@ def segments_intersect(p, q, a, b):
         u = np.where(length[:, None] > 0, d / np.maximum(length, 1e-300)[:, None], 0.0)
     t = ray_segment_distance(p, u, a, b)
     return t <= length[:, None] + 1e-12
+
+
+def reflect(points, a, b):
+    """Mirror images of points ``(K, 2)`` in the single line through ``a`` and ``b`` (2,)."""
+    p = np.asarray(points, dtype=float).reshape(-1, 2)
+    a = np.asarray(a, dtype=float)
+    e = np.asarray(b, dtype=float) - a
+    s = ((p - a) @ e) / (e @ e)
+    foot = a + s[:, None] * e
+    return 2.0 * foot - p
+
+
+def reflect_angle(theta, a, b):
+    """Direction(s) ``theta`` (rad) mirrored in the line through ``a`` and ``b``."""
+    phi = np.arctan2(b[1] - a[1], b[0] - a[0])
+    return wrap_angle(2.0 * phi - np.asarray(theta, dtype=float))
+
+
+def crossing(p, q, a, b):
+    """Elementwise: where segment p-q crosses segment a-b (all ``(..., 2)``, broadcast).
+
+    Returns ``(crosses, u)``: a boolean array, and the fraction ``u`` along p-q of the
+    crossing point (NaN where the segments are parallel).
+    """
+    p, q, a, b = (np.asarray(x, dtype=float) for x in (p, q, a, b))
+    d = q - p
+    e = b - a
+    denom = d[..., 0] * e[..., 1] - d[..., 1] * e[..., 0]
+    ap = a - p
+    with np.errstate(divide="ignore", invalid="ignore"):
+        u = (ap[..., 0] * e[..., 1] - ap[..., 1] * e[..., 0]) / denom
+        v = (ap[..., 0] * d[..., 1] - ap[..., 1] * d[..., 0]) / denom
+    ok = (np.abs(denom) > 1e-12) & (u >= 0) & (u <= 1) & (v >= 0) & (v <= 1)
+    return ok, np.where(np.abs(denom) > 1e-12, u, np.nan)

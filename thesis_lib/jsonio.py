@@ -80,7 +80,7 @@ def number_list(value, n: int | None, *, path, field: str, line: int | None = No
     for i, v in enumerate(value):
         if v is None and allow_null:
             continue
-        if not _is(v, float) or not math.isfinite(v):
+        if not _is(v, float):
             raise InputError(f"expected a number, got {_got(v)}", path=path, line=line,
                              field=f"{field}[{i}]")
     return value
@@ -91,8 +91,9 @@ def _join(field: str, key: str) -> str:
 
 
 def _is(value, kind) -> bool:
-    if kind is float:
-        return isinstance(value, (int, float)) and not isinstance(value, bool)
+    if kind is float:  # JSON has no NaN or Infinity, though Python's parser accepts them
+        return (isinstance(value, (int, float)) and not isinstance(value, bool)
+                and math.isfinite(value))
     if kind is int:
         return isinstance(value, int) and not isinstance(value, bool)
     return isinstance(value, kind)

@@ -20,7 +20,7 @@ import numpy as np
 
 from thesis_lib import SOFTWARE
 from thesis_lib.errors import InputError
-from thesis_lib.jsonio import _got, number_list, require
+from thesis_lib.jsonio import _got, _is, number_list, require
 
 FORMAT, VERSION = "arne-trace", 1
 SOURCES = ("simulated", "serial", "converted")
@@ -81,7 +81,7 @@ def scan_record(step: int, t: float, odometry, angles, ranges, *, pose=None,
 
 def move_record(step: int, t: float, kind: str, value: float, measured: float, odometry,
                 **extra) -> dict:
-    """A ``move`` record: commanded ``forward`` metres or ``turn`` radians, and what was measured."""
+    """A ``move`` record: commanded ``forward`` metres or ``turn`` radians, and the measurement."""
     rec = {"record": "move", "step": int(step), "t": _r(t, 3),
            "command": {"kind": kind, "value": _r(value)}, "measured": _r(measured),
            "odometry": _r(odometry)}
@@ -257,10 +257,10 @@ def read_trace(path: str | Path) -> Trace:
     path = Path(path)
     tr: Trace | None = None
     for lineno, rec in iter_records(path):
-        if rec is None:
-            assert tr is not None
-            tr.partial_line = True
-            tr.lines = lineno
+        if rec is None:  # a partial last line; if it was line 1, no header: below
+            if tr is not None:
+                tr.partial_line = True
+                tr.lines = lineno
             break
         kind = rec["record"]
         if kind == "header":
@@ -377,7 +377,7 @@ def _v_move(rec, path, line):
                          field="command.kind")
     require(cmd, "value", float, path=path, line=line, field="command")
     m = rec.get("measured", 0.0)
-    if m is not None and not (isinstance(m, (int, float)) and not isinstance(m, bool)):
+    if m is not None and not _is(m, float):
         raise InputError(f"expected a number, got {_got(m)}", path=path, line=line,
                          field="measured")
     _pose(rec, "odometry", path, line, nullable=False)

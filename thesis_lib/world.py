@@ -295,12 +295,14 @@ class Environment:
 def resolve(env: str | Path) -> Path:
     """The file of ``ENV``: a bundled environment's name, or a path to a file."""
     p = Path(env)
-    if p.suffix == ".json" or p.exists() or "/" in str(env):
+    # a file, not a folder: `walls` means the bundled room even beside a folder `walls/`
+    if p.suffix == ".json" or p.is_file() or "/" in str(env):
         return p
     bundled = paths.environment_path(str(env))
     if not bundled.exists():
         names = ", ".join(bundled_names()) or "none"
-        raise InputError(f"no bundled environment '{env}' (bundled: {names})", path=bundled)
+        raise InputError(f"no bundled environment '{env}' (bundled: {names})",
+                         path=paths.relative(bundled))
     return bundled
 
 

@@ -15,6 +15,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from thesis_lib.errors import InputError
+from thesis_lib.jsonio import _is
 
 UNKNOWN, FREE, DANGEROUS, OCCUPIED = 0, 1, 2, 3
 MARKS = "?.d#"
@@ -102,11 +103,10 @@ class Grid:
                 raise InputError("missing", path=path, field=f"{field}.{key}")
         origin = obj["origin"]
         if (not isinstance(origin, list) or len(origin) != 2
-                or not all(isinstance(v, (int, float)) and not isinstance(v, bool)
-                           for v in origin)):
+                or not all(_is(v, float) for v in origin)):
             raise InputError("expected two numbers", path=path, field=f"{field}.origin")
         res = obj["resolution"]
-        if not isinstance(res, (int, float)) or isinstance(res, bool) or res <= 0:
+        if not _is(res, float) or res <= 0:
             raise InputError("expected a positive number", path=path,
                              field=f"{field}.resolution")
         rows = obj["rows"]

@@ -1,0 +1,77 @@
+"""``thesis map METHOD TRACE --out MAP [--scans N] [--every N] [--model MODEL] [--json]``.
+
+Each method is a module of :mod:`thesis_lib.mapping` with a function
+``build_map(scans, *, model=None, params=None) -> SonarMap``; scans are placed at their
+``pose`` (a localised trace) or at their ``odometry`` where ``pose`` is null.
+"""
+
+from __future__ import annotations
+
+import importlib
+import time
+
+from thesis_lib import trace
+from thesis_lib.cli import add_common, print_json, subparser
+from thesis_lib.errors import UsageError
+from thesis_lib.mapping.mapfile import METHODS
+
+# method name -> module under thesis_lib.mapping
+MODULES = {"bayes": "bayes", "leerecce": "leerecce", "neural": "neural",
+           "limcho": "certainty", "elfes": "certainty"}
+
+
+def register(sub) -> None:
+    p = subparser(sub, "map", "build a map from a trace with one of the mapping methods",
+                  "thesis map bayes data/derived/localised/walls/run-00.jsonl --out map.json "
+                  "--scans 40")
+    p.add_argument("method", choices=METHODS, metavar="METHOD",
+                   help=f"one of {', '.join(METHODS)}")
+    p.add_argument("trace", metavar="TRACE")
+    p.add_argument("--out", required=True, metavar="MAP")
+    p.add_argument("--scans", type=int, default=None, metavar="N",
+                   help="use the first N scans (default all)")
+    p.add_argument("--every", type=int, default=1, metavar="N",
+                   help="keep every N-th scan (decimation, 9.5.3); default 1")
+    p.add_argument("--model", default=None, metavar="MODEL",
+                   help="sensor model file (default data/derived/sensor_model.json if it "
+                        "exists, else the thesis's values)")
+    add_common(p)
+    p.set_defaults(func=_run)
+
+
+def select_scans(scans: list, n: int | None, every: int) -> list:
+    """The first ``n`` scans of a run, then every ``every``-th of them (9.5.3)."""
+    if n is not None:
+        scans = scans[:n]
+    return scans[::every]
+
+
+def build(method: str, scans: list, model=None):
+    """Run ``method``'s ``build_map`` on ``scans``; returns ``(SonarMap, seconds)``."""
+    mod = importlib.import_module(f"thesis_lib.mapping.{MODULES[method]}")
+    kwargs = {"model": model}
+    if MODULES[method] == "certainty":
+        kwargs["method"] = method
+    t0 = time.perf_counter()
+    result = mod.build_map(scans, **kwargs)
+    return result, time.perf_counter() - t0
+
+
+def _run(args) -> int:
+    if args.scans is not None and args.scans < 0:
+        raise UsageError("must not be negative", field="--scans")
+    if args.every < 1:
+        raise UsageError("must be at least 1", field="--every")
+    from thesis_lib.sonar.model import load_default_model
+
+    tr = trace.read_trace(args.trace)
+    scans = select_scans(tr.scans, args.scans, args.every)
+    model = load_default_model(args.model)
+    result, seconds = build(args.method, scans, model)
+    result.save(args.out)
+    if args.json:
+        print_json({"features": len(result.features), "seconds": round(seconds, 6)})
+    else:
+        print(f"{args.method}: {len(result.features)} features from {len(scans)} scans "
+              f"in {seconds:.3f} s -> {args.out}")
+    return 0

@@ -1,0 +1,123 @@
+"""The map file (``shared/spec/formats.md``): what every mapping method outputs.
+
+A :class:`SonarMap` holds line and point features (walls with a surface, edges) and the
+free-space grid. Every mapper's ``build_map(scans, ...)`` returns one; ``thesis map``
+writes it, ``thesis quality`` reads it.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from thesis_lib.errors import InputError
+from thesis_lib.jsonio import load_json, number_list, require, write_json
+from thesis_lib.mapping.grid import Grid
+
+FORMAT, VERSION = "sonar-map", 1
+METHODS = ("bayes", "leerecce", "neural", "limcho", "elfes")
+SURFACES = ("specular", "rough", "unknown")
+
+
+@dataclass
+class SonarMap:
+    """A map: ``features`` as format dicts, and the free-space ``grid`` (or None)."""
+
+    method: str
+    scans: int
+    features: list[dict] = field(default_factory=list)
+    grid: Grid | None = None
+    extra: dict = field(default_factory=dict)  # optional keys a method adds
+
+    @property
+    def walls(self) -> list[dict]:
+        return [f for f in self.features if f["kind"] == "wall"]
+
+    @property
+    def edges(self) -> list[dict]:
+        return [f for f in self.features if f["kind"] == "edge"]
+
+    def wall_arrays(self) -> tuple[np.ndarray, np.ndarray]:
+        """Endpoints ``a, b`` of the mapped walls as ``(K, 2)`` arrays (m)."""
+        w = self.walls
+        a = np.array([f["a"] for f in w], float).reshape(-1, 2)
+        b = np.array([f["b"] for f in w], float).reshape(-1, 2)
+        return a, b
+
+    def edge_array(self) -> np.ndarray:
+        return np.array([f["position"] for f in self.edges], float).reshape(-1, 2)
+
+    def to_json(self) -> dict:
+        obj = {"format": FORMAT, "version": VERSION, "method": self.method,
+               "scans": int(self.scans), "features": [_round_feature(f) for f in self.features]}
+        if self.grid is not None:
+            obj["grid"] = self.grid.to_json()
+        obj.update(self.extra)
+        return obj
+
+    def save(self, path: str | Path) -> None:
+        write_json(path, self.to_json(), indent=None)
+
+
+def wall(a, b, surface: str = "unknown") -> dict:
+    """A wall feature dict."""
+    return {"kind": "wall", "surface": surface, "a": [float(a[0]), float(a[1])],
+            "b": [float(b[0]), float(b[1])]}
+
+
+def edge(position) -> dict:
+    """An edge (point) feature dict."""
+    return {"kind": "edge", "position": [float(position[0]), float(position[1])]}
+
+
+def _round_feature(f: dict) -> dict:
+    out = dict(f)
+    for key in ("a", "b", "position"):
+        if key in out:
+            out[key] = [round(float(v), 5) + 0.0 for v in out[key]]
+    return out
+
+
+def load_map(path: str | Path) -> SonarMap:
+    """Read and validate a map file."""
+    path = Path(path)
+    obj = load_json(path)
+    if not isinstance(obj, dict):
+        raise InputError("expected a JSON object", path=path)
+    fmt = require(obj, "format", str, path=path, field="")
+    if fmt != FORMAT:
+        raise InputError(f"expected {FORMAT!r}, got {fmt!r}", path=path, field="format")
+    ver = require(obj, "version", int, path=path, field="")
+    if ver != VERSION:
+        raise InputError(f"unsupported version {ver}", path=path, field="version")
+    method = require(obj, "method", str, path=path, field="")
+    scans = obj.get("scans", 0)
+    if not isinstance(scans, int) or isinstance(scans, bool) or scans < 0:
+        raise InputError("expected a non-negative integer", path=path, field="scans")
+    feats = []
+    for k, f in enumerate(require(obj, "features", list, path=path, field="")):
+        fld = f"features[{k}]"
+        kind = require(f, "kind", str, path=path, field=fld)
+        if kind == "wall":
+            a = number_list(require(f, "a", list, path=path, field=fld), 2, path=path,
+                            field=f"{fld}.a")
+            b = number_list(require(f, "b", list, path=path, field=fld), 2, path=path,
+                            field=f"{fld}.b")
+            surface = f.get("surface", "unknown")
+            if surface not in SURFACES:
+                raise InputError(f"expected one of {', '.join(SURFACES)}", path=path,
+                                 field=f"{fld}.surface")
+            feats.append(wall(a, b, surface))
+        elif kind == "edge":
+            p = number_list(require(f, "position", list, path=path, field=fld), 2,
+                            path=path, field=f"{fld}.position")
+            feats.append(edge(p))
+        else:
+            raise InputError(f"unknown kind {kind!r} (wall or edge)", path=path,
+                             field=f"{fld}.kind")
+    grid = Grid.from_json(obj["grid"], path=path) if obj.get("grid") is not None else None
+    extra = {k: v for k, v in obj.items()
+             if k not in ("format", "version", "method", "scans", "features", "grid")}
+    return SonarMap(method, scans, feats, grid, extra)
