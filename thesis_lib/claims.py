@@ -29,6 +29,7 @@ class Claim:
     verdict: str  # one of VERDICTS
     simulated: bool = True  # our value comes from simulated data
     notes: str = ""
+    headline: bool = False  # shown in the project README's results section
 
     def __post_init__(self):
         if self.verdict not in VERDICTS:

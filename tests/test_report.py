@@ -1,0 +1,64 @@
+"""The claims scorecard: claims as data, reports/README.md and index.html, the README block."""
+
+import json
+
+import pytest
+
+from thesis_lib import report
+from thesis_lib.claims import Claim, verdict, write_claims
+
+
+def claim(i, v="holds", headline=False):
+    return Claim(id=f"ch9.c{i}", statement=f"claim {i}", section="9.5.2, figure 9.13",
+                 thesis_value="higher", our_value="0.8 vs 0.6", statistic="paired t, p=0.01",
+                 verdict=v, headline=headline)
+
+
+def test_write_claims_writes_every_field(tmp_path):
+    out = write_claims("ch9", [claim(1), claim(2, "fails")], path=tmp_path / "ch9.json")
+    obj = json.loads(out.read_text())
+    assert obj["chapter"] == "ch9" and len(obj["claims"]) == 2
+    assert set(obj["claims"][0]) >= {"id", "statement", "section", "thesis_value",
+                                     "our_value", "statistic", "verdict", "simulated"}
+
+
+def test_claims_reject_bad_verdicts_and_duplicate_ids(tmp_path):
+    with pytest.raises(ValueError):
+        claim(1, "maybe")
+    with pytest.raises(ValueError):
+        write_claims("ch9", [claim(1), claim(1)], path=tmp_path / "x.json")
+    assert verdict(True) == "holds" and verdict(False) == "fails"
+    assert verdict(None) == "not tested"
+
+
+def test_build_report_lists_claims_figures_and_notebooks(tmp_path):
+    (tmp_path / "metrics").mkdir()
+    (tmp_path / "figures" / "ch9").mkdir(parents=True)
+    (tmp_path / "notebooks").mkdir()
+    (tmp_path / "figures" / "ch9" / "fig9_13.png").write_bytes(b"\x89PNG")
+    (tmp_path / "notebooks" / "03_ch9.html").write_text("<html></html>")
+    write_claims("ch9", [claim(1), claim(2, "fails")], path=tmp_path / "metrics" / "ch9.json")
+    write_claims("ch8", [claim(3)], path=tmp_path / "metrics" / "ch8.json")
+    s = report.build(tmp_path, headline=["figures/ch9/fig9_13.png"])
+    assert s["claims"] == 3 and s["holds"] == 2 and s["fails"] == 1
+    md = (tmp_path / "README.md").read_text()
+    assert md.index("Chapter 8") < md.index("Chapter 9")  # the thesis's reading order
+    assert "claim 2" in md and "notebooks/03_ch9.html" in md
+    assert "![fig9_13](figures/ch9/fig9_13.png)" in md
+    assert "claim 1" in (tmp_path / "index.html").read_text()
+    first = (tmp_path / "README.md").read_bytes()
+    report.build(tmp_path, headline=["figures/ch9/fig9_13.png"])
+    assert (tmp_path / "README.md").read_bytes() == first
+
+
+def test_readme_block_shows_headline_claims(tmp_path):
+    (tmp_path / "m").mkdir()
+    write_claims("ch9", [claim(1), claim(2, headline=True), claim(3)],
+                 path=tmp_path / "m" / "ch9.json")
+    readme = tmp_path / "README.md"
+    readme.write_text(f"# x\n\n{report.README_START}\nold\n{report.README_END}\nrest\n")
+    assert report.update_readme(readme, tmp_path / "m")
+    text = readme.read_text()
+    assert "claim 2" in text and "claim 1" not in text and "\nold\n" not in text
+    assert text.endswith("rest\n")
+    assert not report.update_readme(readme, tmp_path / "m")  # idempotent
