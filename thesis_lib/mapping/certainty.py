@@ -1,0 +1,286 @@
+"""The certainty-grid baselines of section 7.4: Lim and Cho (1992), and Elfes / Moravec.
+
+Both are world-aligned 10 cm grids of occupancy probabilities, updated reading by reading
+under the independence assumption the thesis criticises (7.2, 4.4.1), and thresholded
+for output as in 7.4: below 0.3 free, above 0.7 occupied, else unknown (free cells within
+one ARNE width of an occupied cell are dangerous, 4.5.4, so map quality is comparable).
+
+**Elfes / Moravec** (:func:`elfes_update`). The classic sonar certainty grid: the sensor
+profiles of Moravec and Elfes (1985) and Elfes (1987) fused with Bayes' rule in log-odds
+form (Moravec 1988). For a reading of range r along beam axis beta, a cell at distance d
+and angle dphi off the axis, inside the beam (``|dphi| < omega``, omega = 15 degrees):
+
+- empty region ``d < r - eps``: ``E = (1 - (d / (r - eps))^2) * (1 - (dphi / omega)^2)``,
+  ``P(occupied | reading) = 0.5 - (0.5 - p_empty) * E``;
+- occupied arc ``|d - r| <= eps``: ``O = (1 - ((d - r) / eps)^2) * (1 - (dphi / omega)^2)``,
+  ``P(occupied | reading) = 0.5 + (p_occupied - 0.5) * O``;
+
+and each cell's log-odds gains ``logit P``. A no-echo reading clears its beam out to the
+sensor's maximum range 2.53 m. We leave out the 1985 paper's normalisation of the arc
+over its cells and its separate empty/occupied arrays (Elfes 1987's -1..1 numbers): the
+Bayesian form is the one the thesis's 4.4.1 credits to Moravec (1988).
+
+**Lim and Cho (1992)** (:func:`limcho_update`). Each cell also holds orientation
+probabilities ``q_k`` (K = 16 orientations over 180 degrees) for a wall passing through it,
+and the sensor model is specular: a cell returns a direct echo to the sensor only if its
+wall is normal to the ray from the sensor to the cell, i.e. has orientation bin
+``n = bin(bearing + 90 degrees)``. Each reading's evidence is weighted by its range
+confidence factor ``rho = F_RCF(r)`` (7.3.4, errata), long readings being more likely
+specular multipath. Lim and Cho's paper is not available to us; from the thesis's
+description (7.1, 7.4) we reconstruct the update as:
+
+- orientation (Bayes), on the occupied arc: ``q_k <- q_k * l_k / sum_j q_j l_j`` with
+  ``l_k = C + rho * O * [k = n]``: C (= 0.001, 7.4) is the chance of a direct echo from a
+  wall not normal to the ray;
+- occupancy, with the Elfes profiles above, weighted by ``rho`` and by ``h = min(1, K q_n)``,
+  the chance that an occupied cell would have echoed back along this ray, relative to a
+  cell of unknown orientation: ``logit(0.5 + (p_occupied - 0.5) rho O h)`` on the arc and
+  ``logit(0.5 - (0.5 - p_empty) rho E h)`` in the empty region. So a beam that passes
+  obliquely through a cell holding a wall of known orientation does not clear it: the
+  specular wall survives the oblique beams that erase it from the Elfes grid.
+
+Occupied Lim and Cho cells are output as one-cell wall segments along their most
+probable orientation (7.4). All readings of one scan share the sensor's position, so a
+scan's updates are applied together (log-odds add; orientation likelihoods multiply).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy import ndimage
+from scipy.special import expit, logit
+
+from thesis_lib import geometry
+from thesis_lib.mapping.grid import DANGEROUS, FREE, OCCUPIED, Grid
+from thesis_lib.mapping.mapfile import SonarMap, wall
+
+
+@dataclass(frozen=True)
+class ElfesParams:
+    """Constants of the Elfes / Moravec certainty grid."""
+
+    resolution: float = 0.1  # m, the grid (as the other mappers, 4.5.4)
+    beam_half_width: float = float(np.radians(15.0))  # omega, rad (7.3.4)
+    max_range: float = 2.53  # m, no echo (4.5.1)
+    arc_half_width: float = 0.1  # m, eps, half-depth of the occupied arc: our choice
+    p_empty: float = 0.3  # strongest evidence of an empty cell: our choice
+    p_occupied: float = 0.7  # strongest evidence of an occupied cell: our choice
+    no_echo_free: bool = True  # a no-echo reading clears its beam to max_range: our choice
+    free_below: float = 0.3  # occupancy below this is free (7.4)
+    occupied_above: float = 0.7  # occupancy above this is occupied (7.4)
+    danger: float = 0.25  # m, one ARNE width (4.5.4)
+
+
+@dataclass(frozen=True)
+class LimChoParams(ElfesParams):
+    """Constants of Lim and Cho's grid: the Elfes ones, and the specular model's."""
+
+    orientations: int = 16  # orientation bins over 180 degrees: our choice (as 7.3.2)
+    c: float = 0.001  # C, unspecified by Lim and Cho; the thesis's value (7.4)
+    range_weight: float = 1.1  # of the RCF (7.3.4, Lim and Cho 1992)
+    rcf_exponent: float = 0.8  # k of the RCF (7.3.4, Lim and Cho 1992)
+    q_floor: float = 1e-12  # orientation probabilities kept above this (no underflow to 0)
+
+
+def range_confidence_factor(r, max_range: float = 2.53, range_weight: float = 1.1,
+                            k: float = 0.8):
+    """F_RCF = (1 - r / (max_range * range_weight)) ** k (7.3.4; Lim and Cho 1992).
+
+    ``r`` is the returned range (m). Ranges beyond ``max_range * range_weight`` give 0.
+
+    >>> round(float(range_confidence_factor(1.0)), 4)
+    0.7005
+    """
+    base = 1.0 - np.asarray(r, dtype=float) / (max_range * range_weight)
+    return np.maximum(base, 0.0) ** k
+
+
+def beam_profiles(d, dphi, r, echo, params: ElfesParams):
+    """The Elfes / Moravec empty and occupied profiles E and O (Moravec and Elfes 1985).
+
+    Parameters
+    ----------
+    d, dphi : arrays (R, M)
+        Distance (m) and angle off the beam axis (rad) of M cells for R readings.
+    r : array (R, 1)
+        Ranges (m); where ``echo`` is False the beam is cleared to ``max_range``.
+    echo : bool array (R, 1)
+
+    Returns
+    -------
+    (E, O) : arrays (R, M), in [0, 1]
+    """
+    p = params
+    eps = p.arc_half_width
+    ang = np.clip(1.0 - (dphi / p.beam_half_width) ** 2, 0.0, None)
+    reach = np.where(echo, r - eps, p.max_range if p.no_echo_free else 0.0)
+    reach = np.maximum(reach, 1e-9)
+    e = np.where(d < reach, 1.0 - (d / reach) ** 2, 0.0) * ang
+    o = np.where(echo & (np.abs(d - r) <= eps), 1.0 - ((d - r) / eps) ** 2, 0.0) * ang
+    return e, o
+
+
+def normal_bin(bearing, orientations: int = 16):
+    """Orientation bin of a wall normal to rays of ``bearing`` (rad): nearest ``k pi / K``."""
+    o = (np.asarray(bearing, dtype=float) + np.pi / 2) % np.pi
+    return np.rint(o / (np.pi / orientations)).astype(int) % orientations
+
+
+class _Window:
+    """The grid cells a scan can reach: flat indices, distances and bearings from the sensor."""
+
+    def __init__(self, grid: Grid, position, reach: float):
+        res = grid.resolution
+        rows, cols = grid.shape
+        lo = np.floor((np.asarray(position) - reach - grid.origin) / res).astype(int)
+        hi = np.ceil((np.asarray(position) + reach - grid.origin) / res).astype(int)
+        j = np.arange(max(lo[0], 0), min(hi[0] + 1, cols))
+        i = np.arange(max(lo[1], 0), min(hi[1] + 1, rows))
+        jj, ii = np.meshgrid(j, i)
+        self.flat = (ii * cols + jj).ravel()
+        x = grid.origin[0] + (jj.ravel() + 0.5) * res - position[0]
+        y = grid.origin[1] + (ii.ravel() + 0.5) * res - position[1]
+        self.dist = np.hypot(x, y)
+        self.bearing = np.arctan2(y, x)
+
+
+def _scan_geometry(win: _Window, heading: float, angles, ranges, max_range: float):
+    a = np.asarray(angles, dtype=float).ravel()
+    r = np.asarray(ranges, dtype=float).ravel()
+    echo = np.isfinite(r) & (r < max_range - 1e-9)
+    rr = np.where(echo, r, max_range)
+    dphi = geometry.wrap_angle(win.bearing[None, :] - (heading + a)[:, None])
+    return win.dist[None, :], dphi, rr[:, None], echo[:, None]
+
+
+def elfes_update(logodds, grid: Grid, pose, angles, ranges,
+                 params: ElfesParams | None = None) -> None:
+    """Fold one scan at ``pose`` into the Elfes / Moravec log-odds grid (in place).
+
+    ``logodds`` is a flat array over ``grid``'s cells (row-major); see the module notes.
+    """
+    p = params or ElfesParams()
+    pose = np.asarray(pose, dtype=float)
+    win = _Window(grid, pose[:2], p.max_range + p.arc_half_width + grid.resolution)
+    d, dphi, r, echo = _scan_geometry(win, float(pose[2]), angles, ranges, p.max_range)
+    e, o = beam_profiles(d, dphi, r, echo, p)
+    dl = (logit(0.5 - (0.5 - p.p_empty) * e) + logit(0.5 + (p.p_occupied - 0.5) * o)).sum(0)
+    logodds[win.flat] += dl
+
+
+def limcho_update(logodds, orient, grid: Grid, pose, angles, ranges,
+                  params: LimChoParams | None = None) -> None:
+    """Fold one scan at ``pose`` into Lim and Cho's grid (in place; module notes).
+
+    ``logodds`` is flat over ``grid``'s cells; ``orient`` is ``(K, cells)``, each column a
+    cell's orientation probabilities.
+    """
+    p = params or LimChoParams()
+    pose = np.asarray(pose, dtype=float)
+    win = _Window(grid, pose[:2], p.max_range + p.arc_half_width + grid.resolution)
+    d, dphi, r, echo = _scan_geometry(win, float(pose[2]), angles, ranges, p.max_range)
+    e, o = beam_profiles(d, dphi, r, echo, p)
+    rho = range_confidence_factor(r, p.max_range, p.range_weight, p.rcf_exponent)
+    n = normal_bin(win.bearing, p.orientations)  # one bin per cell: one sensor position
+    cols = np.arange(len(n))
+    # orientation: bin n's likelihood C + rho O against C for every other bin
+    gain = np.prod(1.0 + rho * o / p.c, axis=0)
+    q = orient[:, win.flat]
+    q[n, cols] *= gain
+    q /= q.sum(axis=0, keepdims=True)
+    np.maximum(q, p.q_floor, out=q)
+    q /= q.sum(axis=0, keepdims=True)
+    orient[:, win.flat] = q
+    h = np.minimum(1.0, p.orientations * q[n, cols])[None, :]
+    dl = (logit(0.5 - (0.5 - p.p_empty) * rho * e * h)
+          + logit(0.5 + (p.p_occupied - 0.5) * rho * o * h)).sum(0)
+    logodds[win.flat] += dl
+
+
+# ---- output -------------------------------------------------------------------------------
+def marks_grid(origin, resolution: float, occupied, free, danger: float = 0.25,
+               crop: bool = True) -> Grid:
+    """A free-space map from boolean occupied and free cell arrays (4.5.4).
+
+    Free cells whose centre is within ``danger`` (m) of an occupied cell's centre are
+    dangerous; with ``crop`` the grid is cut to the known cells plus one cell (the origin
+    stays on the ``resolution`` lattice).
+    """
+    occupied = np.asarray(occupied, dtype=bool)
+    free = np.asarray(free, dtype=bool) & ~occupied
+    marks = np.zeros(occupied.shape, dtype=np.uint8)
+    marks[free] = FREE
+    if occupied.any() and free.any():
+        dist = ndimage.distance_transform_edt(~occupied, sampling=resolution)
+        marks[free & (dist < danger)] = DANGEROUS
+    marks[occupied] = OCCUPIED
+    origin = np.asarray(origin, dtype=float)
+    if crop:
+        known = np.argwhere(marks > 0)
+        if len(known) == 0:
+            return Grid.empty(origin, (0, 0), resolution)
+        lo = np.maximum(known.min(axis=0) - 1, 0)
+        hi = np.minimum(known.max(axis=0) + 2, marks.shape)
+        marks = marks[lo[0]:hi[0], lo[1]:hi[1]]
+        origin = np.round(origin + lo[::-1] * resolution, 10)
+    return Grid(origin, resolution, marks)
+
+
+def _grid_for(scans, params: ElfesParams) -> Grid:
+    pos = np.array([np.asarray(sc.best_pose, dtype=float)[:2] for sc in scans]).reshape(-1, 2)
+    reach = params.max_range + params.arc_half_width
+    return Grid.covering(pos.min(axis=0) - reach, pos.max(axis=0) + reach,
+                         params.resolution, margin=params.resolution)
+
+
+def occupancy(logodds) -> np.ndarray:
+    """Occupancy probabilities from log-odds."""
+    return expit(np.asarray(logodds, dtype=float))
+
+
+def build_map(scans, model=None, method: str = "limcho",
+              params: ElfesParams | None = None) -> SonarMap:
+    """A certainty-grid map from a list of :class:`~thesis_lib.trace.Scan` (7.4).
+
+    ``method`` is ``"limcho"`` (Lim and Cho 1992) or ``"elfes"`` (Elfes 1987, Moravec
+    1988). Each scan is placed at its ``best_pose``. ``model`` (a chapter 8 sensor model)
+    is accepted for the common interface and not used.
+    """
+    if method not in ("limcho", "elfes"):
+        raise ValueError(f"unknown certainty-grid method {method!r} (limcho or elfes)")
+    if params is None:
+        params = LimChoParams() if method == "limcho" else ElfesParams()
+    if method == "limcho" and not isinstance(params, LimChoParams):
+        raise ValueError("limcho needs LimChoParams")
+    if not scans:
+        return SonarMap(method, 0, [], Grid.empty([0.0, 0.0], (0, 0), params.resolution))
+    grid = _grid_for(scans, params)
+    logodds = np.zeros(grid.marks.size)
+    orient = None
+    if method == "limcho":
+        orient = np.full((params.orientations, grid.marks.size), 1.0 / params.orientations)
+    for sc in scans:
+        if orient is not None:
+            limcho_update(logodds, orient, grid, sc.best_pose, sc.angles, sc.ranges, params)
+        else:
+            elfes_update(logodds, grid, sc.best_pose, sc.angles, sc.ranges, params)
+    prob = occupancy(logodds).reshape(grid.shape)
+    occupied = prob > params.occupied_above
+    free = prob < params.free_below
+    features = []
+    if orient is not None:
+        cells = np.flatnonzero(occupied.ravel())
+        theta = np.argmax(orient[:, cells], axis=0) * (np.pi / params.orientations)
+        centres = grid.centres()[cells]
+        half = 0.5 * params.resolution * geometry.unit(theta)
+        features = [wall(a, b, "unknown")
+                    for a, b in zip(centres - half, centres + half, strict=True)]
+    g = marks_grid(grid.origin, params.resolution, occupied, free, params.danger)
+    return SonarMap(method, len(scans), features, g)
+
+
+__all__ = ["ElfesParams", "LimChoParams", "range_confidence_factor", "beam_profiles",
+           "normal_bin", "elfes_update", "limcho_update", "marks_grid", "occupancy",
+           "build_map"]
