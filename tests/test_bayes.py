@@ -1,0 +1,268 @@
+"""Chapter 9's Bayesian mapper: the scores, the mean field, the searches and the maps."""
+
+from __future__ import annotations
+
+import itertools
+import math
+
+import numpy as np
+import pytest
+
+from thesis_lib.mapping import bayes
+from thesis_lib.mapping import bayes_search as search
+from thesis_lib.mapping.grid import FREE, OCCUPIED
+from thesis_lib.mapping.mapfile import edge, wall
+from thesis_lib.sonar.model import THESIS_MODEL, bin_probabilities
+from thesis_lib.sonar.simulate import SimulatorParams, Sonar
+from thesis_lib.trace import Scan
+from thesis_lib.world import parse_environment
+
+ROOM = {"format": "thesis-environment", "version": 1, "name": "t", "description": "test",
+        "features": [
+            {"id": "s", "kind": "wall", "surface": "rough", "a": [0.0, 0.0], "b": [2.5, 0.0]},
+            {"id": "e", "kind": "wall", "surface": "specular", "a": [2.5, 0.0], "b": [2.5, 2.0]},
+            {"id": "n", "kind": "wall", "surface": "specular", "a": [2.5, 2.0], "b": [0.0, 2.0]},
+            {"id": "w", "kind": "wall", "surface": "rough", "a": [0.0, 2.0], "b": [0.0, 0.0]},
+            {"id": "d", "kind": "wall", "surface": "rough", "a": [1.2, 0.0], "b": [1.2, 0.8]}],
+        "starts": [[0.5, 1.0, 0.0]]}
+SHARP = THESIS_MODEL.with_values(specular={"sigma": 0.002}, edge={"sigma": 0.002},
+                                 rough={"dr0": 0.002, "dtheta_r": 0.002})
+ANGLES = np.arange(20) * np.radians(18)
+
+
+def _scans(env, model, viewpoints, seed=0):
+    sonar = Sonar(env, model, SimulatorParams(max_bounces=0))
+    rng = np.random.default_rng(seed)
+    out = []
+    for k, (x, y, off) in enumerate(viewpoints):
+        pose = np.array([x, y, off])
+        s = np.column_stack([np.full(20, x), np.full(20, y), ANGLES + off])
+        out.append(Scan(k, float(k), pose, pose, pose, ANGLES, sonar.ping(s, rng)))
+    return out
+
+
+@pytest.fixture(scope="module")
+def noise_free():
+    env = parse_environment(ROOM)
+    views = [(x, y, off) for y in (0.4, 1.0, 1.6) for x in (0.4, 0.8, 1.7, 2.1)
+             for off in (0.0, np.radians(9))]
+    scans = _scans(env, SHARP, views)
+    params = bayes.BayesParams(filter_radius=0.0)
+    return env, scans, bayes.build(scans, model=SHARP, params=params)
+
+
+# ---- the five checks of the issue ----------------------------------------------------------
+def test_noise_free_room_every_feature_found(noise_free):
+    env, _, res = noise_free
+    walls = res.sonar_map.walls
+    for w in env.walls:
+        a, b = np.array(w.a), np.array(w.b)
+        u = (b - a) / np.hypot(*(b - a))
+        nrm = np.array([-u[1], u[0]])
+        ok = False
+        for f in walls:
+            fa, fb = np.array(f["a"]), np.array(f["b"])
+            v = fb - fa
+            ang = abs(math.atan2(u[0] * v[1] - u[1] * v[0], u @ v))
+            ang = min(ang, math.pi - ang)
+            off = max(abs((fa - a) @ nrm), abs((fb - a) @ nrm))
+            t = sorted([(fa - a) @ u, (fb - a) @ u])
+            overlap = min(t[1], np.hypot(*(b - a))) - max(t[0], 0.0)
+            if (f["surface"] == w.surface and off <= 0.02 and ang <= np.radians(1.0)
+                    and overlap > 0.1):
+                ok = True
+        assert ok, f"wall {w.id} not found: {walls}"
+    for e in env.edge_reflectors():
+        d = [np.hypot(*(np.array(f["position"]) - e.position)) for f in res.sonar_map.edges]
+        assert min(d) <= 0.02, (e, res.sonar_map.edges)
+
+
+def _true_features(env):
+    return [wall(w.a, w.b, w.surface) for w in env.walls]
+
+
+def test_true_map_beats_spurious_and_missing_walls(noise_free):
+    env, _, res = noise_free
+    r = res.readings
+    true = _true_features(env) + [edge(e.position) for e in env.edge_reflectors()]
+    s_true = bayes.map_score(r, true)
+    spurious = true + [wall((0.6, 0.7), (0.6, 1.3), "rough")]  # explored free space
+    assert s_true > bayes.map_score(r, spurious)
+    for k in range(len(env.walls)):
+        assert s_true > bayes.map_score(r, true[:k] + true[k + 1:])
+
+
+def test_endpoint_choice_figure_9_9():
+    # A: two readings too far apart for one edge: a wall between their beams
+    g, l1, l2 = search.best_subline([0.0, 2.0], [1.0, 3.0], [5.0, 5.0])
+    assert (g, l1, l2) == (10.0, 1.0, 2.0)
+    # B: overlapping beams: no endpoint pair qualifies, no wall
+    g, l1, l2 = search.best_subline([0.0, 1.0], [2.0, 3.0], [5.0, 5.0])
+    assert g == -np.inf and np.isnan(l1) and np.isnan(l2)
+    # a reading with a negative score inside is paid for; one outside is not
+    g, _, _ = search.best_subline([0.0, 2.0, 1.4, 5.0], [1.0, 3.0, 1.6, 6.0],
+                                  [5.0, 5.0, -3.0, -4.0])
+    assert g == pytest.approx(7.0)
+    # the vectorised version agrees, line by line
+    out = search._grouped_best(np.array([0, 0, 1, 1, 2, 2, 2, 2]),
+                               np.array([0.0, 2.0, 0.0, 1.0, 0.0, 2.0, 1.4, 5.0]),
+                               np.array([1.0, 3.0, 2.0, 3.0, 1.0, 3.0, 1.6, 6.0]),
+                               np.array([5.0, 5.0, 5.0, 5.0, 5.0, 5.0, -3.0, -4.0]), 3)
+    np.testing.assert_allclose(out, [10.0, -np.inf, 7.0])
+
+
+def test_mean_field_equals_brute_force_sum_over_maps():
+    """Appendix C: for each reading, sum P(R = r | map) P(map | f0 in map) over every map
+    (multisets of the candidates, N up to 60) with a discrete prior P_f; C.1 is the sum of
+    the logs."""
+    lam = 3.0
+    ge0 = np.array([0.9, 1.0])  # the feature f0, for two readings
+    gt0 = np.array([0.2, 1.0])  # reading 1 is censored: no second product
+    censored = np.array([False, True])
+    ge = np.array([[0.3, 1.0, 0.8], [0.5, 0.95, 1.0]])  # three candidates f_1..f_3
+    gt = np.array([[0.1, 0.9, 0.7], [0.0, 0.0, 0.0]])
+    pf = np.array([0.5, 0.3, 0.2])
+    x = ge @ pf
+    y = np.where(censored, 0.0, gt @ pf)
+    A, B = bayes.mean_field_coefficients(x, y, lam)
+    B = np.where(censored, 0.0, B)
+    brute = np.zeros(2)
+    for n in range(61):
+        w = math.exp(-lam) * lam ** (n + 1) / math.factorial(n + 1)
+        for c in itertools.combinations_with_replacement(range(3), n):
+            counts = np.bincount(np.array(c, int), minlength=3)
+            mult = math.factorial(n) / np.prod([math.factorial(k) for k in counts])
+            prior = mult * np.prod(pf ** counts)
+            pge = ge0 * np.prod(ge ** counts, axis=1)
+            pgt = np.where(censored, 0.0, gt0 * np.prod(gt ** counts, axis=1))
+            brute += w * prior * (pge - pgt)
+    np.testing.assert_allclose(A * ge0 - B * gt0, brute, rtol=1e-10)
+    sc = bayes.mean_field_term(ge0, gt0, A, B, p_min=1e-12).sum()
+    assert sc == pytest.approx(np.log(brute).sum(), rel=1e-10)
+
+
+def test_reading_filter_keeps_newest_per_20cm():
+    pos = np.array([[0.0, 0.0], [0.1, 0.0], [0.5, 0.0], [0.55, 0.0], [0.05, 0.0]])
+    # newest first: 4 kept; 3 kept; 2 (5 cm from 3) dropped; 1 (5 cm from 4) dropped;
+    # 0 (5 cm from 4) dropped
+    np.testing.assert_array_equal(bayes.filter_viewpoints(pos, 0.2), [3, 4])
+    np.testing.assert_array_equal(bayes.filter_viewpoints(pos, 0.01), [0, 1, 2, 3, 4])
+
+
+# ---- units -------------------------------------------------------------------------------
+def test_mean_field_coefficients():
+    r = np.array([0.0, 1.0, 2.52, np.nan])
+    x, y = bayes.expected_echo_probabilities(r)
+    assert x[0] == pytest.approx(1.0) and y[0] == pytest.approx(1 - 0.4 / 253)
+    assert x[3] == pytest.approx(0.6) and y[3] == 0.0
+    assert x[2] == pytest.approx(0.6 + 0.4 / 253) and y[2] == pytest.approx(0.6)
+    A, _ = bayes.mean_field_coefficients(np.array([1.0, 1e-300, 0.0]), np.array([1.0] * 3))
+    assert A[0] == pytest.approx(1 - math.exp(-10))
+    assert A[2] == pytest.approx(10 * math.exp(-10)) and A[1] == pytest.approx(A[2])
+
+
+def test_reading_score_empty_map_and_floor():
+    # empty map: an echo has probability 0 -> floored; a no-echo reading probability 1
+    s = bayes.reading_score(np.ones(2), np.ones(2), np.array([False, True]))
+    np.testing.assert_allclose(s, [math.log(1e-4), 0.0])
+    assert bayes.log_poisson(0) == pytest.approx(-10.0)
+    assert bayes.log_poisson(3) == pytest.approx(-10 + 3 * math.log(10) - math.log(6))
+
+
+def _readings(env, model, views):
+    scans = _scans(env, model, views, seed=3)
+    return bayes.readings_from_scans(scans, model)
+
+
+def test_fast_edge_gains_equal_model():
+    env = parse_environment(ROOM)
+    r = _readings(env, THESIS_MODEL, [(0.5, 0.5, 0.0), (1.8, 1.2, 0.3)])
+    rng = np.random.default_rng(0)
+    pts = rng.uniform([-0.5, -0.5], [3.0, 2.5], (300, 2))
+    ref = bayes.mean_field_score(r, [edge(p) for p in pts])
+    # pruning pairs with echo probability < p_negligible costs at most ~1e-4 a pair
+    np.testing.assert_allclose(bayes.mean_field_edge_scores(r, pts), ref, atol=1e-2)
+    grid, origin = search.edge_grid_gains(r)
+    i, j = np.unravel_index(np.argsort(grid.ravel())[-5:], grid.shape)
+    gp = origin + np.column_stack([j, i]) * r.params.edge_grid
+    np.testing.assert_allclose(grid[i, j] + r.base.sum(),
+                               bayes.mean_field_score(r, [edge(p) for p in gp]), atol=1e-2)
+
+
+def test_fast_wall_gains_equal_model():
+    env = parse_environment(ROOM)
+    r = _readings(env, THESIS_MODEL, [(0.5, 0.5, 0.0), (1.8, 1.2, 0.3), (0.6, 1.5, 0.1)])
+    for spec, surface in ((False, "rough"), (True, "specular")):
+        rh = np.array([0.0, 2.0, 2.5, 1.2, 0.7])
+        th = np.array([0.0, np.pi / 2, 0.0, 0.0, 0.3])
+        score, l1, l2 = bayes.mean_field_wall_scores(r, rh, th, surface)
+        for k in np.flatnonzero(np.isfinite(score)):
+            a, b = search.line_endpoints(rh[k], th[k], l1[k], l2[k])
+            # a hair longer so the beams touching the endpoints count in the model too
+            u = (b - a) / np.hypot(*(b - a))
+            ref = bayes.mean_field_score(r, [wall(a - 1e-9 * u, b + 1e-9 * u, surface)])
+            assert score[k] == pytest.approx(ref[0], abs=2e-3)
+        # the grid pass agrees with the per-line version
+        grid, rr, tt = search.wall_grid_gains(r, spec)
+        ti, ji = np.nonzero(np.isfinite(grid))
+        pick = np.argsort(grid[ti, ji])[-6:]
+        g2, _, _ = search.wall_line_gains(r, rr[ji[pick]], tt[ti[pick]], spec)
+        np.testing.assert_allclose(grid[ti[pick], ji[pick]], g2, atol=1e-9)
+
+
+def test_gain_terms_match_bin_probabilities():
+    r = bayes.Readings(np.zeros((4, 3)), [0.5, 1.0, np.nan, 0.0], np.zeros(4, int))
+    p, mu, sig = np.array([0.7, 1.0, 0.5, 0.9]), np.array([0.51, 0.8, 2.0, 0.01]), \
+        np.array([0.01, 0.05, 0.02, 0.01])
+    _, ge, gt = bin_probabilities(np.array([0.5, 1.0, np.nan, 0.0]), p, mu, sig)
+    ref = np.log(np.maximum(r.A * ge - r.B * gt, 1e-4)) - r.base
+    np.testing.assert_allclose(search._gain_terms(r, np.arange(4), p, mu, sig), ref,
+                               atol=1e-12)
+
+
+def test_nelder_mead_batch_finds_minima():
+    centres = np.array([[0.3, -0.2], [1.0, 1.0]])
+
+    def f(x, which):
+        return np.sum((x - centres[which]) ** 2, axis=1) + 1.0
+
+    x, fv, conv = search.nelder_mead_batch(f, np.zeros((2, 2)), np.array([0.1, 0.1]),
+                                           ftol=1e-8, max_iter=200)
+    assert conv.all()
+    np.testing.assert_allclose(x, centres, atol=1e-3)
+    _, _, conv = search.nelder_mead_batch(f, np.zeros((2, 2)), np.array([0.1, 0.1]),
+                                          ftol=1e-12, max_iter=3)
+    assert not conv.any()  # abandoned after too many iterations
+
+
+def test_hill_climbing_prefers_one_explaining_wall():
+    """Figure 9.10: one long wall explains the readings; the map is not all maxima."""
+    env = parse_environment(ROOM)
+    r = _readings(env, SHARP, [(0.6, 1.0, 0.0), (1.8, 1.4, 0.0)])
+    north = wall((2.5, 2.0), (0.0, 2.0), "specular")
+    bits = [wall((0.2 + k * 0.4, 2.0), (0.4 + k * 0.4, 2.0), "specular") for k in range(5)]
+    comb = bayes.combine_features(r, [*bits, north])
+    assert comb.chosen[0] == 5
+    assert all(np.diff(comb.scores) > 0)
+
+
+def test_free_space_grid_and_map_file(noise_free):
+    env, scans, res = noise_free
+    g = res.sonar_map.grid
+    assert np.allclose(np.round(g.origin / 0.1) * 0.1, g.origin)
+    i, j, _ = g.cell_of(np.array([[1.0, 1.0], [0.8, 0.4]]))
+    assert (g.marks[i, j] == FREE).all()  # open space and the robot's path
+    i, j, _ = g.cell_of(np.array([[2.55, 1.0]]))
+    assert g.marks[i[0], j[0]] != FREE  # behind the east wall
+    i, j, _ = g.cell_of(np.array([[1.0, 2.0 - 1e-3]]))
+    assert g.marks[i[0], j[0]] == OCCUPIED
+    obj = res.sonar_map.to_json()
+    assert obj["method"] == "bayes" and obj["scans"] == len(scans)
+
+
+def test_deterministic_and_build_map_smoke(noise_free):
+    _, scans, _ = noise_free
+    a = bayes.build_map(scans[:6], model=SHARP).to_json()
+    b = bayes.build_map(scans[:6], model=SHARP).to_json()
+    assert a == b
+    assert bayes.build_map([], model=SHARP).features == []
