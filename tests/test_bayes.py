@@ -266,3 +266,150 @@ def test_deterministic_and_build_map_smoke(noise_free):
     b = bayes.build_map(scans[:6], model=SHARP).to_json()
     assert a == b
     assert bayes.build_map([], model=SHARP).features == []
+
+
+# ---- the fast paths (issue 7, item 3) equal their reference versions ----------------------
+@pytest.fixture(scope="module")
+def noisy_readings():
+    env = parse_environment(ROOM)
+    views = [(0.5, 0.5, 0.0), (1.8, 1.2, 0.3), (0.6, 1.5, 0.1), (2.2, 0.4, 0.2), (0.3, 1.8, 0.5)]
+    return _readings(env, THESIS_MODEL, views)
+
+
+def test_wall_prefilter_is_a_necessary_condition(noisy_readings):
+    """Every (line, reading) pair within reach passes the cheap prefilter, at every
+    incidence (grazing included), for both surfaces, so pruning by it changes nothing."""
+    r = noisy_readings
+    rh, th = np.meshgrid(np.arange(0.0, 4.0, 0.031), np.linspace(0, 2 * np.pi, 73))
+    rh, th = rh.ravel(), th.ravel()
+    li = np.repeat(np.arange(len(rh)), len(r))
+    ridx = np.tile(np.arange(len(r)), len(rh))
+    cth, sth = np.cos(th[li]), np.sin(th[li])
+    diff = rh[li] - (r.sensor[ridx, 0] * cth + r.sensor[ridx, 1] * sth)
+    side, d = np.where(diff > 0, 1, -1), np.abs(diff)
+    for spec in (False, True):
+        c = search._wall_constants(r, th[li], ridx, side, spec)
+        within = c["ok"] & (d <= c["dcap"]) & (d > 1e-9)
+        pre = search._wall_prefilter(r, ridx, side, d, cth, sth, spec)
+        assert within.sum() > 1000
+        assert not (within & ~pre).any()
+        assert pre.mean() < 0.5  # and it does prune
+
+
+def test_grouped_best_equals_reference():
+    rng = np.random.default_rng(1)
+    for trial in range(200):
+        m, ng = int(rng.integers(1, 300)), int(rng.integers(1, 20))
+        g = rng.integers(0, ng, m)
+        if trial % 2:
+            g = np.sort(g)
+        left = rng.uniform(-3, 3, m)
+        right = left + rng.uniform(0, 1, m)
+        for arr, src in ((left, left), (right, left), (right, right)):  # exact ties
+            dup = rng.random(m) < 0.3
+            arr[dup] = src[rng.integers(0, m, dup.sum())]
+        right[rng.random(m) < 0.05] = np.inf
+        left[rng.random(m) < 0.05] = -np.inf
+        gain = rng.normal(0.5, 2, m)
+        ref = search._grouped_best_reference(g, left, right, gain, ng)
+        np.testing.assert_allclose(search._grouped_best(g, left, right, gain, ng), ref,
+                                   atol=1e-9)
+
+
+def _combine_dense(readings, candidates):
+    """The hill-climbing of 9.3.4 over every (reading, candidate) pair (reference)."""
+    params = readings.params
+    ge, gt = bayes.feature_bin_probabilities(readings, candidates)
+    kb = (~readings.censored).astype(float)
+    G, H = np.ones(len(readings)), np.ones(len(readings))
+    cur = bayes.reading_score(G, H, readings.censored, params.p_min)
+    scores, chosen = [float(cur.sum()) + bayes.log_poisson(0, params.lam)], []
+    free = np.ones(len(candidates), dtype=bool)
+    while free.any():
+        new = np.log(np.maximum(G[:, None] * ge - (H * kb)[:, None] * (gt * kb[:, None]),
+                                params.p_min))
+        gain = (new - cur[:, None]).sum(axis=0)
+        gain[~free] = -np.inf
+        k = int(np.argmax(gain))
+        n = len(chosen)
+        delta = gain[k] + bayes.log_poisson(n + 1, params.lam) - bayes.log_poisson(n, params.lam)
+        if not delta > 0:
+            break
+        chosen.append(k)
+        free[k] = False
+        G, H, cur = G * ge[:, k], H * gt[:, k], new[:, k]
+        scores.append(scores[-1] + float(delta))
+    return chosen, scores
+
+
+def test_sparse_combination_equals_dense(noisy_readings):
+    r = noisy_readings
+    cands = [{k: v for k, v in f.items() if k != "score"} for f in bayes.plausible_features(r)]
+    assert len(cands) > 10
+    comb = bayes.combine_features(r, cands)
+    chosen, scores = _combine_dense(r, cands)
+    assert comb.chosen == chosen and len(chosen) > 3
+    np.testing.assert_allclose(comb.scores, scores, rtol=0, atol=1e-9)
+
+
+def test_dedupe_equals_pairwise_loop():
+    rng = np.random.default_rng(2)
+    cands = []
+    for k in range(60):
+        p = rng.choice([0.0, 0.01, 0.5, 1.0], 2)
+        if k % 3 == 0:
+            f = edge(p + rng.normal(0, 0.005, 2))
+        else:
+            f = wall(p, p + [1.0, 0.0] + rng.normal(0, 0.01, 2),
+                     "rough" if k % 3 == 1 else "specular")
+        f["score"] = float(rng.integers(0, 5))  # ties: the earlier candidate wins
+        cands.append(f)
+    tol = bayes.DEFAULT_PARAMS.same_feature
+    kept = []
+    for i in sorted(range(len(cands)), key=lambda i: (-cands[i]["score"], i)):
+        f = cands[i]
+        dup = False
+        for g in kept:
+            if f["kind"] == g["kind"] == "edge":
+                dup = dup or np.hypot(*np.subtract(f["position"], g["position"])) < tol
+            elif f["kind"] == g["kind"] == "wall" and f["surface"] == g["surface"]:
+                fa, fb, ga, gb = (np.asarray(x) for x in (f["a"], f["b"], g["a"], g["b"]))
+                dup = dup or min(max(np.hypot(*(fa - ga)), np.hypot(*(fb - gb))),
+                                 max(np.hypot(*(fa - gb)), np.hypot(*(fb - ga)))) < tol
+        if not dup:
+            kept.append(f)
+    out = bayes._dedupe(cands, bayes.DEFAULT_PARAMS)
+    assert out == kept and 5 < len(out) < len(cands)
+
+
+def test_edge_grid_equals_every_pair(noisy_readings):
+    """The pruned grid pass gives every grid point the gain of the full pair test.
+
+    Points within ``near_range`` (10 cm, inside the robot) of a viewpoint are left out: the
+    grid pass enumerates each reading's sector only to the angular reach at 10 cm, while
+    the pair test accepts any angle below 90 degrees nearer than that."""
+    r = noisy_readings
+    grid, origin = search.edge_grid_gains(r)
+    i, j = np.indices(grid.shape)
+    g = r.params.edge_grid  # grid points as the pass makes them: integer multiples of g
+    pts = (np.round(origin / g).astype(int) + np.column_stack([j.ravel(), i.ravel()])) * g
+    near = np.hypot(pts[:, None, 0] - r.sensor[None, :, 0],
+                    pts[:, None, 1] - r.sensor[None, :, 1]).min(axis=1)
+    far = near >= r.params.near_range + 1e-9
+    assert far.sum() > 1000
+    np.testing.assert_allclose(grid.ravel()[far], search.edge_gains(r, pts[far]), atol=1e-9)
+
+
+def test_shared_ray_distances_same_free_space(noisy_readings):
+    r = noisy_readings
+    env = parse_environment(ROOM)
+    feats = _true_features(env)
+    a, b, _, _ = bayes.feature_arrays(feats)
+    ge, gt = bayes.feature_bin_probabilities(r, feats)
+    t = search.beam_wall_distances(r, a, b)
+    reach = search.free_reach(r, feats, ge, gt)
+    np.testing.assert_array_equal(search.free_reach(r, feats, ge, gt, ray_t=t), reach)
+    args = (r, reach, a, b, np.zeros(2), 0.1, (30, 30), r.params.beam_half_width)
+    cells = search.beam_free_cells(*args)
+    assert len(cells) > 50
+    np.testing.assert_array_equal(search.beam_free_cells(*args, ray_t=t), cells)

@@ -107,6 +107,8 @@ class Readings:
         self.A, self.B = mean_field_coefficients(x, y, self.params.lam)
         self.B = np.where(self.censored, 0.0, self.B)
         self.base = np.log(np.maximum(self.A - self.B, self.params.p_min))
+        self.cos_heading = np.cos(self.sensor[:, 2])
+        self.sin_heading = np.sin(self.sensor[:, 2])
 
     def __len__(self) -> int:
         return len(self.r)
@@ -332,7 +334,7 @@ def combine_features(readings: Readings, candidates: list[dict]) -> Combination:
     """
     params = readings.params
     ge, gt = feature_bin_probabilities(readings, candidates)
-    keep_b = (~readings.censored)[:, None].astype(float)
+    keep_b = ~readings.censored
     G = np.ones(len(readings))
     H = np.ones(len(readings))
     cur = reading_score(G, H, readings.censored, params.p_min)
@@ -340,11 +342,16 @@ def combine_features(readings: Readings, candidates: list[dict]) -> Combination:
     scores = [total + log_poisson(0, params.lam)]
     chosen: list[int] = []
     free = np.ones(len(candidates), dtype=bool)
-    gtb = gt * keep_b
+    # A candidate with P(X >= r) = 1 and (or no second product) P(X > r) = 1 leaves a
+    # reading's term exactly as it is, so only the other (reading, candidate) pairs are
+    # summed; in reading order, as the dense sum over readings would.
+    rows, cols = np.nonzero((ge != 1.0) | (keep_b[:, None] & (gt != 1.0)))
+    pge = ge[rows, cols]
+    pgtb = gt[rows, cols] * keep_b[rows]
+    kb = keep_b.astype(float)
     while free.any():
-        new = np.log(np.maximum(G[:, None] * ge - (H * keep_b[:, 0])[:, None] * gtb,
-                                params.p_min))
-        gain = (new - cur[:, None]).sum(axis=0)
+        new = np.log(np.maximum(G[rows] * pge - (H[rows] * kb[rows]) * pgtb, params.p_min))
+        gain = np.bincount(cols, weights=new - cur[rows], minlength=len(candidates))
         gain[~free] = -np.inf
         k = int(np.argmax(gain))
         n = len(chosen)
@@ -355,7 +362,8 @@ def combine_features(readings: Readings, candidates: list[dict]) -> Combination:
         free[k] = False
         G = G * ge[:, k]
         H = H * gt[:, k]
-        cur = new[:, k]
+        mine = cols == k
+        cur[rows[mine]] = new[mine]
         scores.append(scores[-1] + float(delta))
     return Combination(chosen, scores, ge, gt)
 
@@ -396,9 +404,10 @@ def free_space_grid(readings: Readings, features: list[dict], path, *, ge=None, 
     if len(readings):
         if ge is None or gt is None:
             ge, gt = feature_bin_probabilities(readings, features)
-        reach = search.free_reach(readings, features, ge, gt)
+        ray_t = search.beam_wall_distances(readings, a, b) if len(a) else None
+        reach = search.free_reach(readings, features, ge, gt, ray_t=ray_t)
         cells = search.beam_free_cells(readings, reach, a, b, grid.origin, res, grid.shape,
-                                       params.beam_half_width)
+                                       params.beam_half_width, ray_t=ray_t)
         free = np.zeros(grid.shape, dtype=bool)
         free.ravel()[cells] = True
         marks[free] = FREE
@@ -475,28 +484,38 @@ def plausible_features(readings: Readings, timings: dict | None = None) -> list[
 
 def _dedupe(cands: list[dict], params: BayesParams) -> list[dict]:
     """Drop candidates that are the same feature as a better-scoring one (impl.: several
-    simplex searches can converge on one maximum)."""
+    simplex searches can converge on one maximum). Best first, a candidate is kept unless
+    a kept one of its kind (and surface) lies within ``same_feature`` of it: edges by
+    position, walls by the farther of their two matched endpoints."""
+    if not cands:
+        return []
     order = sorted(range(len(cands)), key=lambda i: (-cands[i]["score"], i))
-    kept: list[dict] = []
+    same = _same_feature_matrix(cands, params.same_feature)
+    kept = np.zeros(len(cands), dtype=bool)
     for i in order:
-        f = cands[i]
-        dup = False
-        for g in kept:
-            if f["kind"] != g["kind"]:
-                continue
-            if f["kind"] == "edge":
-                dup = np.hypot(*(np.subtract(f["position"], g["position"]))) < params.same_feature
-            elif f["surface"] == g["surface"]:
-                fa, fb, ga, gb = (np.asarray(f["a"]), np.asarray(f["b"]), np.asarray(g["a"]),
-                                  np.asarray(g["b"]))
-                ends = min(max(np.hypot(*(fa - ga)), np.hypot(*(fb - gb))),
-                           max(np.hypot(*(fa - gb)), np.hypot(*(fb - ga))))
-                dup = ends < params.same_feature
-            if dup:
-                break
-        if not dup:
-            kept.append(f)
-    return kept
+        if not (same[i] & kept).any():
+            kept[i] = True
+    return [cands[i] for i in order if kept[i]]
+
+
+def _same_feature_matrix(cands: list[dict], tol: float) -> np.ndarray:
+    """(K, K) whether candidates i and j count as one feature for :func:`_dedupe`."""
+    k = len(cands)
+    kind = np.array([f["kind"] == "edge" for f in cands])
+    surf = np.array([f.get("surface", "") for f in cands])
+    pa = np.array([f["position"] if f["kind"] == "edge" else f["a"] for f in cands], float)
+    pb = np.array([f["position"] if f["kind"] == "edge" else f["b"] for f in cands], float)
+
+    def dist(p, q):
+        return np.hypot(p[:, None, 0] - q[None, :, 0], p[:, None, 1] - q[None, :, 1])
+
+    ends = np.minimum(np.maximum(dist(pa, pa), dist(pb, pb)),
+                      np.maximum(dist(pa, pb), dist(pb, pa)))
+    edge_pair = kind[:, None] & kind[None, :]
+    wall_pair = ~kind[:, None] & ~kind[None, :] & (surf[:, None] == surf[None, :])
+    same = np.where(edge_pair, dist(pa, pa) < tol, wall_pair & (ends < tol))
+    same[np.arange(k), np.arange(k)] = False
+    return same
 
 
 def build(scans, *, model: SensorModel | None = None,

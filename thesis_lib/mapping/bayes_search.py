@@ -176,6 +176,13 @@ def edge_grid_gains(readings):
     ix = ilo[rows, 0] + flat % cx[rows]
     iy = ilo[rows, 1] + flat // cx[rows]
     px, py = ix * g, iy * g
+    # cheap necessary conditions first (within the radius, in front of the sensor), then
+    # the exact test on the pairs left
+    vx, vy = px - readings.sensor[rows, 0], py - readings.sensor[rows, 1]
+    rad = radius[rows] + 1e-9
+    near = ((vx * vx + vy * vy <= rad * rad)
+            & (vx * readings.cos_heading[rows] + vy * readings.sin_heading[rows] > -1e-9))
+    rows, ix, iy, px, py = rows[near], ix[near], iy[near], px[near], py[near]
     ok = _edge_pairs_relevant(readings, rows, px, py)
     rows, ix, iy, px, py = rows[ok], ix[ok], iy[ok], px[ok], py[ok]
     gain = _edge_gain_pairs(readings, rows, px, py)
@@ -367,8 +374,10 @@ def _wall_pair_terms(readings, ridx, d, side, st, c, sel):
     return gain, left, right
 
 
-def _grouped_best(group, left, right, gain, n_groups: int):
-    """Best sub-line gain of each group (line) by the f(l), g(l) step functions (9.3.3):
+def _grouped_best_reference(group, left, right, gain, n_groups: int):
+    """Reference version of :func:`_grouped_best` (merges by ``lexsort``; for tests).
+
+    Best sub-line gain of each group (line) by the f(l), g(l) step functions (9.3.3):
     ``max f(l2) - g(l1)`` over ``l1 < l2``, ``l1`` a right beam end and ``l2`` a left beam
     end of readings with positive gain; ``-inf`` where no such pair exists."""
     out = np.full(n_groups, -np.inf)
@@ -410,6 +419,69 @@ def _grouped_best(group, left, right, gain, n_groups: int):
     valid = is_l2 & (runmin < bound)
     score = np.where(valid, ev - runmin, -np.inf)
     np.maximum.at(out, eg[valid], score[valid])
+    return out
+
+
+def _run_starts(keys):
+    """For a sorted array: the index of the first element equal to each element."""
+    n = len(keys)
+    new = np.ones(n, dtype=bool)
+    new[1:] = keys[1:] != keys[:-1]
+    return np.maximum.accumulate(np.where(new, np.arange(n), 0))
+
+
+def _run_ends(keys):
+    """For a sorted array: one past the index of the last element equal to each element."""
+    n = len(keys)
+    last = np.ones(n, dtype=bool)
+    last[:-1] = keys[1:] != keys[:-1]
+    idx = np.where(last, np.arange(1, n + 1), n)
+    return np.minimum.accumulate(idx[::-1])[::-1]
+
+
+def _grouped_best(group, left, right, gain, n_groups: int):
+    """Best sub-line gain of each group (line) by the f(l), g(l) step functions (9.3.3):
+    ``max f(l2) - g(l1)`` over ``l1 < l2``, ``l1`` a right beam end and ``l2`` a left beam
+    end of readings with positive gain; ``-inf`` where no such pair exists.
+
+    Two sorts per call: ``f`` and ``g`` from cumulative sums over the readings sorted by
+    (line, end), tie runs and line starts found in one pass, and each ``l2`` paired with
+    the running minimum of ``g`` over the ``l1`` strictly before it on its line."""
+    out = np.full(n_groups, -np.inf)
+    if len(gain) == 0:
+        return out
+    span = 450.0
+    L = np.clip(left, -span, span)
+    R = np.clip(right, -span, span)
+    big = 2.0 * span + 10.0
+    # f at every left end: sum of gains over left ends <= it (ties included)
+    kL = group * big + L
+    oL = np.argsort(kL, kind="stable")
+    kLs, gL = kL[oL], group[oL]
+    csL = np.concatenate([[0.0], np.cumsum(gain[oL])])
+    f_at = csL[_run_ends(kLs)] - csL[_run_starts(gL)]
+    # g at every right end: sum over right ends < it (ties excluded)
+    kR = group * big + R
+    oR = np.argsort(kR, kind="stable")
+    kRs, gR = kR[oR], group[oR]
+    csR = np.concatenate([[0.0], np.cumsum(gain[oR])])
+    g_at = csR[_run_starts(kRs)] - csR[_run_starts(gR)]
+    posL = (gain[oL] > 0) & (np.abs(L[oL]) < span)
+    posR = (gain[oR] > 0) & (np.abs(R[oR]) < span)
+    if not posL.any() or not posR.any():
+        return out
+    bound = 10.0 * (np.abs(gain).sum() + 1.0)
+    # candidate l1s in (line, position) order, with the running minimum of g on each line
+    k1, g1, v1 = kRs[posR], gR[posR], g_at[posR]
+    runmin = np.minimum.accumulate(v1 - g1 * (4.0 * bound)) + g1 * (4.0 * bound)
+    # each candidate l2: the l1s strictly before it (an l2 comes first at equal positions)
+    k2, g2, v2 = kLs[posL], gL[posL], f_at[posL]
+    before = np.searchsorted(k1, k2, side="left") - 1
+    has = before >= 0
+    has[has] = g1[before[has]] == g2[has]
+    m = np.where(has, runmin[np.maximum(before, 0)], np.inf)
+    valid = has & (m < bound)
+    np.maximum.at(out, g2[valid], v2[valid] - m[valid])
     return out
 
 
@@ -486,7 +558,11 @@ def wall_grid_gains(readings, specular: bool):
 
 def _line_pairs(readings, r_h, theta_h, specular: bool, ridx_of=None):
     """(line, reading) pairs within reach, with gains and beam intervals, for arbitrary
-    lines ``(B,)``; ``ridx_of = (offsets, counts, readings)`` limits each line's readings."""
+    lines ``(B,)``; ``ridx_of = (offsets, counts, readings)`` limits each line's readings.
+
+    The wall model is evaluated only on the pairs that pass :func:`_wall_prefilter`, a
+    cheap necessary condition of being within reach, so the result is that of evaluating
+    every pair."""
     b = len(r_h)
     n = len(readings)
     if ridx_of is None:
@@ -496,18 +572,59 @@ def _line_pairs(readings, r_h, theta_h, specular: bool, ridx_of=None):
         offsets, counts, flat_r = ridx_of
         li, flat = _ragged(offsets, counts)
         ridx = flat_r[flat]
-    xy = readings.sensor[ridx, :2]
-    th = theta_h[li]
-    cth, sth = np.cos(th), np.sin(th)
-    sn = xy[:, 0] * cth + xy[:, 1] * sth
-    st = -xy[:, 0] * sth + xy[:, 1] * cth
+    cl, sl = np.cos(theta_h), np.sin(theta_h)
+    cth, sth = cl[li], sl[li]
+    x, y = readings.sensor[ridx, 0], readings.sensor[ridx, 1]
+    sn = x * cth + y * sth
     diff = r_h[li] - sn
     side = np.where(diff > 0, 1, -1)
     d = np.abs(diff)
-    c = _wall_constants(readings, th, ridx, side, specular)
+    pre = np.flatnonzero(_wall_prefilter(readings, ridx, side, d, cth, sth, specular))
+    li, ridx, side, d, x, y = li[pre], ridx[pre], side[pre], d[pre], x[pre], y[pre]
+    st = -x * sth[pre] + y * cth[pre]
+    c = _wall_constants(readings, theta_h[li], ridx, side, specular)
     sel = np.flatnonzero(c["ok"] & (d <= c["dcap"]) & (d > 1e-9))
     gain, left, right = _wall_pair_terms(readings, ridx[sel], d[sel], side[sel], st[sel], c, sel)
     return li[sel], ridx[sel], gain, left, right
+
+
+@lru_cache(maxsize=16)
+def _rough_range_bound(model, params):
+    """``(cos_limit, f_lo)``: for a rough wall met at ``|theta_b| <= arccos(cos_limit)``,
+    the coefficient ``mu1 - n_sigma s1`` of :func:`_wall_constants` is at least ``f_lo``
+    (tabulated, with slack), so the wall is out of reach beyond
+    ``d = (top + n_sigma dr0) / f_lo``. ``f_lo = 0`` disables the bound."""
+    t_max = 1.3  # rad of theta_r; beyond it (grazing) no bound is used
+    t = np.linspace(0.0, t_max, 200_001)
+    c = np.cos(t)
+    coef = 1.0 / c - params.n_sigma * model.rough.dtheta_r * np.sin(t) / (c * c)
+    f_lo = float(coef.min()) - 1e-3
+    if f_lo < 0.05:
+        return 1.0, 0.0
+    return float(np.cos(t_max + model.rough.phi)), f_lo
+
+
+def _wall_prefilter(readings, ridx, side, d, cth, sth, specular: bool):
+    """A necessary condition of a (line, reading) pair being within reach (as judged by
+    :func:`_wall_constants`): the line is within the maximum range, faces the beam and,
+    unless met at grazing incidence, is near enough for its echo mean to reach the
+    reading's bin. Loose by a small slack; exactness comes from the full test after it."""
+    model, params = readings.model, readings.params
+    reach = model.max_range + params.reach_margin
+    cos_tb = side * (readings.cos_heading[ridx] * cth + readings.sin_heading[ridx] * sth)
+    ok = (d > 1e-9) & (d <= reach + 1e-9) & (cos_tb > -1e-9)
+    top = readings.top[ridx]
+    k = params.n_sigma
+    if specular:
+        e = model.specular
+        lp_min = float(np.log(model.power_floor))
+        mu0_min = e.eta + min(0.0, e.zeta) * lp_min * lp_min
+        ok &= d <= top - mu0_min + k * e.sigma + 1e-6
+    else:
+        cos_limit, f_lo = _rough_range_bound(model, params)
+        if f_lo > 0:
+            ok &= (cos_tb < cos_limit + 1e-9) | (d <= (top + k * model.rough.dr0) / f_lo + 1e-6)
+    return ok
 
 
 def wall_line_gains(readings, r_h, theta_h, specular: bool, ridx_of=None):
@@ -604,11 +721,20 @@ def _beam_rays(readings, n_rays: int):
     return ang  # (N, n_rays)
 
 
-def free_reach(readings, features, ge, gt, n_rays: int = 13) -> np.ndarray:
+def beam_wall_distances(readings, a, b, n_rays: int = 13) -> np.ndarray:
+    """Distance (m) along each ray of each reading's swept beam (9.4.1) to each wall
+    ``a, b`` (M, 2): ``(N * n_rays, M)``, ``inf`` where a ray misses."""
+    o = np.repeat(readings.sensor[:, :2], n_rays, axis=0)
+    u = geometry.unit(_beam_rays(readings, n_rays).reshape(-1))
+    return geometry.ray_segment_distance(o, u, a, b)
+
+
+def free_reach(readings, features, ge, gt, n_rays: int = 13, *, ray_t=None) -> np.ndarray:
     """How far (m) each reading's beam is swept free (9.4.1): the distance to the nearest
     feature in the beam that produces the reading with probability above ``p_min``; the
     maximum range for a no-echo reading that no feature in the beam explains; 0 for an
-    echo that none explains."""
+    echo that none explains. ``ray_t`` may pass :func:`beam_wall_distances` of the
+    features' walls."""
     params, model = readings.params, readings.model
     n = len(readings)
     out = np.where(readings.censored, model.max_range, 0.0)
@@ -618,16 +744,13 @@ def free_reach(readings, features, ge, gt, n_rays: int = 13) -> np.ndarray:
     explains = prob > params.p_min
     dist = np.full((n, len(features)), np.inf)
     s = readings.sensor
-    ang = _beam_rays(readings, n_rays)
     iw = [i for i, f in enumerate(features) if f["kind"] == "wall"]
     ie = [i for i, f in enumerate(features) if f["kind"] == "edge"]
     if iw:
         a = np.array([features[i]["a"] for i in iw], float)
         b = np.array([features[i]["b"] for i in iw], float)
-        o = np.repeat(s[:, :2], n_rays, axis=0)
-        u = geometry.unit(ang.reshape(-1))
-        t = geometry.ray_segment_distance(o, u, a, b).reshape(n, n_rays, len(iw))
-        dist[:, iw] = t.min(axis=1)
+        t = beam_wall_distances(readings, a, b, n_rays) if ray_t is None else ray_t
+        dist[:, iw] = t.reshape(n, n_rays, len(iw)).min(axis=1)
     if ie:
         pts = np.array([features[i]["position"] for i in ie], float)
         v = pts[None] - s[:, None, :2]
@@ -641,9 +764,10 @@ def free_reach(readings, features, ge, gt, n_rays: int = 13) -> np.ndarray:
 
 
 def beam_free_cells(readings, reach, a, b, origin, res: float, shape, half_width: float,
-                    n_rays: int = 13) -> np.ndarray:
+                    n_rays: int = 13, *, ray_t=None) -> np.ndarray:
     """Flat indices of the grid cells swept by each reading's beam up to ``reach`` (N,),
-    each ray stopping at the first wall of ``a, b`` it meets."""
+    each ray stopping at the first wall of ``a, b`` it meets (``ray_t``: their
+    :func:`beam_wall_distances`, if already computed with this ``half_width``)."""
     n = len(readings)
     if n == 0:
         return np.zeros(0, np.int64)
@@ -654,8 +778,8 @@ def beam_free_cells(readings, reach, a, b, origin, res: float, shape, half_width
     length = np.repeat(np.asarray(reach, float), n_rays)
     u = geometry.unit(ang)
     if len(a):
-        t = geometry.ray_segment_distance(o, u, a, b).min(axis=1)
-        length = np.minimum(length, t)
+        t = geometry.ray_segment_distance(o, u, a, b) if ray_t is None else ray_t
+        length = np.minimum(length, t.min(axis=1))
     step = res / 2
     cnt = np.floor(np.maximum(length, 0.0) / step).astype(np.int64) + (length > 0)
     rows, k = _ragged(np.zeros(len(o), np.int64), cnt)
