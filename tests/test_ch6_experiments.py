@@ -1,0 +1,138 @@
+"""Chapter 6's experiments (6.4) on small step counts, their measures, and their commands."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from thesis_lib.experiments import ch6
+from thesis_lib.hippocampus.control import run_session
+from thesis_lib.hippocampus.place import Hippocampus
+from thesis_lib.world import load_environment
+
+
+# ---- the measures -------------------------------------------------------------------------
+def test_skaggs_information_and_sparsity():
+    occ = np.full((2, 2), 5.0)
+    uniform = np.full((2, 2), 0.4)
+    assert ch6.skaggs_information(uniform, occ) == pytest.approx(0.0)
+    assert ch6.sparsity(uniform, occ) == pytest.approx(1.0)
+    one = np.zeros((2, 2))
+    one[0, 1] = 1.0  # fires in one of four equally visited bins: log2(4) bits
+    assert ch6.skaggs_information(one, occ) == pytest.approx(2.0)
+    assert ch6.sparsity(one, occ) == pytest.approx(0.25)
+    assert ch6.skaggs_information(np.zeros((2, 2)), occ) is None
+
+
+def test_rate_map_is_firings_over_time_spent_with_unvisited_bins_masked():
+    pos = np.array([[0.1, 0.1], [0.15, 0.1], [0.5, 0.1]])
+    rate, occ = ch6.rate_map(pos, np.array([True, False, True]), np.zeros(2), (2, 2), 0.3)
+    assert occ.tolist() == [[2.0, 1.0], [0.0, 0.0]]
+    assert rate[0, 0] == pytest.approx(0.5) and rate[0, 1] == pytest.approx(1.0)
+    assert np.isnan(rate[1]).all()
+
+
+def test_clusters_count_separate_firing_fields():
+    pts = np.array([[0, 0], [0.2, 0], [0.4, 0.1], [3.0, 3.0]])
+    assert ch6.n_clusters(pts, 0.5) == 2
+    assert ch6.n_clusters(pts[:3], 0.5) == 1
+    assert ch6.n_clusters(np.zeros((0, 2)), 0.5) == 0
+
+
+def test_extra_starts_are_spread_round_the_room_clear_of_walls():
+    env = load_environment("watermaze")
+    starts = ch6.extra_starts(env, 24, 1)
+    assert len(starts) == 24
+    xy = np.array([s[:2] for s in starts])
+    d = env.distance_to_features(xy)
+    assert (d >= 0.35).all() and (d <= 0.55).all()
+    assert (np.hypot(*(xy - env.goal).T) >= 1.0).all()
+    assert len({(round(x, 3), round(y, 3)) for x, y in xy}) == 24
+    assert starts == ch6.extra_starts(env, 24, 1)
+
+
+def test_goal_detection_stops_a_trial_and_is_recorded(tmp_path):
+    env = load_environment("watermaze")
+    hip = Hippocampus()
+    path = tmp_path / "t.jsonl"
+    res = run_session(env, (env.goal[0], env.goal[1], 0.0), hip, 5, 3, stop_at_goal=True,
+                      trace_path=path)
+    assert res.goal_step == 0 and len(res.infos) == 0  # placed under the camera
+    lines = path.read_text().splitlines()
+    assert json.loads(lines[1])["record"] == "goal"
+    assert json.loads(lines[-1])["record"] == "end"
+
+
+# ---- the experiments, small -----------------------------------------------------------------
+SMALL_WM = ch6.WaterMazeParams(train_steps=16, max_steps=3, extra_starts=2)
+
+
+@pytest.mark.slow
+def test_water_maze_small_run_writes_its_files_and_repeats(tmp_path):
+    a = ch6.water_maze("watermaze", 2, tmp_path / "a", SMALL_WM)
+    b = ch6.water_maze("watermaze", 2, tmp_path / "b", SMALL_WM)
+    for name in ("watermaze.json", "trials.csv", "traces/train.jsonl", "traces/test-00.jsonl",
+                 "traces/extra-01.jsonl"):
+        assert (tmp_path / "a" / name).read_bytes() == (tmp_path / "b" / name).read_bytes()
+    assert list(a)[:4] == ["trials", "reached", "mean_steps", "sd_steps"]
+    assert len(a["trials"]) == 6 and a["extra"]["trials"] == 2
+    assert a["training_goal_step"] == 0  # training begins under the camera
+    # training stores place units only in exploration mode, one per step
+    assert a["units_trained"] == a["training_modes"]["exploration"]
+    assert a["units_with_goal"] == a["units_trained"]
+    assert a == b
+
+
+def test_quality_experiment_first_run_has_no_memory(tmp_path):
+    p = ch6.QualityExperimentParams(runs=2, steps=6)
+    s = ch6.quality_experiment(1, tmp_path, p)
+    rows = (tmp_path / "quality.csv").read_text().splitlines()
+    assert len(rows) == 1 + 2 * 6
+    first = s["per_step"]
+    assert len(first) == 6
+    # in the first run the hippocampus is empty: with and without are the same map
+    import csv
+
+    with open(tmp_path / "quality.csv", encoding="utf-8") as f:
+        data = list(csv.DictReader(f))
+    assert all(float(r["difference"]) == 0.0 for r in data if r["run"] == "0")
+    assert all(0.0 <= float(r["with"]) <= 1.0 for r in data)
+
+
+def test_place_unit_experiment_counts_add_up(tmp_path):
+    p = ch6.PlaceUnitParams(visits=(("room-a", 0, 14), ("room-b", 0, 14), ("room-a", 1, 6),
+                                    ("room-b", 1, 6)))
+    s = ch6.place_unit_experiment(1, tmp_path, p)
+    assert s["only_a"] + s["only_b"] + s["both"] + s["silent"] == s["trained"]
+    assert s["single_location"] + s["not_single_location"] == s["trained"] - s["silent"]
+    assert s["active_both_visits"] <= s["trained"]
+    assert (tmp_path / "units.csv").exists() and (tmp_path / "ratemaps.json").exists()
+
+
+# ---- the commands ---------------------------------------------------------------------------
+def test_watermaze_command_prints_the_cli_keys(run_cli, tmp_path):
+    code, out, err = run_cli(["watermaze", "--env", "watermaze", "--seed", "1", "--out",
+                              tmp_path, "--train-steps", "12", "--max-steps", "3",
+                              "--extra-starts", "0", "--json"])
+    assert code == 0, err
+    obj = json.loads(out)
+    assert list(obj)[:4] == ["trials", "reached", "mean_steps", "sd_steps"]
+    assert [set(t) for t in obj["trials"]] == [{"start", "reached", "steps"}] * 6
+    assert out.count("\n") == 1
+
+
+def test_watermaze_command_rejects_bad_input(run_cli, tmp_path):
+    code, _out, err = run_cli(["watermaze", "--env", "columns", "--seed", "1", "--out",
+                               tmp_path, "--json"])
+    assert code == 2 and "goal" in err and err.count("\n") == 1
+    code, _out, err = run_cli(["watermaze", "--env", "watermaze", "--seed", "1", "--out",
+                               tmp_path, "--max-steps", "0"])
+    assert code == 2 and "--max-steps" in err
+
+
+def test_ch6_command_quality_rejects_one_run(run_cli, tmp_path):
+    code, _out, err = run_cli(["ch6", "quality", "--out", tmp_path, "--seed", "1",
+                               "--runs", "1"])
+    assert code == 2 and "--runs" in err

@@ -1,0 +1,263 @@
+"""The simulated hippocampus of chapter 6: frames, place units, recall, modes (6.1-6.3)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from thesis_lib import geometry
+from thesis_lib.hippocampus import control
+from thesis_lib.hippocampus.frames import (
+    LocalMap,
+    camera_sees,
+    egocentric_map,
+    from_egocentric,
+    room_map,
+    to_egocentric,
+)
+from thesis_lib.hippocampus.modes import (
+    EXPLORATION,
+    ORIENTATION,
+    RECALL,
+    ModeParams,
+    RunningAverage,
+    next_mode,
+)
+from thesis_lib.hippocampus.place import Hippocampus, HippocampusParams, overlap_matrix
+from thesis_lib.hippocampus.recall import Overlay
+from thesis_lib.mapping.features import overlap
+from thesis_lib.mapping.grid import FREE, OCCUPIED, UNKNOWN, Grid
+from thesis_lib.mapping.leerecce import extract_rcds
+from thesis_lib.world import load_environment
+
+STEP = 2 * np.pi / 32  # the head-direction search's step (6.3)
+
+
+def room_map_of(name: str):
+    """A room's "perfect map-maker" map: its walls as lines and its ideal free-space map."""
+    env = load_environment(name)
+    return env, np.stack([env.wall_a, env.wall_b], axis=1), env.ideal_grid()
+
+
+def rotated_frame(lines, grid: Grid, alpha: float):
+    """The same map as a map-maker whose frame is turned by ``alpha`` (rad) would hold it:
+    ``p' = R(-alpha) p``; the grid is resampled onto an axis-aligned grid of that frame."""
+    rot_lines = (lines.reshape(-1, 2) @ geometry.rotation(-alpha).T).reshape(-1, 2, 2)
+    corners = grid.origin + np.array([[0, 0], [1, 0], [0, 1], [1, 1]]) * \
+        np.array(grid.shape[::-1]) * grid.resolution
+    c = corners @ geometry.rotation(-alpha).T
+    g = Grid.covering(c.min(axis=0), c.max(axis=0), grid.resolution, margin=0.1)
+    back = g.centres() @ geometry.rotation(alpha).T
+    i, j, ok = grid.cell_of(back)
+    flat = g.marks.ravel()
+    flat[ok] = grid.marks[i[ok], j[ok]]
+    return rot_lines, g
+
+
+# ---- figure 6.1 and the coordinate conversion (6.1.3) ------------------------------------
+def test_overlap_matrix_is_figure_6_1s_function():
+    rng = np.random.default_rng(3)
+    a = rng.uniform(-2, 2, (25, 2, 2))
+    b = rng.uniform(-2, 2, (15, 2, 2))
+    b[:6] = a[:6] + rng.normal(0, 0.03, (6, 2, 2))  # some nearly collinear pairs
+    want = np.array([[overlap(x, y) for y in b] for x in a])
+    assert np.allclose(overlap_matrix(a, b), want, atol=1e-12)
+    # a line overlapping half of a twice-as-long collinear line (figure 6.1: omega = 0.5)
+    assert overlap_matrix([[[0, 0], [1, 0]]], [[[0, 0], [2, 0]]])[0, 0] == pytest.approx(0.5)
+
+
+def test_egocentric_conversion_inverts_and_is_robot_centred():
+    xy, phi = np.array([1.2, -0.4]), 0.7
+    p = np.array([[1.2, -0.4], [2.2, -0.4], [0.0, 3.0]])
+    q = to_egocentric(p, xy, phi)
+    assert np.allclose(q[0], 0.0)  # the robot is at the origin
+    assert np.allclose(q[1], [np.cos(phi), np.sin(phi)])  # rotated by phi
+    assert np.allclose(from_egocentric(q, xy, phi), p)
+
+
+def test_stored_map_returns_to_room_coordinates():
+    _env, lines, grid = room_map_of("room-a")
+    xy, phi = np.array([0.5, 0.5]), 1.1
+    local = egocentric_map(lines, grid, np.array([2.0, 1.0]), xy, phi)
+    back_lines, centres, marks, goal = room_map(local, xy, phi)
+    assert np.allclose(back_lines, lines)
+    assert np.allclose(goal, [2.0, 1.0])
+    # every returned cell centre lies in a cell of the original map with the same mark
+    i, j, ok = grid.cell_of(centres)
+    assert ok.mean() > 0.99
+    assert (grid.marks[i[ok], j[ok]] == marks[ok]).mean() > 0.97
+
+
+def test_camera_sees_the_robot_passing_under_it():
+    assert camera_sees([0, 0], [1, 0], [0.5, 0.1], 0.15)  # passes under mid-move
+    assert not camera_sees([0, 0], [1, 0], [0.5, 0.2], 0.15)
+    assert not camera_sees([0, 0], [1, 0], None, 0.15)
+
+
+# ---- place units (6.2.1) -----------------------------------------------------------------
+def test_place_unit_fires_for_own_map_a_fragment_but_not_the_other_room():
+    env_a, la, ga = room_map_of("room-a")
+    env_b, lb, gb = room_map_of("room-b")
+    xa = np.array(env_a.starts[0][:2])
+    hip = Hippocampus()
+    own = egocentric_map(la, ga, None, xa, 0.0)
+    unit = hip.train(own)
+    assert unit.state == "trained" and hip.trained == 1
+    # its own map, same frame: the input is a subset of the stored map
+    assert hip.scores(own)[0] == pytest.approx(1.0)
+    assert hip.firing(own)[0]
+    # a large fragment: the cells within 2 m of the robot and three of the walls
+    near = np.hypot(*((own.cells + 0.5) * 0.1).T) < 2.0
+    fragment = LocalMap(own.lines[:3], own.cells[near], own.marks[near])
+    assert 0.3 < near.mean() < 0.9
+    assert hip.scores(fragment)[0] > 0.9
+    assert hip.firing(fragment)[0]
+    # the other room, seen from any of its starts and at any of the 32 angles: silent
+    for start in env_b.starts:
+        _phi, scores, counts = hip.search(lb, gb, None, np.array(start[:2]))
+        assert counts.max() == 0
+        assert scores[0] < HippocampusParams().fire_threshold
+
+
+def test_trained_unit_is_never_altered():
+    env, lines, grid = room_map_of("room-a")
+    hip = Hippocampus()
+    first = egocentric_map(lines, grid, None, np.array(env.starts[0][:2]), 0.0)
+    hip.train(first)
+    before = hip.scores(first)[0]
+    hip.train(egocentric_map(lines[:2], grid, None, np.array(env.starts[1][:2]), 0.0))
+    assert hip.trained == 2
+    assert hip.scores(first)[0] == before
+    first.lines[:] = 0.0  # the unit stored a copy
+    assert np.allclose(hip.units[0].stored.lines[0], to_egocentric(
+        lines[0], env.starts[0][:2], 0.0))
+
+
+def test_naive_units_run_out():
+    env, lines, grid = room_map_of("room-a")
+    hip = Hippocampus(HippocampusParams(capacity=1))
+    local = egocentric_map(lines, grid, None, np.array(env.starts[0][:2]), 0.0)
+    assert hip.naive == 1 and hip.train(local) is not None
+    assert hip.naive == 0 and hip.train(local) is None
+
+
+@pytest.mark.parametrize("alpha", [0.0, 4 * STEP, -11 * STEP, 1.0, 2.5, -2.0])
+def test_head_direction_search_recovers_a_rotation(alpha):
+    env, lines, grid = room_map_of("room-a")
+    x = np.array(env.starts[0][:2])
+    hip = Hippocampus()
+    hip.train(egocentric_map(lines, grid, None, x, 0.0))
+    rl, rg = rotated_frame(lines, grid, alpha)
+    rx = geometry.rotation(-alpha) @ x
+    phi, scores, counts = hip.search(rl, rg, None, rx)
+    assert abs(float(geometry.wrap_angle(phi - alpha))) <= STEP + 1e-9
+    assert len(counts) == 32
+    if abs(alpha / STEP - round(alpha / STEP)) < 1e-9:  # on the search's grid: it fires
+        assert counts.max() == 1 and scores[0] > 0.6
+        assert abs(float(geometry.wrap_angle(phi - alpha))) < 1e-9
+
+
+# ---- recall: provisional elements (6.2.1) -------------------------------------------------
+def test_provisional_line_cut_by_a_sonar_reading_is_deleted():
+    ov = Overlay()
+    ov.lines = np.array([[[1.0, -0.5], [1.0, 0.5]],  # crossed by the beam at 1 m
+                         [[2.5, -0.5], [2.5, 0.5]],  # beyond the echo at 2 m
+                         [[1.0, 2.0], [1.0, 3.0]]])  # off the beam
+    rcds = extract_rcds(np.array([0.0, np.pi / 2]), np.array([2.0, np.nan]))
+    ov.contradict(None, np.zeros((0, 2, 2)), [0.0, 0.0], 0.0, rcds)
+    assert ov.lines.shape[0] == 2
+    assert np.allclose(ov.lines[:, 0, 0], [2.5, 1.0])
+    assert ov.counts.lines_cut == 1
+
+
+def test_returned_elements_with_a_confirmed_counterpart_are_ignored():
+    grid = Grid.empty([0.0, 0.0], (10, 10))
+    grid.marks[2, 3] = FREE  # confirmed cell (i=2, j=3): centre (0.35, 0.25)
+    conf = np.array([[[0.0, 0.0], [1.0, 0.0]]])
+    ov = Overlay()
+    ov.merge(np.array([[[0.1, 0.01], [0.9, 0.01]], [[0.0, 0.5], [1.0, 0.9]]]),
+             np.array([[0.35, 0.25], [0.55, 0.25]]), np.array([OCCUPIED, OCCUPIED]),
+             np.zeros((0, 2)), conf, grid)
+    assert len(ov.lines) == 1 and ov.counts.lines_ignored == 1
+    assert ov.cells.tolist() == [[2, 5]] and ov.counts.cells_ignored == 1
+    merged = ov.merged_grid(grid)
+    i, j, _ = merged.cell_of(np.array([[0.35, 0.25], [0.55, 0.25]]))
+    assert merged.marks[i[0], j[0]] == FREE and merged.confirmed[i[0], j[0]]
+    assert merged.marks[i[1], j[1]] == OCCUPIED and not merged.confirmed[i[1], j[1]]
+    # the map-maker marks the provisional cell: the provisional mark goes
+    grid.marks[2, 5] = FREE
+    ov.contradict(grid, conf)
+    assert len(ov.cells) == 0 and ov.counts.cells_overwritten == 1
+    # and a confirmed line that merges with the provisional one drops it
+    ov.contradict(grid, np.array([[[0.0, 0.5], [1.0, 0.9]]]))
+    assert len(ov.lines) == 0 and ov.counts.lines_dropped == 1
+
+
+def test_provisional_elements_are_never_sent_to_the_hippocampus():
+    env, lines, grid = room_map_of("room-a")
+    hip = Hippocampus()
+    hip.train(egocentric_map(lines, grid, None, np.array(env.starts[0][:2]), 0.0))
+    seen = []
+    real_scores, real_at = hip.scores, hip.scores_at
+    hip.scores = lambda local: (seen.append(local.lines.copy()), real_scores(local))[1]
+    hip.scores_at = lambda ln, g, xy, phis: (seen.append(np.array(ln)), real_at(ln, g, xy,
+                                                                               phis))[1]
+    system = control.ControlSystem(hip)
+    system.overlay.lines = np.array([[[5.0, 5.0], [6.0, 5.0]]])
+    system.overlay.cells = np.array([[50, 50]])
+    system.overlay.marks = np.array([OCCUPIED], np.uint8)
+    system.mode = EXPLORATION  # scores at the fixed angle
+    system.process_scan([0.0, 0.0, 0.0], np.radians(np.arange(0, 360, 18)),
+                        np.full(20, np.nan))
+    system.mode = ORIENTATION  # the 32-angle search
+    system.process_scan([0.0, 0.0, 0.0], np.radians(np.arange(0, 360, 18)),
+                        np.full(20, np.nan))
+    assert seen and all(len(x) == 0 for x in seen)  # the map-maker has no line yet
+    local = system.local_map()
+    assert len(local.lines) == 0 and len(local.cells) < 5
+    assert not any((c == [50, 50]).all() for c in local.cells)
+
+
+# ---- behavioural modes (6.3, figure 6.4) --------------------------------------------------
+def test_running_average():
+    a = RunningAverage()
+    assert a.update(1.0) == pytest.approx(0.3)
+    assert a.update(1.0) == pytest.approx(0.7 * 0.3 + 0.3)
+
+
+def test_mode_transitions_at_the_thesis_thresholds():
+    p = ModeParams()
+    o = ORIENTATION
+    # orientation -> exploration: map quality >= 0.4, >= 2 lines, recall quality <= 1.0
+    assert next_mode(o, 0.4, 0.0, 2, p) == EXPLORATION
+    assert next_mode(o, 0.4, 1.0, 2, p) == EXPLORATION  # both hold at exactly 1.0
+    assert next_mode(o, 0.3999, 0.0, 2, p) == ORIENTATION
+    assert next_mode(o, 0.9, 0.0, 1, p) == ORIENTATION
+    # orientation -> recall: map quality >= 0.2, >= 2 lines, recall quality >= 1.0
+    assert next_mode(o, 0.2, 1.0, 2, p) == RECALL
+    assert next_mode(o, 0.3, 1.0001, 2, p) == RECALL
+    assert next_mode(o, 0.1999, 5.0, 2, p) == ORIENTATION
+    assert next_mode(o, 0.2, 0.9999, 2, p) == ORIENTATION
+    assert next_mode(o, 0.5, 5.0, 1, p) == ORIENTATION
+    assert next_mode(o, 0.5, 1.0001, 2, p) == RECALL
+    # exploration -> recall: recall quality > 3.0
+    assert next_mode(EXPLORATION, 0.0, 3.0, 0, p) == EXPLORATION
+    assert next_mode(EXPLORATION, 0.0, 3.0001, 0, p) == RECALL
+    # recall is kept
+    assert next_mode(RECALL, 0.0, 0.0, 0, p) == RECALL
+    with pytest.raises(ValueError):
+        next_mode("sleep", 0, 0, 0, p)
+
+
+def test_goal_commands_head_straight_for_a_goal_in_free_space():
+    hip = Hippocampus()
+    system = control.ControlSystem(hip)
+    system.x = np.array([0.05, 0.05, 0.0])
+    system._last_scan = (np.radians(np.arange(0, 360, 18)), np.full(20, np.nan))
+    g = Grid.empty([-1.0, -1.0], (30, 30))
+    g.marks[:] = FREE
+    cmds = system.goal_commands(g, np.array([0.05, 1.05]))
+    assert [c.kind for c in cmds] == ["turn", "forward"]
+    assert cmds[0].value == pytest.approx(np.pi / 2, abs=0.02)
+    assert cmds[1].value == pytest.approx(0.3, abs=0.011)
+    assert UNKNOWN == 0  # unknown cells are not free space: the planner avoids them

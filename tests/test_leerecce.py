@@ -1,0 +1,192 @@
+"""Lee and Recce's map-maker (4.5.2-4.5.4) and line merging (6.1.1) on hand-made scans."""
+
+import numpy as np
+import pytest
+
+from thesis_lib import geometry
+from thesis_lib.mapping.features import Feature, fit_line, merge_lines, overlap
+from thesis_lib.mapping.grid import DANGEROUS, FREE, OCCUPIED
+from thesis_lib.mapping.leerecce import (
+    LeeRecceMapper,
+    Viewpoint,
+    beam_interval,
+    build_map,
+    circle_test,
+    extract_rcds,
+)
+from thesis_lib.trace import Scan
+
+ANGLES = np.radians(np.arange(20) * 18.0)  # 20 readings 18 degrees apart (4.5.2)
+HALF = np.radians(15.0)
+
+
+def scan_of(position, heading, wall_y=None, point=None):
+    """An ideal specular scan: a reading wherever the target's bearing is in the beam."""
+    s = np.asarray(position, float)
+    r = np.full(20, np.nan)
+    for k, a in enumerate(ANGLES):
+        b = heading + a
+        if wall_y is not None and abs(geometry.wrap_angle(b - np.pi / 2)) <= HALF:
+            r[k] = round(wall_y - s[1], 2)
+        if point is not None:
+            v = np.asarray(point) - s
+            if abs(geometry.wrap_angle(b - np.arctan2(v[1], v[0]))) <= HALF:
+                r[k] = round(float(np.hypot(*v)), 2)
+    return r
+
+
+# ---- RCDs ---------------------------------------------------------------------------------
+def test_rcd_groups_neighbours_within_3cm():
+    r = np.full(20, np.nan)
+    r[2:6] = [1.00, 1.02, 1.03, 1.05]  # 1.05 - 1.00 > 3 cm: a new RCD starts at 1.05
+    r[9] = 2.0
+    rc = extract_rcds(ANGLES, r)
+    assert rc.count.tolist() == [3, 1, 1]
+    assert rc.range.tolist() == [1.0, 1.05, 2.0]
+    assert rc.lo[0] == pytest.approx(ANGLES[2]) and rc.hi[0] == pytest.approx(ANGLES[4])
+
+
+def test_rcd_wraps_round_a_full_scan_and_skips_no_echo():
+    r = np.full(20, np.nan)
+    r[[18, 19, 0, 1]] = [0.5, 0.51, 0.5, 0.52]
+    r[10] = 2.53  # the maximum: no echo
+    rc = extract_rcds(ANGLES, r)
+    assert len(rc) == 1 and rc.count[0] == 4 and rc.first[0] == 18
+    assert rc.bearing[0] == pytest.approx(np.radians(-9.0))  # 324..18 degrees
+
+
+def test_rcd_of_an_empty_scan():
+    assert len(extract_rcds(ANGLES, np.full(20, np.nan))) == 0
+
+
+# ---- circle test --------------------------------------------------------------------------
+def views(positions, scans, heading=0.0):
+    out = []
+    for k, (p, r) in enumerate(zip(positions, scans, strict=True)):
+        rc = extract_rcds(ANGLES, r)
+        c, h = beam_interval(rc, heading, HALF)
+        out.append(Viewpoint(np.asarray(p, float), rc, c, h, k))
+    return out
+
+
+def test_circle_test_finds_a_line_from_three_viewpoints():
+    pos = [[0.0, 0.0], [0.3, 0.0], [0.6, 0.0]]
+    found = circle_test(views(pos, [scan_of(p, 0.0, wall_y=1.2) for p in pos]))
+    assert len(found) == 1
+    kind, idx, res, contacts = found[0]
+    assert kind == "line" and res < 1e-9
+    np.testing.assert_allclose(contacts, [[0.0, 1.2], [0.3, 1.2], [0.6, 1.2]], atol=1e-9)
+
+
+def test_circle_test_finds_a_point_where_three_circles_meet():
+    pos = [[0.0, 0.0], [0.3, 0.0], [0.6, 0.0]]
+    target = [0.3, 1.0]
+    found = circle_test(views(pos, [scan_of(p, 0.0, point=target) for p in pos]))
+    assert [f[0] for f in found] == ["point"]
+    np.testing.assert_allclose(found[0][3], [target] * 3, atol=0.01)
+
+
+def test_circle_test_rejects_inconsistent_readings_and_no_motion():
+    pos = [[0.0, 0.0], [0.3, 0.0], [0.6, 0.0]]
+    scans = [scan_of(p, 0.0, wall_y=1.2) for p in pos]
+    scans[1] = scan_of(pos[1], 0.0, wall_y=1.3)  # 10 cm off: neither line nor point
+    assert circle_test(views(pos, scans)) == []
+    same = [[0.0, 0.0]] * 3  # turning on the spot gives no baseline
+    assert circle_test(views(same, [scan_of(p, 0.0, wall_y=1.2) for p in same])) == []
+
+
+# ---- features -----------------------------------------------------------------------------
+def test_overlap_of_figure_6_1():
+    assert overlap([[0, 0], [1, 0]], [[0, 0], [1, 0]]) == pytest.approx(1.0)
+    # a line half over the other: omega = 0.5
+    assert overlap([[0.5, 0], [1.5, 0]], [[0, 0], [1, 0]]) == pytest.approx(0.5)
+    # 10 degrees apart (= C): exp(-1) times the overlapped fraction
+    l = [[0.0, 0.0], [np.cos(np.radians(10)), np.sin(np.radians(10))]]
+    d = np.sin(np.radians(10))
+    expect = np.cos(np.radians(10)) * np.exp(-1.0 - d ** 2 / 0.2 ** 2)
+    assert overlap(l, [[0, 0], [1, 0]]) == pytest.approx(expect)
+    # parallel, 10 cm apart: exp(-(0.1 + 0.1)^2 / D^2) = exp(-1)
+    assert overlap([[0, 0.1], [1, 0.1]], [[0, 0], [1, 0]]) == pytest.approx(np.exp(-1.0))
+    assert overlap([[2, 0], [3, 0]], [[0, 0], [1, 0]]) == 0.0
+
+
+def test_fit_line_by_regression_and_projection():
+    pts = [[1.0, 0.0], [1.01, 1.0], [0.99, 2.0]]  # a vertical wall
+    a, b, n = fit_line(pts)
+    assert abs(np.cos(n)) == pytest.approx(1.0, abs=1e-3)
+    assert {round(a[1], 2), round(b[1], 2)} == {0.0, 2.0}
+    # head-on points carry no direction: the prior normal is kept
+    a, b, n = fit_line([[0.0, 1.0], [0.0, 1.001], [0.001, 1.0]], prior_normal=np.pi / 2)
+    assert n == pytest.approx(np.pi / 2)
+
+
+def test_merging_is_recursive():
+    def line(x0, x1, y=0.0):
+        f = Feature("line", [np.array([x, y]) for x in np.linspace(x0, x1, 5)])
+        f.normal_angle = np.pi / 2
+        f.refit()
+        return f
+
+    a, b, c = line(0.0, 1.0), line(0.5, 1.5), line(1.1, 2.1)  # c overlaps a only via b
+    far = line(0.0, 1.0, y=1.0)
+    feats = [a, c, far, b]
+    merged = merge_lines(feats, b)
+    assert len(feats) == 2 and far in feats and merged in feats
+    assert merged.a[0] == pytest.approx(0.0) or merged.b[0] == pytest.approx(0.0)
+    assert merged.length == pytest.approx(2.1)
+    assert len(merged.points) == 15
+
+
+# ---- the map-maker ------------------------------------------------------------------------
+def test_wall_is_found_after_three_viewpoints_then_readings_are_ascribed():
+    m = LeeRecceMapper()
+    created = []
+    for x in (0.0, 0.3, 0.6, 0.9, 1.2):
+        rep = m.add_scan([x, 0.0, 0.0], ANGLES, scan_of([x, 0.0], 0.0, wall_y=1.0))
+        created.append(rep.created)
+    assert created == [0, 0, 1, 0, 0]
+    assert len(m.features) == 1 and m.features[0].kind == "line"
+    assert m.totals.ascribed == 2
+    f = m.features[0]
+    assert f.a[1] == pytest.approx(1.0) and f.b[1] == pytest.approx(1.0)
+    assert sorted([f.a[0], f.b[0]]) == pytest.approx([0.0, 1.2])
+
+
+def test_reading_that_two_features_fit_is_ignored():
+    m = LeeRecceMapper()
+    for x in (0.0, 0.3, 0.6):
+        m.add_scan([x, 0.0, 0.0], ANGLES, scan_of([x, 0.0], 0.0, wall_y=1.0))
+    twin = Feature("line", [np.array([x, 1.02]) for x in (0.0, 0.6)], normal_angle=np.pi / 2)
+    twin.refit()
+    m.features.append(twin)  # a second line 2 cm away: every reading now fits both
+    rep = m.add_scan([0.3, 0.0, 0.0], ANGLES, scan_of([0.3, 0.0], 0.0, wall_y=1.0))
+    assert rep.ascribed == 0 and rep.ambiguous == 1
+
+
+def test_free_space_map_marks():
+    scans = [Scan(k, 0.0, np.array([x, 0.0, 0.0]), None, None, ANGLES,
+                  scan_of([x, 0.0], 0.0, wall_y=1.0)) for k, x in enumerate((0, .3, .6, .9))]
+    mp = build_map(scans)
+    g = mp.grid
+    assert mp.method == "leerecce" and mp.scans == 4 and len(mp.features) == 1
+    assert mp.features[0]["kind"] == "wall"
+
+    def mark(x, y):
+        i, j, ok = g.cell_of([[x, y]])
+        return int(g.marks[i[0], j[0]]) if ok[0] else None
+
+    assert mark(0.45, 1.0) == OCCUPIED  # the wall's cells
+    assert mark(0.45, 0.85) == DANGEROUS  # free by the beam, but within 0.25 m of the wall
+    assert mark(0.3, 0.35) == FREE  # beam of an ascribed reading, far from the wall
+    assert mark(0.85, 0.05) == FREE  # the robot's own path
+    assert mark(0.45, 1.15) == 0  # behind the wall: never seen
+    # world-aligned: the origin is a multiple of 10 cm
+    np.testing.assert_allclose(g.origin / 0.1, np.round(g.origin / 0.1), atol=1e-9)
+
+
+def test_nothing_found_from_an_empty_room():
+    scans = [Scan(k, 0.0, np.array([0.3 * k, 0.0, 0.0]), None, None, ANGLES,
+                  np.full(20, np.nan)) for k in range(5)]
+    mp = build_map(scans)
+    assert mp.features == []
+    assert (mp.grid.marks == FREE).sum() > 0  # the path only

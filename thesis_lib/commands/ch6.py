@@ -1,0 +1,123 @@
+"""``thesis ch6 quality|placeunits --out DIR --seed S``: chapter 6's other experiments.
+
+``quality``: map quality with and without the simulated hippocampus over 10 runs in
+``columns`` (figure 6.6); ``placeunits``: place units over four visits to two rooms
+(figure 6.7). See :mod:`thesis_lib.experiments.ch6`.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from pathlib import Path
+
+from thesis_lib.cli import add_common, print_json, progress_enabled, subparser
+from thesis_lib.errors import UsageError
+
+
+def register(sub) -> None:
+    p = subparser(sub, "ch6", "chapter 6's experiments: map quality with and without the "
+                  "hippocampus (figure 6.6) and place units in two rooms (figure 6.7)",
+                  "thesis ch6 placeunits --out data/derived/ch6/placeunits --seed 1")
+    s = p.add_subparsers(dest="ch6_command", metavar="SUBCOMMAND")
+    q = subparser(s, "quality", "map quality against time with and without the simulated "
+                  "hippocampus, 10 consecutive runs (6.4, figure 6.6); writes quality.csv, "
+                  "quality_stats.csv, quality.json and traces/",
+                  "thesis ch6 quality --out data/derived/ch6/quality --seed 1")
+    q.add_argument("--env", default="columns", metavar="ENV",
+                   help="the room (default columns, as in 6.4)")
+    q.add_argument("--runs", type=int, default=10, metavar="N", help="runs (default 10)")
+    q.add_argument("--steps", type=int, default=60, metavar="N",
+                   help="time steps per run (default 60)")
+    _common(q)
+    q.set_defaults(func=_quality)
+    u = subparser(s, "placeunits", "place units over room-a 120, room-b 120, room-a 80, "
+                  "room-b 80 steps (6.4, figure 6.7); writes placeunits.json, units.csv, "
+                  "ratemaps.json and traces/",
+                  "thesis ch6 placeunits --out data/derived/ch6/placeunits --seed 1")
+    u.add_argument("--steps", type=int, nargs=4, default=None, metavar="N",
+                   help="steps of the four visits (default 120 120 80 80)")
+    u.add_argument("--bin", type=float, default=0.3, metavar="M",
+                   help="firing-rate map bin size in metres (default 0.3)")
+    _common(u)
+    u.set_defaults(func=_placeunits)
+    p.set_defaults(func=lambda a: (p.print_help(), 2)[1])
+
+
+def _common(p) -> None:
+    p.add_argument("--out", required=True, metavar="DIR")
+    p.add_argument("--seed", type=int, required=True, metavar="S")
+    p.add_argument("--figures", metavar="DIR", default=None, help="also draw the figure")
+    add_common(p)
+
+
+def _quality(args) -> int:
+    from thesis_lib.experiments import ch6
+
+    if args.runs < 2:
+        raise UsageError("a paired test needs at least 2 runs", field="--runs")
+    if args.steps < 1:
+        raise UsageError("must be at least 1", field="--steps")
+    params = ch6.QualityExperimentParams(environment=args.env, runs=args.runs,
+                                         steps=args.steps)
+    summary = ch6.quality_experiment(args.seed, args.out, params,
+                                     progress=progress_enabled(args))
+    if args.figures:
+        from thesis_lib.figures import ch6 as figs
+        from thesis_lib.plotting import save_figure
+
+        fig, _ = figs.quality_with_without(summary)
+        save_figure(fig, Path(args.figures) / "fig6_6_quality.png")
+    out = {k: summary[k] for k in ("runs", "steps", "units_trained", "early_mean_difference",
+                                   "late_mean_difference", "significant_steps")}
+    if args.json:
+        print_json(out)
+    else:
+        print(f"{args.runs} runs of {args.steps} steps; units trained: "
+              f"{summary['units_trained']}")
+        print(f"mean quality difference (with - without): first {summary['early_steps']} "
+              f"steps {summary['early_mean_difference']:+.3f}, last "
+              f"{summary['early_steps']} {summary['late_mean_difference']:+.3f}")
+        print(f"steps with p < 0.05: {summary['significant_steps']}")
+    return 0
+
+
+def _placeunits(args) -> int:
+    from thesis_lib.experiments import ch6
+
+    params = ch6.PlaceUnitParams(bin_size=args.bin)
+    if args.bin <= 0:
+        raise UsageError("must be positive", field="--bin")
+    if args.steps is not None:
+        if min(args.steps) < 1:
+            raise UsageError("must be at least 1", field="--steps")
+        visits = tuple((room, k, n) for (room, k, _), n in zip(params.visits, args.steps,
+                                                               strict=True))
+        params = dataclasses.replace(params, visits=visits)
+    summary = ch6.place_unit_experiment(args.seed, args.out, params,
+                                        progress=progress_enabled(args))
+    if args.figures:
+        from thesis_lib.figures import ch6 as figs
+        from thesis_lib.jsonio import load_json
+        from thesis_lib.plotting import save_figure
+        from thesis_lib.world import load_environment
+
+        maps = load_json(Path(args.out) / "ratemaps.json")
+        envs = {r: load_environment(r) for r in summary["rooms"]}
+        fig, _ = figs.rate_maps(maps, envs)
+        save_figure(fig, Path(args.figures) / "fig6_7_ratemaps.png")
+    keys = ("trained", "only_a", "only_b", "both", "silent", "active_both_visits",
+            "single_location", "not_single_location")
+    out = {k: summary[k] for k in keys}
+    out["population_vector_correlation"] = summary["population_vector_correlation"]
+    if args.json:
+        print_json(out)
+    else:
+        th = summary["thesis"]
+        print(f"trained {summary['trained']} (thesis {th['trained']}); only A "
+              f"{summary['only_a']} ({th['only_a']}), only B {summary['only_b']} "
+              f"({th['only_b']}), both {summary['both']} ({th['both']}), silent "
+              f"{summary['silent']}")
+        print(f"active on both visits {summary['active_both_visits']} "
+              f"({th['active_both_visits']}); not a single location "
+              f"{summary['not_single_location']} ({th['not_single_location']})")
+    return 0

@@ -1,0 +1,117 @@
+"""``thesis simulate run`` (and ``simulate runs``, the pipeline's batch of them).
+
+``simulate calibration`` lives in ``_simulate_calibration.py`` and is added to this group
+when that module exists.
+"""
+
+from __future__ import annotations
+
+import importlib
+import importlib.util
+from pathlib import Path
+
+from thesis_lib import world
+from thesis_lib.cli import add_common, print_json, progress_enabled, subparser
+from thesis_lib.errors import InputError
+
+
+def register(sub) -> None:
+    p = subparser(sub, "simulate", "simulated experiments: exploration runs, calibration",
+                  "thesis simulate run --env walls --start 0 --steps 100 --seed 0 "
+                  "--out run.jsonl")
+    s = p.add_subparsers(dest="simulate_command", metavar="SUBCOMMAND")
+    r = subparser(s, "run", "a wall-following exploration run of ARNE, as a simulated trace",
+                  "thesis simulate run --env walls --start 3 --steps 100 --seed 3 "
+                  "--out data/raw/runs/walls/run-03.jsonl")
+    r.add_argument("--env", required=True, metavar="ENV", help="bundled name or file")
+    r.add_argument("--start", required=True, type=int, metavar="K",
+                   help="index into the environment's start poses")
+    r.add_argument("--steps", type=int, default=100, metavar="N",
+                   help="scans in the run (default 100)")
+    r.add_argument("--seed", type=int, default=0, metavar="S", help="the robot's seed")
+    r.add_argument("--out", required=True, metavar="TRACE")
+    _model_option(r)
+    add_common(r)
+    r.set_defaults(func=_run)
+    b = subparser(s, "runs", "the chapter 9 data sets: a run from every start pose of "
+                  "each room, to DIR/ROOM/run-KK.jsonl (seed S + K)",
+                  "thesis simulate runs --env empty walls columns --steps 100 --seed 0 "
+                  "--out data/raw/runs")
+    b.add_argument("--env", required=True, nargs="+", metavar="ENV")
+    b.add_argument("--steps", type=int, default=100, metavar="N")
+    b.add_argument("--seed", type=int, default=0, metavar="S")
+    b.add_argument("--out", required=True, metavar="DIR")
+    _model_option(b)
+    add_common(b)
+    b.set_defaults(func=_runs)
+    if importlib.util.find_spec("thesis_lib.commands._simulate_calibration") is not None:
+        importlib.import_module("thesis_lib.commands._simulate_calibration").register(s)
+    p.set_defaults(func=lambda a: (p.print_help(), 2)[1])
+
+
+def _model_option(p) -> None:
+    p.add_argument("--model", metavar="MODEL", default=None,
+                   help="the true sensor (a sensor model file); default: the thesis's "
+                        "published values (not the fitted model: this is the world)")
+
+
+def _model(args):
+    if args.model is None:
+        return None
+    from thesis_lib.sonar.model import load_model
+
+    return load_model(args.model)
+
+
+def _run(args) -> int:
+    from thesis_lib.robot.runs import simulate_run
+
+    env = world.load_environment(args.env)
+    bar = _bar(args, args.steps, f"{env.name} start {args.start}")
+    try:
+        summary = simulate_run(env, args.start, args.steps, args.seed, args.out,
+                               model=_model(args), on_step=bar.update if bar else None)
+    finally:
+        if bar:
+            bar.close()
+    if args.json:
+        print_json(summary)
+    elif not args.quiet:
+        print(f"{args.out}: {summary['steps']} scans, {summary['moves']} moves "
+              f"({summary['bumps']} bumps), {summary['readings']} readings")
+    return 0
+
+
+def _runs(args) -> int:
+    from thesis_lib.robot.runs import simulate_run
+
+    model = _model(args)
+    done = []
+    for name in args.env:
+        env = world.load_environment(name)
+        if not env.starts:
+            raise InputError("the environment lists no start poses", path=env.path,
+                             field="starts")
+        for k in range(len(env.starts)):
+            out = Path(args.out) / env.name / f"run-{k:02d}.jsonl"
+            bar = _bar(args, args.steps, f"{env.name} run {k}")
+            try:
+                done.append(simulate_run(env, k, args.steps, args.seed + k, out, model=model,
+                                         on_step=bar.update if bar else None))
+            finally:
+                if bar:
+                    bar.close()
+    if args.json:
+        print_json({"runs": done})
+    elif not args.quiet:
+        for d in done:
+            print(f"{d['out']}: {d['steps']} scans, {d['bumps']} bumps")
+    return 0
+
+
+def _bar(args, total: int, desc: str):
+    if not progress_enabled(args):
+        return None
+    from tqdm import tqdm
+
+    return tqdm(total=total, desc=desc, unit="scan", leave=False)

@@ -1,0 +1,1 @@
+"""The thesis's experiments as functions writing ``data/derived/`` (a module per chapter)."""

@@ -1,0 +1,724 @@
+"""The three experiments of section 6.4, simulated with the project's ARNE.
+
+- :func:`water_maze` -- training exploration, then a trial from each test start (figure
+  6.5; the thesis: all 6 reached, 14.7 +- 7.0 steps), with the measures water-maze
+  researchers use and a larger set of test starts;
+- :func:`quality_experiment` -- map quality with and without the hippocampus over 10
+  consecutive runs in ``columns`` (figure 6.6), with a paired test per time step;
+- :func:`place_unit_experiment` -- place units over four visits to two rooms (figure 6.7;
+  the thesis: 186 trained, 94 / 90 / 2, 107 active on both visits, all but 2 coding a
+  single location), with Skaggs information, sparsity and population-vector correlation.
+
+Each function takes an output folder and writes its tables (CSV), its summary (JSON) and
+its simulated traces there; the same arguments give the same bytes.
+"""
+
+from __future__ import annotations
+
+import copy
+import csv
+import math
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from thesis_lib import geometry, trace
+from thesis_lib.hippocampus.control import ControlParams, replay_scans, run_session
+from thesis_lib.hippocampus.modes import RECALL
+from thesis_lib.hippocampus.place import Hippocampus, HippocampusParams
+from thesis_lib.jsonio import write_json
+from thesis_lib.mapping.grid import FREE, Grid
+from thesis_lib.mapping.quality import make_journeys, map_quality
+from thesis_lib.world import load_environment
+
+THESIS = {
+    "watermaze": {"trials": 6, "reached": 6, "mean_steps": 14.7, "sd_steps": 7.0,
+                  "train_steps": 120},
+    "placeunits": {"trained": 186, "only_a": 94, "only_b": 90, "both": 2,
+                   "active_both_visits": 107, "not_single_location": 2},
+}
+
+
+def _progress(total: int, desc: str, enabled: bool):
+    if not enabled:
+        return None
+    import sys
+
+    from tqdm import tqdm
+
+    return tqdm(total=total, desc=desc, unit="step", leave=False, file=sys.stderr)
+
+
+def _write_csv(path: Path, rows: list[dict]) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with open(path, "w", encoding="utf-8", newline="") as f:
+        if not rows:
+            f.write("")
+            return
+        w = csv.DictWriter(f, fieldnames=list(rows[0].keys()), lineterminator="\n")
+        w.writeheader()
+        for r in rows:
+            w.writerow({k: _fmt(v) for k, v in r.items()})
+
+
+def _fmt(v):
+    if isinstance(v, float):
+        return "" if not math.isfinite(v) else f"{v:.6g}"
+    if isinstance(v, (np.floating,)):
+        return _fmt(float(v))
+    return v
+
+
+def _mean_sd(x) -> tuple[float | None, float | None]:
+    x = np.asarray(x, float)
+    if len(x) == 0:
+        return None, None
+    return float(x.mean()), (float(x.std(ddof=1)) if len(x) > 1 else 0.0)
+
+
+def to_world(points, start) -> np.ndarray:
+    """Map-maker frame (the start pose) to room coordinates (m)."""
+    return geometry.to_world(start, np.asarray(points, float).reshape(-1, 2))
+
+
+# ==== the water maze (6.4, figure 6.5) ======================================================
+@dataclass(frozen=True)
+class WaterMazeParams:
+    """Settings of the water-maze experiment."""
+
+    train_steps: int = 120  # training exploration (6.4)
+    max_steps: int = 60  # a test trial ends unreached after this many steps: our choice
+    train_at_goal: bool = True  # training begins under the camera: our choice (see notes)
+    train_start_index: int = 0  # else from this start pose of the room
+    extra_starts: int = 24  # the larger set of test starts (the issue: at least 24)
+    extra_clearance: tuple[float, float] = (0.35, 0.55)  # m from the walls, like the 6
+    extra_goal_distance: float = 1.0  # m, extra starts at least this far from the goal
+    control: ControlParams = field(default_factory=ControlParams)
+    hippocampus: HippocampusParams = field(default_factory=HippocampusParams)
+
+
+def extra_starts(env, n: int, seed: int, clearance=(0.35, 0.55),
+                 goal_distance: float = 1.0) -> list[tuple[float, float, float]]:
+    """``n`` test starts spread round the room: free cells of the ideal map between
+    ``clearance`` (m) from every feature, farthest-point sampled, random headings."""
+    ideal = env.ideal_grid()
+    c = ideal.centres()[(ideal.marks == FREE).ravel()]
+    d = env.distance_to_features(c)
+    ok = (d >= clearance[0]) & (d <= clearance[1])
+    if env.goal is not None:
+        ok &= np.hypot(*(c - np.asarray(env.goal)).T) >= goal_distance
+    c = c[ok]
+    if len(c) == 0:
+        return []
+    first = int(np.argmin(np.hypot(*(c - np.asarray(env.starts[0][:2] if env.starts
+                                                        else c[0])).T)))
+    chosen = [first]
+    dist = np.hypot(*(c - c[first]).T)
+    while len(chosen) < min(n, len(c)):
+        k = int(np.argmax(dist))
+        chosen.append(k)
+        dist = np.minimum(dist, np.hypot(*(c - c[k]).T))
+    rng = np.random.default_rng(np.random.SeedSequence([int(seed), 6, 4]))
+    heads = rng.uniform(-np.pi, np.pi, len(chosen))
+    return [(float(c[k, 0]), float(c[k, 1]), float(h)) for k, h in zip(chosen, heads,
+                                                                         strict=True)]
+
+
+def trial_measures(res, goal, start) -> dict:
+    """Steps, path length, Gallagher proximity and heading errors of one test trial.
+
+    Gallagher proximity: the mean distance (m) from the goal of the robot's true
+    position at every step (start included, the final position added). Initial heading
+    error: the angle (rad) between the first forward displacement and the direction to
+    the goal from the start; at recall: the same for the first goal-directed step.
+    """
+    goal = np.asarray(goal, float)
+    pos = np.vstack([res.true_poses[:, :2], res.path[-1:]]) if len(res.true_poses) else \
+        res.path[-1:]
+    proximity = float(np.hypot(*(pos - goal).T).mean())
+    init_err = None
+    moved = np.flatnonzero(np.hypot(*(res.path - res.path[0]).T) > 0.05)
+    if len(moved):
+        v = res.path[moved[0]] - res.path[0]
+        g = goal - res.path[0]
+        init_err = abs(float(geometry.wrap_angle(np.arctan2(v[1], v[0]) - np.arctan2(g[1],
+                                                                                  g[0]))))
+    recall_err = None
+    recall_step = None
+    for k, info in enumerate(res.infos):
+        if info.mode == RECALL and recall_step is None:
+            recall_step = k
+        if info.goal_directed and k + 1 < len(res.true_poses):
+            p0, p1 = res.true_poses[k, :2], res.true_poses[k + 1, :2]
+            v, g = p1 - p0, goal - p0
+            if np.hypot(*v) > 0.02:
+                recall_err = abs(float(geometry.wrap_angle(np.arctan2(v[1], v[0])
+                                                           - np.arctan2(g[1], g[0]))))
+                break
+    return {"reached": res.goal_step is not None,
+            "steps": res.goal_step if res.goal_step is not None else len(res.infos),
+            "path_length": res.path_length, "proximity": proximity,
+            "initial_heading_error": init_err, "recall_step": recall_step,
+            "recall_heading_error": recall_err,
+            "start_distance": float(np.hypot(*(np.asarray(start[:2]) - goal)))}
+
+
+def water_maze(env_name, seed: int, out_dir, params: WaterMazeParams | None = None, *,
+               progress: bool = False, extra: bool = True) -> dict:
+    """The water-maze task (6.4, figure 6.5) in ``env_name``; writes ``out_dir``.
+
+    Training: ``train_steps`` time steps with an empty hippocampus (under the camera at
+    first, with ``train_at_goal``). Tests: from each of the room's ``starts`` (and, with
+    ``extra``, the larger set), each trial starting from the hippocampus as training left
+    it, until the camera sees ARNE or ``max_steps`` pass. Returns the summary (cli.md keys
+    first) that is also written to ``out_dir/watermaze.json``.
+    """
+    params = params or WaterMazeParams()
+    env = load_environment(env_name)
+    if env.goal is None or not env.starts:
+        from thesis_lib.errors import InputError
+
+        raise InputError("the water maze needs a 'goal' and 'starts'", path=env.path,
+                         field="goal" if env.goal is None else "starts")
+    out = Path(out_dir)
+    tdir = out / "traces"
+    hip = Hippocampus(params.hippocampus)
+    ss = np.random.SeedSequence(int(seed))
+    seeds = [int(s.generate_state(1)[0]) for s in ss.spawn(2 + len(env.starts)
+                                                           + params.extra_starts)]
+    train_start = ((env.goal[0], env.goal[1], 0.0) if params.train_at_goal
+                   else env.starts[params.train_start_index])
+    bar = _progress(params.train_steps, "training", progress)
+    train = run_session(env, train_start, hip, params.train_steps, seeds[0],
+                        params=params.control, trace_path=tdir / "train.jsonl",
+                        header_extra={"experiment": "watermaze", "phase": "training"},
+                        on_step=(lambda *a: bar.update(1)) if bar else None)
+    if bar:
+        bar.close()
+    starts = [("thesis", k, tuple(s)) for k, s in enumerate(env.starts)]
+    if extra and params.extra_starts:
+        more = extra_starts(env, params.extra_starts, seed, params.extra_clearance,
+                            params.extra_goal_distance)
+        starts += [("extra", k, s) for k, s in enumerate(more)]
+    rows, trials, snapshot = [], [], None
+    bar = _progress(len(starts), "trials", progress)
+    for n, (kind, k, st) in enumerate(starts):
+        snap = {}
+
+        def grab(step, info, system, _snap=snap, _st=st):
+            if not _snap and info.mode == RECALL and (len(system.overlay.lines)
+                                                      or len(system.overlay.cells)):
+                _snap.update(recall_snapshot(system, _st, step))
+
+        path = tdir / (f"test-{k:02d}.jsonl" if kind == "thesis" else f"extra-{k:02d}.jsonl")
+        res = run_session(env, st, copy.deepcopy(hip), params.max_steps, seeds[2 + n],
+                          params=params.control, stop_at_goal=True, trace_path=path,
+                          header_extra={"experiment": "watermaze", "phase": "test",
+                                        "set": kind, "start": k}, on_step=grab)
+        m = trial_measures(res, env.goal, st)
+        row = {"set": kind, "start": k, "x": st[0], "y": st[1], "theta": st[2], **m}
+        rows.append(row)
+        if kind == "thesis":
+            trials.append({"start": k, "reached": m["reached"], "steps": m["steps"],
+                           "path_length": m["path_length"], "proximity": m["proximity"],
+                           "initial_heading_error": m["initial_heading_error"],
+                           "path": res.path.round(4).tolist()})
+            if (snapshot is None or snapshot.get("set") == "extra") and snap:
+                snapshot = dict(snap, set="thesis", start_index=k)
+        elif snapshot is None and snap:  # figure 6.3 from a further start if need be
+            snapshot = dict(snap, set="extra", start_index=k)
+        if bar:
+            bar.update(1)
+    if bar:
+        bar.close()
+    _write_csv(out / "trials.csv", rows)
+    summary = summarise_water_maze(rows, trials, train, hip, params, env)
+    summary["training_path"] = train.path.round(4).tolist()
+    summary["recall_example"] = snapshot
+    write_json(out / "watermaze.json", summary)
+    return summary
+
+
+def summarise_water_maze(rows, trials, train, hip, params, env) -> dict:
+    """The cli.md summary (trials, reached, mean_steps, sd_steps) and added keys."""
+    th = [r for r in rows if r["set"] == "thesis"]
+    ok = [r["steps"] for r in th if r["reached"]]
+    mean, sd = _mean_sd(ok)
+    summary = {"trials": [{"start": t["start"], "reached": t["reached"], "steps": t["steps"]}
+                          for t in trials],
+               "reached": len(ok), "mean_steps": mean, "sd_steps": sd}
+    ex = [r for r in rows if r["set"] == "extra"]
+    ex_ok = [r["steps"] for r in ex if r["reached"]]
+    em, es = _mean_sd(ex_ok)
+
+    def measure(rs, key):
+        v = [r[key] for r in rs if r[key] is not None]
+        return _mean_sd(v)
+
+    summary.update({
+        "environment": env.name, "train_steps": params.train_steps,
+        "max_steps": params.max_steps, "units_trained": hip.trained,
+        "units_with_goal": int(np.isfinite(hip.goals).all(axis=1).sum()) if hip.trained
+        else 0,
+        "training_goal_step": train.goal_step,
+        "training_modes": {m: train.modes.count(m) for m in ("orientation", "exploration",
+                                                              "recall")},
+        "thesis": THESIS["watermaze"],
+        "measures": {key: dict(zip(("mean", "sd"), measure(th, key), strict=True))
+                     for key in ("path_length", "proximity", "initial_heading_error",
+                                 "recall_heading_error")},
+        "extra": {"trials": len(ex), "reached": len(ex_ok), "mean_steps": em, "sd_steps": es,
+                  "measures": {key: dict(zip(("mean", "sd"), measure(ex, key), strict=True))
+                               for key in ("path_length", "proximity",
+                                           "initial_heading_error",
+                                           "recall_heading_error")}},
+        "trial_details": trials,
+    })
+    return summary
+
+
+def recall_snapshot(system, start, step: int) -> dict:
+    """Figure 6.3: the fragmentary confirmed map and the merged (recalled) map, in room
+    coordinates via the trial's true start pose (for drawing only)."""
+    grid = system.mapper.grid()
+    merged = system.merged_grid()
+
+    def cells(g: Grid, confirmed_only=None):
+        marked = g.marks != 0
+        if confirmed_only is not None:
+            marked &= g.confirmed == confirmed_only
+        c = g.centres()[marked.ravel()]
+        return {"centres": to_world(c, start).round(4).tolist(),
+                "marks": g.marks[marked].astype(int).tolist()}
+
+    lines = system.confirmed_lines()
+    return {"step": step, "start": list(start),
+            "robot": to_world(system.x[None, :2], start)[0].round(4).tolist(),
+            "confirmed_lines": to_world(lines.reshape(-1, 2), start).reshape(-1, 2, 2)
+            .round(4).tolist(),
+            "provisional_lines": to_world(system.overlay.lines.reshape(-1, 2), start)
+            .reshape(-1, 2, 2).round(4).tolist(),
+            "confirmed_cells": cells(grid), "provisional_cells": cells(merged, False),
+            "goal": None if system.overlay.goal is None else
+            to_world(system.overlay.goal[None], start)[0].round(4).tolist(),
+            "resolution": grid.resolution}
+
+
+# ==== map quality with and without the hippocampus (6.4, figure 6.6) =======================
+@dataclass(frozen=True)
+class QualityExperimentParams:
+    """Settings of the map-quality experiment (6.4)."""
+
+    environment: str = "columns"  # the runs were in "columns" (6.4)
+    runs: int = 10  # 10 consecutive runs (6.4)
+    steps: int = 60  # time steps per run: our choice (the thesis does not say)
+    control: ControlParams = field(default_factory=ControlParams)
+    hippocampus: HippocampusParams = field(default_factory=HippocampusParams)
+
+
+def grid_in_room(grid: Grid, start, onto: Grid) -> Grid:
+    """A map-maker grid (frame of the run's start pose) resampled onto room cells."""
+    marks = np.zeros(onto.shape, np.uint8)
+    if grid.marks.size:
+        p = geometry.to_robot(start, onto.centres())
+        i, j, ok = grid.cell_of(p)
+        flat = marks.ravel()
+        flat[ok] = grid.marks[i[ok], j[ok]]
+        marks = flat.reshape(onto.shape)
+    return Grid(onto.origin.copy(), onto.resolution, marks)
+
+
+def quality_experiment(seed: int, out_dir, params: QualityExperimentParams | None = None,
+                       *, progress: bool = False) -> dict:
+    """Map quality against time, with and without the simulated hippocampus (figure 6.6).
+
+    The runs are recorded first (wall following from start ``r`` of the room, a trace
+    each, like the thesis's trace files), then fed to the full system, whose hippocampus
+    is kept from run to run while the map-maker is reset. The system without the
+    hippocampus is the map-maker alone: its map is the full system's confirmed part,
+    since recalled elements never feed back into the map-maker.
+    """
+    from scipy import stats
+
+    from thesis_lib.robot.runs import simulate_run
+
+    params = params or QualityExperimentParams()
+    env = load_environment(params.environment)
+    out = Path(out_dir)
+    journeys = make_journeys(env)
+    hip = Hippocampus(params.hippocampus)
+    ss = np.random.SeedSequence(int(seed)).spawn(params.runs)
+    rows = []
+    bar = _progress(params.runs * params.steps, "quality", progress)
+    for r in range(params.runs):
+        k = r % len(env.starts)
+        path = out / "traces" / f"run-{r:02d}.jsonl"
+        simulate_run(env, k, params.steps, int(ss[r].generate_state(1)[0]), path)
+        tr = trace.read_trace(path)
+        start = env.starts[k]
+        for info, system in replay_scans(tr.scans, hip, params.control):
+            q_with = map_quality(grid_in_room(system.merged_grid(), start, journeys.ideal),
+                                 journeys)[0]
+            q_without = map_quality(grid_in_room(system.mapper.grid(), start,
+                                                 journeys.ideal), journeys)[0]
+            rows.append({"run": r, "start": k, "step": info.step, "with": q_with,
+                         "without": q_without, "difference": q_with - q_without,
+                         "mode": info.mode, "firing": len(info.firing),
+                         "units": hip.trained})
+            if bar:
+                bar.update(1)
+    if bar:
+        bar.close()
+    _write_csv(out / "quality.csv", rows)
+    per_step = []
+    diff = np.array([[x["difference"] for x in rows if x["run"] == r]
+                     for r in range(params.runs)])
+    for t in range(params.steps):
+        d = diff[:, t]
+        mean, sd = _mean_sd(d)
+        if np.allclose(d, d[0]):
+            tstat, p = float("nan"), float("nan")
+        else:
+            res = stats.ttest_1samp(d, 0.0)
+            tstat, p = float(res.statistic), float(res.pvalue)
+        try:
+            wp = float(stats.wilcoxon(d).pvalue) if np.any(d != 0) else float("nan")
+        except ValueError:
+            wp = float("nan")
+        per_step.append({"step": t, "runs": len(d), "mean_difference": mean,
+                         "sd_difference": sd, "t": tstat, "p": p, "wilcoxon_p": wp,
+                         "significant": bool(p < 0.05) if math.isfinite(p) else False})
+    _write_csv(out / "quality_stats.csv", per_step)
+    last = [x for x in rows if x["run"] == params.runs - 1]
+    third = max(1, params.steps // 3)
+    early = diff[:, :third].mean(axis=1)
+    late = diff[:, -third:].mean(axis=1)
+    summary = {
+        "environment": env.name, "runs": params.runs, "steps": params.steps,
+        "units_trained": hip.trained,
+        "last_run": {"with": [x["with"] for x in last], "without": [x["without"] for x in last],
+                     "mean_with": float(np.mean([x["with"] for x in last])),
+                     "mean_without": float(np.mean([x["without"] for x in last]))},
+        "early_mean_difference": float(early.mean()),
+        "late_mean_difference": float(late.mean()),
+        "early_steps": third,
+        "significant_steps": [s["step"] for s in per_step if s["significant"]],
+        "per_step": per_step,
+        "modes_last_run": [x["mode"] for x in last],
+    }
+    write_json(out / "quality.json", summary)
+    return summary
+
+
+# ==== place units in two rooms (6.4, figure 6.7) ============================================
+@dataclass(frozen=True)
+class PlaceUnitParams:
+    """Settings of the place-unit experiment (6.4, figure 6.7)."""
+
+    visits: tuple = (("room-a", 0, 120), ("room-b", 0, 120), ("room-a", 1, 80),
+                     ("room-b", 1, 80))  # (room, start index, steps): 6.4; starts ours
+    bin_size: float = 0.3  # m, firing-rate map bins: our choice (figure 6.7 gives none)
+    cluster_distance: float = 0.5  # m, firing positions closer than this are one field
+    control: ControlParams = field(default_factory=ControlParams)
+    hippocampus: HippocampusParams = field(default_factory=HippocampusParams)
+
+
+def rate_map(positions, fired, lo, shape, bin_size: float) -> tuple[np.ndarray, np.ndarray]:
+    """Firing-rate map (figure 6.7): firings / time steps spent per bin, NaN unvisited.
+
+    ``positions`` ``(N, 2)`` true positions at each step, ``fired`` ``(N,)`` bool.
+    Returns ``(rate, occupancy)`` of ``shape`` ``(rows, cols)``.
+    """
+    p = np.asarray(positions, float).reshape(-1, 2)
+    j = np.clip(np.floor((p[:, 0] - lo[0]) / bin_size).astype(int), 0, shape[1] - 1)
+    i = np.clip(np.floor((p[:, 1] - lo[1]) / bin_size).astype(int), 0, shape[0] - 1)
+    occ = np.zeros(shape)
+    fire = np.zeros(shape)
+    np.add.at(occ, (i, j), 1.0)
+    np.add.at(fire, (i, j), np.asarray(fired, float))
+    with np.errstate(invalid="ignore", divide="ignore"):
+        rate = np.where(occ > 0, fire / np.where(occ > 0, occ, 1.0), np.nan)
+    return rate, occ
+
+
+def skaggs_information(rate: np.ndarray, occupancy: np.ndarray) -> float | None:
+    """Skaggs spatial information (bits per firing): ``sum p_i (l_i/l) log2(l_i/l)``
+    with ``p_i`` the occupancy probability of bin i, ``l_i`` its rate and ``l = sum p_i l_i``
+    (Skaggs et al. 1993). None for a unit that never fires."""
+    ok = occupancy > 0
+    p = occupancy[ok] / occupancy[ok].sum()
+    lam = rate[ok]
+    mean = float((p * lam).sum())
+    if mean <= 0:
+        return None
+    r = lam / mean
+    with np.errstate(divide="ignore", invalid="ignore"):
+        terms = np.where(r > 0, p * r * np.log2(np.where(r > 0, r, 1.0)), 0.0)
+    return float(terms.sum())
+
+
+def sparsity(rate: np.ndarray, occupancy: np.ndarray) -> float | None:
+    """Skaggs sparsity ``(sum p_i l_i)^2 / sum p_i l_i^2`` (Skaggs et al. 1996), in (0, 1]."""
+    ok = occupancy > 0
+    p = occupancy[ok] / occupancy[ok].sum()
+    lam = rate[ok]
+    den = float((p * lam ** 2).sum())
+    return None if den <= 0 else float((p * lam).sum() ** 2 / den)
+
+
+def n_clusters(points, distance: float) -> int:
+    """Single-linkage clusters of points ``(N, 2)`` joined below ``distance`` (m)."""
+    p = np.asarray(points, float).reshape(-1, 2)
+    if len(p) == 0:
+        return 0
+    from scipy.sparse.csgraph import connected_components
+
+    d = np.hypot(p[:, None, 0] - p[None, :, 0], p[:, None, 1] - p[None, :, 1])
+    return int(connected_components(d < distance, directed=False)[0])
+
+
+def _pv_correlation(ra: np.ndarray, rb: np.ndarray) -> float | None:
+    """Mean over bins visited in both of the Pearson correlation of population vectors
+    (rate of every unit in the bin); ``ra``, ``rb`` are ``(units, rows, cols)``."""
+    ok = np.isfinite(ra[0]) & np.isfinite(rb[0])
+    cs = []
+    for i, j in zip(*np.nonzero(ok), strict=True):
+        a, b = ra[:, i, j], rb[:, i, j]
+        if a.std() > 0 and b.std() > 0:
+            cs.append(float(np.corrcoef(a, b)[0, 1]))
+    return float(np.mean(cs)) if cs else None
+
+
+def place_unit_experiment(seed: int, out_dir, params: PlaceUnitParams | None = None, *,
+                          progress: bool = False) -> dict:
+    """Place units over the visits ``room-a`` 120, ``room-b`` 120, ``room-a`` 80,
+    ``room-b`` 80 (6.4), one hippocampus throughout; writes ``out_dir``."""
+    params = params or PlaceUnitParams()
+    out = Path(out_dir)
+    hip = Hippocampus(params.hippocampus)
+    ss = np.random.SeedSequence(int(seed)).spawn(len(params.visits))
+    sessions = []
+    total = sum(v[2] for v in params.visits)
+    bar = _progress(total, "place units", progress)
+    for n, (room, k, steps) in enumerate(params.visits):
+        env = load_environment(room)
+        res = run_session(env, env.starts[k], hip, steps, int(ss[n].generate_state(1)[0]),
+                          params=params.control,
+                          trace_path=out / "traces" / f"visit-{n + 1}-{room}.jsonl",
+                          header_extra={"experiment": "placeunits", "visit": n + 1},
+                          on_step=(lambda *a: bar.update(1)) if bar else None)
+        sessions.append((room, env, res))
+    if bar:
+        bar.close()
+    u = hip.trained
+    rooms = sorted({s[0] for s in sessions})
+    fired = []  # per session: (steps, units) bool
+    for _room, _env, res in sessions:
+        f = np.zeros((len(res.infos), u), bool)
+        for t, info in enumerate(res.infos):
+            f[t, info.firing] = True
+        fired.append(f)
+    trained_in = {}
+    for room, _env, res in sessions:
+        for info in res.infos:
+            if info.trained >= 0:
+                trained_in[info.trained] = room
+    # rate maps on one bin grid per room
+    boxes = {}
+    for room in rooms:
+        env = next(e for r, e, _ in sessions if r == room)
+        lo, hi = env.bounds()
+        shape = tuple(int(v) for v in np.ceil((hi - lo) / params.bin_size)[::-1])
+        boxes[room] = (lo, shape)
+    rates, occs = [], []
+    for (room, _env, res), f in zip(sessions, fired, strict=True):
+        lo, shape = boxes[room]
+        pos = res.true_poses[:, :2]
+        r = np.zeros((u,) + shape)
+        occ = None
+        for k in range(u):
+            r[k], occ = rate_map(pos, f[:, k], lo, shape, params.bin_size)
+        rates.append(r)
+        occs.append(occ if occ is not None else np.zeros(shape))
+    unit_rows = []
+    counts = {"only_a": 0, "only_b": 0, "both": 0, "silent": 0, "active_both_visits": 0,
+              "single_location": 0, "not_single_location": 0}
+    room_a, room_b = (rooms + rooms)[:2]
+    for k in range(u):
+        per = [int(f[:, k].sum()) for f in fired]
+        in_room = {room: sum(c for (rm, _, _), c in zip(sessions, per, strict=True)
+                             if rm == room) for room in rooms}
+        fa, fb = in_room.get(room_a, 0) > 0, in_room.get(room_b, 0) > 0
+        kind = "both" if fa and fb else ("only_a" if fa else ("only_b" if fb else "silent"))
+        counts[kind] += 1
+        pref = max(rooms, key=lambda rm: (in_room[rm], rm == trained_in.get(k)))
+        visits = [c for (rm, _, _), c in zip(sessions, per, strict=True) if rm == pref]
+        both_visits = len(visits) >= 2 and all(c > 0 for c in visits)
+        counts["active_both_visits"] += int(both_visits)
+        pts = []
+        nclu = 0
+        for room in rooms:
+            room_pts = np.vstack([np.zeros((0, 2))] + [
+                res.true_poses[f[:, k], :2] for (rm, _, res), f in zip(sessions, fired,
+                                                                      strict=True)
+                if rm == room])
+            nclu += n_clusters(room_pts, params.cluster_distance)
+            pts.append(room_pts)
+        if kind != "silent":
+            counts["single_location" if nclu == 1 else "not_single_location"] += 1
+        info = {}
+        for room in rooms:
+            idx = [n for n, (rm, _, _) in enumerate(sessions) if rm == room]
+            occ = sum(occs[n] for n in idx)
+            fires = sum(np.nan_to_num(rates[n][k]) * occs[n] for n in idx)
+            with np.errstate(invalid="ignore", divide="ignore"):
+                rr = np.where(occ > 0, fires / np.where(occ > 0, occ, 1), np.nan)
+            info[room] = (skaggs_information(rr, occ), sparsity(rr, occ))
+        unit_rows.append({"unit": k, "trained_in": trained_in.get(k, ""),
+                          "trained_step": hip.units[k].trained_at.get("step", -1),
+                          **{f"fired_visit{n + 1}": c for n, c in enumerate(per)},
+                          "kind": kind, "preferred": pref, "active_both_visits": both_visits,
+                          "fields": nclu,
+                          **{f"information_{rm}": info[rm][0] for rm in rooms},
+                          **{f"sparsity_{rm}": info[rm][1] for rm in rooms}})
+    _write_csv(out / "units.csv", unit_rows)
+
+    def combined(room):
+        idx = [n for n, (rm, _, _) in enumerate(sessions) if rm == room]
+        occ = sum(occs[n] for n in idx)
+        fires = sum(np.nan_to_num(rates[n]) * occs[n][None] for n in idx)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            return np.where(occ[None] > 0, fires / np.where(occ > 0, occ, 1)[None], np.nan)
+
+    pv = {}
+    if u > 1:
+        ra, rb = combined(room_a), combined(room_b)
+        common = tuple(min(a, b) for a, b in zip(ra.shape[1:], rb.shape[1:], strict=True))
+        pv["between_rooms"] = _pv_correlation(ra[:, :common[0], :common[1]],
+                                              rb[:, :common[0], :common[1]])
+        for room in rooms:
+            idx = [n for n, (rm, _, _) in enumerate(sessions) if rm == room]
+            if len(idx) >= 2:
+                pv[f"within_{room}"] = _pv_correlation(rates[idx[0]], rates[idx[1]])
+    infos = [r[f"information_{rm}"] for r in unit_rows for rm in rooms
+             if r[f"information_{rm}"] is not None]
+    spars = [r[f"sparsity_{rm}"] for r in unit_rows for rm in rooms
+             if r[f"sparsity_{rm}"] is not None]
+    im, isd = _mean_sd(infos)
+    sm, ssd = _mean_sd(spars)
+    # the example units of figure 6.7: the most active unit trained in each room
+    examples = []
+    for room in rooms:
+        cands = [r for r in unit_rows if r["trained_in"] == room]
+        if cands:
+            best = max(cands, key=lambda r: (sum(r[f"fired_visit{n + 1}"]
+                                                 for n in range(len(sessions))), -r["unit"]))
+            examples.append(best["unit"])
+    maps = {"bin_size": params.bin_size,
+            "visits": [{"room": rm, "start": k, "steps": st} for rm, k, st in params.visits],
+            "boxes": {rm: {"lo": boxes[rm][0].tolist(), "shape": list(boxes[rm][1])}
+                      for rm in rooms},
+            "units": {str(k): [rates[n][k].round(4).tolist() for n in range(len(sessions))]
+                      for k in examples},
+            "paths": [res.true_poses[:, :2].round(4).tolist() for _, _, res in sessions]}
+    summary = {"trained": u, **counts, "rooms": [room_a, room_b],
+               "visits": [{"room": rm, "start": k, "steps": st, "modes": {
+                   m: res.modes.count(m) for m in ("orientation", "exploration", "recall")},
+                   "firing_steps": int(f.any(axis=1).sum()),
+                   "mean_firing": float(f.sum(axis=1).mean()) if len(f) else 0.0}
+                   for (rm, k, st), (_, _, res), f in zip(params.visits, sessions, fired,
+                                                          strict=True)],
+               "information_bits": {"mean": im, "sd": isd, "units": len(infos)},
+               "sparsity": {"mean": sm, "sd": ssd, "units": len(spars)},
+               "population_vector_correlation": pv,
+               "examples": examples, "thesis": THESIS["placeunits"],
+               "params": {"bin_size": params.bin_size,
+                          "cluster_distance": params.cluster_distance}}
+    write_json(out / "placeunits.json", summary)
+    write_json(out / "ratemaps.json", maps)
+    return summary
+
+
+def params_dict(p) -> dict:
+    """A parameter dataclass as a plain dict (for the summaries)."""
+    return asdict(p)
+
+
+# ==== the chapter's claims checked against our numbers =====================================
+def _f(x, nd=1):
+    return "n/a" if x is None else f"{x:.{nd}f}"
+
+
+def claims(wm: dict | None, q: dict | None, pu: dict | None) -> list:
+    """Section 6.4's claims beside our numbers (:class:`thesis_lib.claims.Claim`)."""
+    from thesis_lib.claims import Claim, verdict
+
+    out = []
+    if wm is not None:
+        n = len(wm["trials"])
+        out.append(Claim(
+            "ch6.watermaze-reached", "ARNE reached the hidden goal from every test start",
+            "6.4, figure 6.5", "6 of 6 starts", f"{wm['reached']} of {n} starts (and "
+            f"{wm['extra']['reached']} of {wm['extra']['trials']} further starts) within "
+            f"{wm['max_steps']} steps", "count of trials in which the camera saw ARNE",
+            verdict(wm["reached"] == n), headline=True))
+        ok = wm["reached"] == n and wm["mean_steps"] is not None and \
+            abs(wm["mean_steps"] - 14.7) <= 7.0
+        out.append(Claim(
+            "ch6.watermaze-steps", "mean number of steps from introduction to the goal",
+            "6.4", "14.7 +- 7.0 steps", f"{_f(wm['mean_steps'])} +- {_f(wm['sd_steps'])} "
+            f"steps over {wm['reached']} reached trials", "mean and s.d. over reached "
+            "trials; holds if all reached and the mean lies within one thesis s.d.",
+            verdict(ok)))
+    if q is not None:
+        ps = q["per_step"]
+        third = q["early_steps"]
+        early_sig = [s["step"] for s in ps[:third] if s["significant"]
+                     and (s["mean_difference"] or 0) > 0]
+        late_sig = [s["step"] for s in ps[-third:] if s["significant"]]
+        out.append(Claim(
+            "ch6.quality-early", "early in exploration the full system's map quality is "
+            "significantly higher than the map-maker's alone", "6.4, figure 6.6B",
+            "significantly higher early", f"mean difference {q['early_mean_difference']:+.3f} "
+            f"over the first {third} steps; p < 0.05 at steps {early_sig or 'none'}",
+            "one-sample t-test of the paired differences per step, 10 runs",
+            verdict(bool(early_sig) and q["early_mean_difference"] > 0), headline=True))
+        out.append(Claim(
+            "ch6.quality-late", "later there is no significant difference", "6.4, figure 6.6B",
+            "no significant difference late", f"mean difference "
+            f"{q['late_mean_difference']:+.3f} over the last {third} steps; p < 0.05 at "
+            f"steps {late_sig or 'none'}", "paired t-test per step", verdict(not late_sig)))
+        w, wo = np.array(q["last_run"]["with"]), np.array(q["last_run"]["without"])
+        out.append(Claim(
+            "ch6.quality-last-run", "on the last run quality is consistently higher with the "
+            "hippocampus", "6.4, figure 6.6A", "consistently higher",
+            f"higher at {int((w > wo).sum())} of {len(w)} steps, lower at "
+            f"{int((w < wo).sum())}", "step-by-step comparison",
+            verdict(bool((w >= wo).all() and (w > wo).any()))))
+    if pu is not None:
+        th = THESIS["placeunits"]
+        active = pu["trained"] - pu["silent"]
+        out.append(Claim(
+            "ch6.placeunits-trained", "place units trained over the four visits", "6.4",
+            f"{th['trained']}", f"{pu['trained']}", "count; holds within 20 %",
+            verdict(abs(pu["trained"] - th["trained"]) <= 0.2 * th["trained"])))
+        out.append(Claim(
+            "ch6.placeunits-specific", "place units are environment-specific", "6.4, 6.5",
+            "94 only in A, 90 only in B, 2 in both", f"{pu['only_a']} only in A, "
+            f"{pu['only_b']} only in B, {pu['both']} in both, {pu['silent']} never fired",
+            "holds if at most 5 % of the units that fired fired in both rooms",
+            verdict(active > 0 and pu["both"] <= 0.05 * active), headline=True))
+        frac = pu["active_both_visits"] / pu["trained"] if pu["trained"] else 0.0
+        out.append(Claim(
+            "ch6.placeunits-both-visits", "place units active on both visits to their room",
+            "6.4", "107 of 186 (58 %)", f"{pu['active_both_visits']} of {pu['trained']} "
+            f"({100 * frac:.0f} %)", "holds within 15 percentage points of 58 %",
+            verdict(abs(frac - 107 / 186) <= 0.15)))
+        out.append(Claim(
+            "ch6.placeunits-single", "place units code for a single location", "6.4, 6.7",
+            "all but 2", f"{pu['not_single_location']} of {active} firing units fired in more "
+            f"than one place (fields joined below {pu['params']['cluster_distance']} m)",
+            "holds if at most 5 % of the firing units have more than one field",
+            verdict(active > 0 and pu["not_single_location"] <= 0.05 * active)))
+    return out

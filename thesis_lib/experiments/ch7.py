@@ -1,0 +1,816 @@
+"""Chapter 7's comparison experiment (section 7.4, figure 7.5), measured over many runs.
+
+The thesis compares its neural grid (7.3) with Lim and Cho's certainty grid and Lee and
+Recce's feature-based map-maker on one run in the figure 7.4 room, in pictures only
+(figure 7.5, after 10 and 30 time steps), and says Elfes and Moravec's grids "performed
+poorly" on specular walls. Here every method of :data:`METHODS` (chapter 9's Bayesian
+mapper too) is run over the same traces and each map, after every time step, is scored:
+
+- Lee and Recce's map quality and the modern measures (:func:`thesis_lib.mapping.quality.assess`);
+- the *coherence and collinearity* of the mapped wall segments (7.4: "greater coherence
+  and collinearity of line segments that correspond to walls"), which the thesis never
+  defines; our measures are :func:`coherence`, :func:`collinearity` and
+  :func:`wall_alignment` (against the true walls);
+- how much of the true specular and rough walls the map marks occupied
+  (:func:`wall_coverage`), for the claim that the Elfes grid fails on specular walls.
+
+Each run is one pass: the neural network, the two certainty grids and Lee and Recce's
+map-maker are incremental, so the map after step n is read from the same mapper that
+then takes scan n + 1. Chapter 9's mapper has no incremental form and is rebuilt from the
+first n scans at a subset of step counts (``rebuild_every``).
+
+:func:`compare` runs a folder of traces (a process pool over runs) and writes tidy CSV
+tables, the figure 7.5 maps of the first run, and a summary; :func:`claims` turns the
+tables into the chapter's claims, each with a paired test over runs.
+"""
+
+from __future__ import annotations
+
+import csv
+import math
+import time
+from dataclasses import asdict, dataclass, field, replace
+from pathlib import Path
+
+import numpy as np
+from scipy import stats
+from scipy.spatial import cKDTree
+
+from thesis_lib import geometry, trace
+from thesis_lib.errors import InputError
+from thesis_lib.jsonio import load_json, write_json
+from thesis_lib.mapping import certainty, leerecce, neural
+from thesis_lib.mapping.grid import OCCUPIED, Grid
+from thesis_lib.mapping.mapfile import SonarMap, load_map, wall
+from thesis_lib.mapping.quality import assess, make_journeys
+from thesis_lib.world import Environment, load_environment
+
+METHODS = ("neural", "limcho", "elfes", "leerecce", "bayes")
+FIGURE_7_5 = ("neural", "limcho", "leerecce")  # the three methods of figure 7.5
+NAMES = {"neural": "neural network (7.3)", "limcho": "Lim and Cho", "elfes": "Elfes / Moravec",
+         "leerecce": "Lee and Recce", "bayes": "Bayesian features (ch. 9)"}
+QUALITY_COLUMNS = ("run", "method", "steps", "quality", "chamfer_true_to_map",
+                   "chamfer_map_to_true", "spurious_obstacle_cells", "occupied_precision",
+                   "occupied_recall", "wall_coverage", "specular_wall_coverage",
+                   "rough_wall_coverage",
+                   "features", "wall_pieces", "coherence", "collinearity",
+                   "orientation_error", "aligned_fraction")
+
+
+@dataclass(frozen=True)
+class CompareParams:
+    """Settings of the comparison and of our wall measures (the thesis defines none)."""
+
+    steps_every: int = 1  # score the incremental mappers after every k-th step: our choice
+    rebuild_every: int = 5  # chapter 9's mapper is rebuilt every k steps (no incremental form)
+    snapshots: tuple[int, ...] = (10, 30)  # maps kept for figure 7.5 (7.4)
+    poses: str = "best"  # "best": pose, else odometry (as `thesis map`); "true": ground truth
+    piece: float = 0.1  # m, mapped walls are cut into pieces this long: one grid cell (7.3.2)
+    neighbourhood: float = 0.3  # m, pieces this close are neighbours: sigma_par, the
+    #                             half-length of a line neuron's connection box (7.3.5)
+    parallel: float = float(np.radians(10.0))  # rad, "parallel" within this: our choice
+    collinear_offset: float = 0.05  # m, a neighbour this near a piece's line is on it: half a cell
+    aligned_distance: float = 0.10  # m, a piece this near a true wall ... : our choice
+    coverage_tolerance: float = 0.10  # m, a true wall point is covered by an occupied cell
+    #                                    centre this near (the cell it is in, or a side neighbour)
+    sample_step: float = 0.01  # m, spacing of the points sampled along the true walls
+    methods: tuple[str, ...] = METHODS
+
+    def __post_init__(self):
+        if self.steps_every < 1 or self.rebuild_every < 1:
+            raise InputError("must be at least 1", field="--steps-every/--rebuild-every")
+        if self.poses not in ("best", "true"):
+            raise InputError("expected 'best' or 'true'", field="--poses")
+        bad = [m for m in self.methods if m not in METHODS]
+        if bad:
+            raise InputError(f"unknown method {bad[0]!r} (one of {', '.join(METHODS)})",
+                             field="--methods")
+
+
+# ---- wall measures -------------------------------------------------------------------------
+def wall_pieces(a, b, piece: float = 0.1) -> tuple[np.ndarray, np.ndarray]:
+    """Cut walls ``a-b`` (``(K, 2)`` each, m) into equal pieces no longer than ``piece``.
+
+    A grid method's one-cell segments stay whole; a feature method's long line becomes a
+    row of collinear pieces, so every method is measured on the same scale.
+    """
+    a = np.asarray(a, float).reshape(-1, 2)
+    b = np.asarray(b, float).reshape(-1, 2)
+    if len(a) == 0:
+        return np.zeros((0, 2)), np.zeros((0, 2))
+    n = np.maximum(1, np.ceil(np.hypot(*(b - a).T) / piece - 1e-9).astype(int))
+    k = np.repeat(np.arange(len(a)), n)
+    i = np.arange(int(n.sum())) - np.repeat(np.cumsum(n) - n, n)
+    t0 = (i / n[k])[:, None]
+    t1 = ((i + 1) / n[k])[:, None]
+    d = b[k] - a[k]
+    return a[k] + t0 * d, a[k] + t1 * d
+
+
+def segment_orientation(a, b) -> np.ndarray:
+    """Orientation of segments ``a-b`` (rad), in ``[0, pi)``."""
+    d = np.asarray(b, float).reshape(-1, 2) - np.asarray(a, float).reshape(-1, 2)
+    return np.arctan2(d[:, 1], d[:, 0]) % np.pi
+
+
+def orientation_difference(t1, t2) -> np.ndarray:
+    """Unsigned angle between line orientations (rad), in ``[0, pi/2]``."""
+    d = np.abs(np.asarray(t1, float) - np.asarray(t2, float)) % np.pi
+    return np.minimum(d, np.pi - d)
+
+
+def _neighbour_pairs(mid: np.ndarray, radius: float) -> np.ndarray:
+    """Unordered pairs ``(i, j)``, ``i < j``, of midpoints no farther apart than ``radius``."""
+    if len(mid) < 2:
+        return np.zeros((0, 2), dtype=np.int64)
+    pairs = cKDTree(mid).query_pairs(radius + 1e-9, output_type="ndarray")
+    return np.asarray(pairs, dtype=np.int64).reshape(-1, 2)
+
+
+def coherence(a, b, radius: float = 0.3) -> float:
+    """Orientation coherence of wall segments: mean ``cos(2 dtheta)`` over neighbour pairs.
+
+    ``dtheta`` is the angle between two segments whose midpoints lie within ``radius``
+    (m) of each other: 1 when neighbours are parallel, 0 on average for random
+    orientations, -1 when they cross at right angles. NaN with no neighbour pairs. Our
+    measure of 7.4's "coherence" (the thesis gives none).
+    """
+    a = np.asarray(a, float).reshape(-1, 2)
+    b = np.asarray(b, float).reshape(-1, 2)
+    pairs = _neighbour_pairs(0.5 * (a + b), radius)
+    if len(pairs) == 0:
+        return float("nan")
+    th = segment_orientation(a, b)
+    return float(np.mean(np.cos(2.0 * (th[pairs[:, 0]] - th[pairs[:, 1]]))))
+
+
+def collinearity(a, b, radius: float = 0.3, parallel: float = float(np.radians(10.0)),
+                 offset: float = 0.05) -> float:
+    """Fraction of neighbour pairs of wall segments that lie on one line.
+
+    A pair (midpoints within ``radius``, m) is collinear when the two are parallel within
+    ``parallel`` (rad) and each midpoint lies within ``offset`` (m) of the other's line.
+    1 for pieces of one straight wall; NaN with no neighbour pairs. Our measure of 7.4's
+    "collinearity".
+    """
+    a = np.asarray(a, float).reshape(-1, 2)
+    b = np.asarray(b, float).reshape(-1, 2)
+    mid = 0.5 * (a + b)
+    pairs = _neighbour_pairs(mid, radius)
+    if len(pairs) == 0:
+        return float("nan")
+    th = segment_orientation(a, b)
+    i, j = pairs[:, 0], pairs[:, 1]
+    d = mid[j] - mid[i]
+    off_i = np.abs(-d[:, 0] * np.sin(th[i]) + d[:, 1] * np.cos(th[i]))
+    off_j = np.abs(-d[:, 0] * np.sin(th[j]) + d[:, 1] * np.cos(th[j]))
+    ok = ((orientation_difference(th[i], th[j]) <= parallel + 1e-9)
+          & (np.maximum(off_i, off_j) <= offset + 1e-9))
+    return float(ok.mean())
+
+
+def wall_alignment(a, b, env: Environment, distance: float = 0.10,
+                   parallel: float = float(np.radians(10.0))) -> tuple[float, float]:
+    """How well wall segments follow the true walls: ``(orientation_error, aligned_fraction)``.
+
+    Each segment is compared with the true wall nearest its midpoint: the
+    length-weighted mean of the angle between them (rad), and the length-weighted
+    fraction of segments within ``distance`` (m) of that wall and parallel to it within
+    ``parallel`` (rad). NaN for no segments or a room without walls.
+    """
+    a = np.asarray(a, float).reshape(-1, 2)
+    b = np.asarray(b, float).reshape(-1, 2)
+    if len(a) == 0 or not env.walls:
+        return float("nan"), float("nan")
+    mid = 0.5 * (a + b)
+    d = geometry.point_segment_distance(mid, env.wall_a, env.wall_b)
+    k = np.argmin(d, axis=1)
+    near = d[np.arange(len(mid)), k]
+    err = orientation_difference(segment_orientation(a, b),
+                                 segment_orientation(env.wall_a, env.wall_b)[k])
+    w = np.hypot(*(b - a).T)
+    if w.sum() <= 0:
+        w = np.ones(len(a))
+    ok = (near <= distance + 1e-9) & (err <= parallel + 1e-9)
+    return float(np.average(err, weights=w)), float(np.average(ok, weights=w))
+
+
+def true_wall_samples(env: Environment, step: float = 0.01) -> tuple[np.ndarray, np.ndarray]:
+    """Points every ``step`` (m) along the true walls, and the index of each one's wall."""
+    pts, idx = [np.zeros((0, 2))], [np.zeros(0, dtype=np.int64)]
+    for k, w in enumerate(env.walls):
+        n = max(2, int(np.ceil(w.length / step)) + 1)
+        s = np.linspace(0.0, 1.0, n)[:, None]
+        pts.append(np.asarray(w.a) + s * (np.asarray(w.b) - np.asarray(w.a)))
+        idx.append(np.full(n, k, dtype=np.int64))
+    return np.vstack(pts), np.concatenate(idx)
+
+
+def covered_points(grid: Grid | None, points, tolerance: float = 0.10) -> np.ndarray:
+    """Which points (m) have an occupied cell of ``grid`` whose centre is within ``tolerance``."""
+    p = np.asarray(points, float).reshape(-1, 2)
+    if grid is None or not (grid.marks == OCCUPIED).any() or len(p) == 0:
+        return np.zeros(len(p), dtype=bool)
+    occ = grid.centres()[(grid.marks == OCCUPIED).ravel()]
+    d, _ = cKDTree(occ).query(p, k=1, distance_upper_bound=tolerance + 1e-9)
+    return np.isfinite(d)
+
+
+def wall_coverage(grid: Grid | None, env: Environment, tolerance: float = 0.10,
+                  step: float = 0.01) -> dict[str, float]:
+    """Fraction of each true wall's length the map marks occupied, by wall id and surface.
+
+    Returns ``{"walls": {id: fraction}, "all": f, "specular": f, "rough": f}`` (NaN for a
+    surface the room lacks). A point of a true wall is covered when an occupied cell's
+    centre lies within ``tolerance`` (m) of it.
+    """
+    pts, idx = true_wall_samples(env, step)
+    hit = covered_points(grid, pts, tolerance)
+    walls = {w.id: float(hit[idx == k].mean()) for k, w in enumerate(env.walls)}
+    out: dict = {"walls": walls, "all": float(hit.mean()) if len(hit) else float("nan")}
+    for surface in ("specular", "rough"):
+        sel = np.isin(idx, [k for k, w in enumerate(env.walls) if w.surface == surface])
+        out[surface] = float(hit[sel].mean()) if sel.any() else float("nan")
+    return out
+
+
+def measure(sonar_map: SonarMap, env: Environment, journeys,
+            params: CompareParams = CompareParams()) -> dict:
+    """Every measure of one map: :func:`~thesis_lib.mapping.quality.assess`'s and ours.
+
+    Returns a dict with the :data:`QUALITY_COLUMNS` measures (distances in m, angles in
+    rad; ``None`` / NaN where a measure is undefined) and ``walls``, the per-wall coverage.
+    """
+    a = assess(sonar_map, env, journeys)
+    wa, wb = sonar_map.wall_arrays()
+    pa, pb = wall_pieces(wa, wb, params.piece)
+    cov = wall_coverage(sonar_map.grid, env, params.coverage_tolerance, params.sample_step)
+    err, aligned = wall_alignment(pa, pb, env, params.aligned_distance, params.parallel)
+    return {
+        "quality": a["quality"], "chamfer_true_to_map": a["chamfer_true_to_map"],
+        "chamfer_map_to_true": a["chamfer_map_to_true"],
+        "spurious_obstacle_cells": a["spurious_obstacle_cells"],
+        "occupied_precision": a["occupied_precision"], "occupied_recall": a["occupied_recall"],
+        "wall_coverage": cov["all"], "specular_wall_coverage": cov["specular"],
+        "rough_wall_coverage": cov["rough"],
+        "features": len(sonar_map.features), "wall_pieces": len(pa),
+        "coherence": coherence(pa, pb, params.neighbourhood),
+        "collinearity": collinearity(pa, pb, params.neighbourhood, params.parallel,
+                                     params.collinear_offset),
+        "orientation_error": err, "aligned_fraction": aligned, "walls": cov["walls"],
+    }
+
+
+# ---- the mappers, one pass per run ----------------------------------------------------------
+class CertaintyMapper:
+    """Lim and Cho's or the Elfes / Moravec grid fed scan by scan (:mod:`certainty`).
+
+    The grid covers every pose of the run from the start; it lies on the same 10 cm
+    lattice as the grid :func:`certainty.build_map` makes for any prefix of the run and
+    reaches as far round each pose, so :meth:`to_map` after n scans gives the map
+    ``certainty.build_map(scans[:n])`` gives.
+    """
+
+    def __init__(self, method: str, poses: np.ndarray,
+                 params: certainty.ElfesParams | None = None):
+        if method not in ("limcho", "elfes"):
+            raise ValueError(f"not a certainty-grid method: {method!r}")
+        self.method = method
+        self.params = params or (certainty.LimChoParams() if method == "limcho"
+                                 else certainty.ElfesParams())
+        p = self.params
+        pos = np.asarray(poses, float)[:, :2].reshape(-1, 2)
+        reach = p.max_range + p.arc_half_width  # as certainty.build_map's grid
+        self.grid = Grid.covering(pos.min(axis=0) - reach, pos.max(axis=0) + reach,
+                                  p.resolution, margin=p.resolution)
+        self.logodds = np.zeros(self.grid.marks.size)
+        self.orient = (np.full((p.orientations, self.grid.marks.size), 1.0 / p.orientations)
+                       if method == "limcho" else None)
+        self.scans = 0
+
+    def add_scan(self, pose, angles, ranges) -> None:
+        if self.orient is not None:
+            certainty.limcho_update(self.logodds, self.orient, self.grid, pose, angles, ranges,
+                                    self.params)
+        else:
+            certainty.elfes_update(self.logodds, self.grid, pose, angles, ranges, self.params)
+        self.scans += 1
+
+    def to_map(self) -> SonarMap:
+        """The thresholded map of 7.4, as :func:`certainty.build_map` outputs it."""
+        p = self.params
+        prob = certainty.occupancy(self.logodds).reshape(self.grid.shape)
+        occupied = prob > p.occupied_above
+        free = prob < p.free_below
+        features = []
+        if self.orient is not None:
+            cells = np.flatnonzero(occupied.ravel())
+            theta = np.argmax(self.orient[:, cells], axis=0) * (np.pi / p.orientations)
+            centres = self.grid.centres()[cells]
+            half = 0.5 * p.resolution * geometry.unit(theta)
+            features = [wall(a, b, "unknown")
+                        for a, b in zip(centres - half, centres + half, strict=True)]
+        g = certainty.marks_grid(self.grid.origin, p.resolution, occupied, free, p.danger)
+        return SonarMap(self.method, self.scans, features, g)
+
+
+def scored_steps(n: int, params: CompareParams = CompareParams(),
+                 incremental: bool = True) -> list[int]:
+    """The step counts (1..n) after which a method's map is scored.
+
+    Every ``steps_every``-th step, the first and the last, and the snapshot steps; a
+    method without an incremental form (chapter 9's) only where the step count is also a
+    multiple of ``rebuild_every`` (or is the first, the last or a snapshot).
+    """
+    keep = {1, n} | {s for s in params.snapshots if 1 <= s <= n}
+    every = {k for k in range(1, n + 1) if k % params.steps_every == 0}
+    if incremental:
+        return sorted(keep | every)
+    return sorted(keep | {k for k in every if k % params.rebuild_every == 0})
+
+
+def map_sequence(method: str, scans: list, steps: list[int], model=None):
+    """Yield ``(n, SonarMap, seconds)`` for each n in ``steps`` (ascending): the method's
+    map after the first n scans, and the mapping time spent so far (s).
+
+    Incremental methods take each scan once and are read after the steps listed:
+    ``seconds`` is the time of the first n updates plus this one map output (earlier
+    outputs, made only for scoring, are not counted); chapter 9's mapper is rebuilt from
+    the first n scans, ``seconds`` being that build's time.
+    """
+    want = set(steps)
+    if method == "bayes":
+        from thesis_lib.mapping import bayes
+
+        for n in sorted(want):
+            t0 = time.perf_counter()
+            smap = bayes.build_map(scans[:n], model=model)
+            yield n, smap, time.perf_counter() - t0
+        return
+    spent = 0.0
+    if method == "neural":
+        mapper = neural.NeuralMapper()
+        last = None
+        for k, sc in enumerate(scans, start=1):
+            t0 = time.perf_counter()
+            pose = np.asarray(sc.best_pose, float)
+            if last is not None:
+                mapper.move(neural.motion(last, pose))
+            mapper.step(sc.angles, sc.ranges)
+            last = pose
+            t1 = time.perf_counter()
+            spent += t1 - t0
+            if k in want:
+                smap = mapper.to_map(pose)
+                yield k, smap, spent + time.perf_counter() - t1
+        return
+    if method in ("limcho", "elfes"):
+        poses = np.array([np.asarray(sc.best_pose, float) for sc in scans]).reshape(-1, 3)
+        mapper = CertaintyMapper(method, poses)
+    elif method == "leerecce":
+        mapper = leerecce.LeeRecceMapper()
+    else:
+        raise ValueError(f"unknown method {method!r}")
+    for k, sc in enumerate(scans, start=1):
+        t0 = time.perf_counter()
+        mapper.add_scan(sc.best_pose, sc.angles, sc.ranges)
+        t1 = time.perf_counter()
+        spent += t1 - t0
+        if k in want:
+            smap = mapper.to_map()
+            yield k, smap, spent + time.perf_counter() - t1
+
+
+def place_scans(scans: list, poses: str = "best") -> list:
+    """The scans as the mappers see them: at ``pose``/odometry, or (``"true"``) at ground truth."""
+    if poses == "best":
+        return list(scans)
+    out = []
+    for sc in scans:
+        if sc.true_pose is None:
+            raise InputError("--poses true needs true_pose in every scan", line=sc.line,
+                             field="true_pose")
+        out.append(replace(sc, pose=np.asarray(sc.true_pose, float)))
+    return out
+
+
+@dataclass
+class RunResult:
+    """Everything one run gives: table rows, and the snapshot maps (as map-file dicts)."""
+
+    run: str
+    source: str = "simulated"  # the trace header's source
+    rows: list[dict] = field(default_factory=list)
+    walls: list[dict] = field(default_factory=list)
+    timing: list[dict] = field(default_factory=list)
+    snapshots: dict[str, dict] = field(default_factory=dict)  # "method-NN" -> map JSON
+
+
+def compare_run(run: str, scans: list, env: Environment, journeys=None,
+                params: CompareParams = CompareParams(), model=None,
+                keep_snapshots: bool = False) -> RunResult:
+    """Score every method's maps over one run (pure: scans in, rows out)."""
+    if journeys is None:
+        journeys = make_journeys(env)
+    scans = place_scans(scans, params.poses)
+    n = len(scans)
+    out = RunResult(run)
+    if n == 0:
+        return out
+    snaps = {s for s in params.snapshots if 1 <= s <= n}
+    for method in params.methods:
+        steps = scored_steps(n, params, incremental=method != "bayes")
+        for k, smap, seconds in map_sequence(method, scans, steps, model):
+            m = measure(smap, env, journeys, params)
+            walls = m.pop("walls")
+            out.rows.append({"run": run, "method": method, "steps": k, **m})
+            out.timing.append({"run": run, "method": method, "steps": k, "seconds": seconds})
+            if k in snaps or k == n:
+                for wid, f in walls.items():
+                    surface = next(w.surface for w in env.walls if w.id == wid)
+                    out.walls.append({"run": run, "method": method, "steps": k, "wall": wid,
+                                      "surface": surface, "coverage": f})
+            if keep_snapshots and k in snaps:
+                smap.extra = dict(smap.extra)
+                smap.extra["ch7"] = {"run": run, "steps": k,
+                                     "robot_pose": [round(float(v), 6)
+                                                    for v in scans[k - 1].best_pose]}
+                out.snapshots[f"{method}-{k:02d}"] = smap.to_json()
+    return out
+
+
+# ---- a folder of runs --------------------------------------------------------------------
+def find_runs(runs_dir: str | Path) -> list[Path]:
+    """The traces ``*.jsonl`` of a folder, in name order (an InputError if there are none)."""
+    d = Path(runs_dir)
+    if not d.is_dir():
+        raise InputError("no such folder", path=d, field="--runs")
+    found = sorted(d.glob("*.jsonl"))
+    if not found:
+        raise InputError("no traces (*.jsonl) in the folder", path=d, field="--runs")
+    return found
+
+
+_WORKER: dict = {}
+
+
+def _init_worker(env_ref: str, params: CompareParams, model_path: str | None,
+                 first: str) -> None:
+    from thesis_lib.sonar.model import load_default_model
+
+    env = load_environment(env_ref)
+    _WORKER.update(env=env, journeys=make_journeys(env), params=params,
+                   model=load_default_model(model_path) if "bayes" in params.methods else None,
+                   first=first)
+
+
+def _run_one(path: str) -> RunResult:
+    w = _WORKER
+    tr = trace.read_trace(path)
+    name = Path(path).stem
+    res = compare_run(name, tr.scans, w["env"], w["journeys"], w["params"], w["model"],
+                      keep_snapshots=path == w["first"])
+    res.source = str(tr.header.get("source", "unknown"))
+    return res
+
+
+def compare(runs_dir: str | Path, env_ref: str, out_dir: str | Path,
+            params: CompareParams = CompareParams(), *, model_path: str | None = None,
+            jobs: int = 2, progress: bool = False, timing: bool = False) -> dict:
+    """Run the comparison over every trace in ``runs_dir`` and write ``out_dir``.
+
+    Writes ``quality.csv`` (one row per run, method and scored step), ``walls.csv``
+    (coverage of each true wall at the snapshot and last steps), ``maps/`` (the first
+    run's maps at the snapshot steps, for figure 7.5) and ``summary.json``; with
+    ``timing``, also ``timing.csv`` (mapping seconds per run, method and step: the one
+    file that differs between identical runs, so it is not written by default). Runs are
+    shared among ``jobs`` processes; results are written in run order, so the same
+    inputs give the same bytes. Returns the summary, with the wall-clock ``seconds``.
+    """
+    paths_ = [str(p) for p in find_runs(runs_dir)]
+    env = load_environment(env_ref)  # fail early on a bad room
+    for p in paths_:
+        trace.read_trace(p)  # and on a bad trace, before any worker starts
+    out = Path(out_dir)
+    first = paths_[0]
+    init = (env_ref, params, model_path, first)
+    bar = None
+    if progress:
+        import sys
+
+        from tqdm import tqdm
+
+        bar = tqdm(total=len(paths_), desc=f"ch7 compare ({env.name})", unit="run",
+                   file=sys.stderr, leave=False)
+    t0 = time.perf_counter()
+    results: list[RunResult] = []
+    try:
+        if jobs <= 1 or len(paths_) == 1:
+            _init_worker(*init)
+            for p in paths_:
+                results.append(_run_one(p))
+                if bar:
+                    bar.update()
+        else:
+            import multiprocessing as mp
+
+            ctx = mp.get_context("spawn")  # no fork of a process that may hold threads
+            with ctx.Pool(min(jobs, len(paths_)), initializer=_init_worker,
+                          initargs=init) as pool:
+                for r in pool.imap(_run_one, paths_):  # imap keeps the run order
+                    results.append(r)
+                    if bar:
+                        bar.update()
+    finally:
+        if bar:
+            bar.close()
+    elapsed = time.perf_counter() - t0
+    return write_results(out, results, env, params, elapsed, model_path, timing)
+
+
+def _fmt(v) -> str:
+    if v is None:
+        return ""
+    if isinstance(v, (bool, np.bool_)):
+        return str(bool(v)).lower()
+    if isinstance(v, (int, np.integer)):
+        return str(int(v))
+    if isinstance(v, (float, np.floating)):
+        return "" if not math.isfinite(float(v)) else f"{float(v):.6g}"
+    return str(v)
+
+
+def write_csv(path: Path, rows: list[dict], columns: tuple[str, ...] | list[str]) -> None:
+    """A tidy CSV with fixed number formatting (6 significant digits; empty = undefined)."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with open(path, "w", encoding="utf-8", newline="") as f:
+        w = csv.writer(f, lineterminator="\n")
+        w.writerow(columns)
+        for r in rows:
+            w.writerow([_fmt(r[c]) for c in columns])
+
+
+def write_results(out: Path, results: list[RunResult], env: Environment,
+                  params: CompareParams, elapsed: float, model_path: str | None,
+                  timing: bool = False) -> dict:
+    """Write the tables, the snapshot maps and ``summary.json``; return the summary."""
+    out.mkdir(parents=True, exist_ok=True)
+    rows = [r for res in results for r in res.rows]
+    write_csv(out / "quality.csv", rows, QUALITY_COLUMNS)
+    write_csv(out / "walls.csv", [r for res in results for r in res.walls],
+              ("run", "method", "steps", "wall", "surface", "coverage"))
+    if timing:
+        write_csv(out / "timing.csv", [r for res in results for r in res.timing],
+                  ("run", "method", "steps", "seconds"))
+    maps = {}
+    for res in results:
+        for key, obj in sorted(res.snapshots.items()):
+            rel = f"maps/{res.run}/{key}.json"
+            write_json(out / rel, obj, indent=None)
+            maps[key] = rel
+    steps = {m: max((r["steps"] for r in rows if r["method"] == m), default=0)
+             for m in params.methods}
+    summary = {"experiment": "ch7-compare", "environment": env.name,
+               "runs": [res.run for res in results], "methods": list(params.methods),
+               "simulated": bool(results) and all(r.source == "simulated" for r in results),
+               "steps": steps, "snapshot_run": results[0].run if results else None,
+               "snapshots": maps, "params": _params_json(params),
+               "model": model_path}
+    write_json(out / "summary.json", summary)
+    return {**summary, "seconds": round(elapsed, 3), "rows": len(rows)}
+
+
+def _params_json(params: CompareParams) -> dict:
+    d = asdict(params)
+    return {k: list(v) if isinstance(v, tuple) else v for k, v in d.items()}
+
+
+# ---- reading the results back, and the claims -----------------------------------------------
+@dataclass
+class Results:
+    """The comparison's output folder, loaded: tables as DataFrames, maps as SonarMaps."""
+
+    summary: dict
+    quality: object  # pandas.DataFrame
+    walls: object
+    timing: object  # None unless the comparison ran with timing
+    maps: dict[tuple[str, int], SonarMap]
+
+    @property
+    def snapshot_steps(self) -> list[int]:
+        return sorted({k for (_, k) in self.maps})
+
+    @property
+    def environment(self) -> Environment:
+        return load_environment(self.summary["environment"])
+
+
+def load_results(data_dir: str | Path) -> Results:
+    """Read what :func:`compare` wrote in ``data_dir``."""
+    import pandas as pd
+
+    d = Path(data_dir)
+    summary = load_json(d / "summary.json")
+    maps = {}
+    for key, rel in summary.get("snapshots", {}).items():
+        method, steps = key.rsplit("-", 1)
+        maps[(method, int(steps))] = load_map(d / rel)
+    timing = pd.read_csv(d / "timing.csv") if (d / "timing.csv").exists() else None
+    return Results(summary, pd.read_csv(d / "quality.csv"), pd.read_csv(d / "walls.csv"),
+                   timing, maps)
+
+
+def at_step(df, steps: int, column: str):
+    """``column`` at ``steps`` as a runs x methods table (pandas)."""
+    sel = df[df["steps"] == steps]
+    return sel.pivot(index="run", columns="method", values=column)
+
+
+def early_mean(df, column: str, upto: int):
+    """Mean of ``column`` over the steps 1..``upto`` each method was scored at, per run."""
+    sel = df[df["steps"] <= upto]
+    return sel.groupby(["run", "method"])[column].mean().unstack("method")
+
+
+@dataclass(frozen=True)
+class Paired:
+    """A one-sided paired comparison over runs: is ``x`` greater than ``y``?"""
+
+    n: int  # runs where both are defined
+    mean_x: float
+    mean_y: float
+    p: float  # Wilcoxon signed-rank, one-sided (x > y); 1 when every difference is 0
+    alpha: float = 0.05
+
+    @property
+    def holds(self) -> bool:
+        return self.n > 0 and self.p < self.alpha and self.mean_x > self.mean_y
+
+    def text(self, fmt: str = ".3f") -> str:
+        return (f"{self.mean_x:{fmt}} vs {self.mean_y:{fmt}} (mean of {self.n} runs, "
+                f"one-sided Wilcoxon p = {self.p:.3g})")
+
+
+def paired_greater(x, y, alpha: float = 0.05) -> Paired:
+    """One-sided paired Wilcoxon signed-rank test of ``x > y`` over runs (NaN pairs dropped)."""
+    x = np.asarray(x, float)
+    y = np.asarray(y, float)
+    ok = np.isfinite(x) & np.isfinite(y)
+    x, y = x[ok], y[ok]
+    if len(x) == 0:
+        return Paired(0, float("nan"), float("nan"), float("nan"), alpha)
+    d = x - y
+    if np.all(d == 0):
+        p = 1.0
+    else:
+        p = float(stats.wilcoxon(x, y, alternative="greater", zero_method="wilcox").pvalue)
+    return Paired(len(x), float(x.mean()), float(y.mean()), p, alpha)
+
+
+def _verdict(tests: list[bool]) -> str:
+    if all(tests):
+        return "holds"
+    return "partly" if any(tests) else "fails"
+
+
+def claims(res: Results, alpha: float = 0.05, complete: float = 0.5) -> list:
+    """The chapter's claims (7.4, 7.5) checked against the tables, one paired test each.
+
+    Compared after the early and late snapshot steps (figure 7.5: 10 and 30) and over
+    runs; every verdict comes from the numbers: a test at level ``alpha``, and
+    ``complete``, the wall coverage we take for a "fairly complete" map.
+    """
+    from thesis_lib.claims import Claim
+
+    q = res.quality
+    early, late = res.snapshot_steps[0], res.snapshot_steps[-1]
+    sim = bool(res.summary.get("simulated", True))
+
+    def col(step, name):
+        return at_step(q, step, name)
+
+    coh, colin = col(late, "coherence"), col(late, "collinearity")
+    t_coh = paired_greater(coh["neural"], coh["limcho"], alpha)
+    t_col = paired_greater(colin["neural"], colin["limcho"], alpha)
+    pieces = col(late, "wall_pieces")
+    out = [Claim(
+        "ch7.coherence",
+        "The neural map's wall segments are more coherent and collinear than Lim and Cho's",
+        "7.4, 7.5, figure 7.5", "shown in pictures (figure 7.5, 30 steps)",
+        f"coherence {t_coh.text()}; collinearity {t_col.text()}; wall pieces "
+        f"{pieces['neural'].mean():.1f} vs {pieces['limcho'].mean():.1f}",
+        f"paired one-sided Wilcoxon over runs at {late} steps, neural > Lim and Cho, "
+        f"alpha {alpha}; runs with fewer than 2 neighbouring pieces dropped",
+        _verdict([t_coh.holds, t_col.holds]), simulated=sim, headline=True,
+        notes="coherence: mean cos(2 dtheta) of 10 cm wall pieces within 0.3 m of each "
+              "other; collinearity: the fraction of those pairs parallel within 10 deg and "
+              "within 5 cm of each other's line (our measures). Measured on the walls each "
+              "map has: see ch7.complete-maps for how much of the room that is")]
+    cov = {k: col(k, "wall_coverage") for k in (early, late)}
+    grow = [paired_greater(cov[late][m], cov[early][m], alpha) for m in FIGURE_7_5]
+    full = [float(cov[late][m].mean()) >= complete for m in FIGURE_7_5]
+    out.append(Claim(
+        "ch7.complete-maps",
+        f"By {early} time steps all three systems have a partial map, by {late} a fairly "
+        "complete one", "7.4, figure 7.5", "partial at 10, fairly complete at 30 (pictures)",
+        "; ".join(f"{NAMES[m]} {cov[early][m].mean():.2f} -> {cov[late][m].mean():.2f}"
+                  for m in FIGURE_7_5) + " of the true walls' length marked occupied",
+        f"wall coverage at {late} steps at least {complete} ('fairly complete': our "
+        f"threshold) and greater than at {early} (paired one-sided Wilcoxon), per method",
+        _verdict([g.holds and f for g, f in zip(grow, full, strict=True)]), simulated=sim,
+        headline=True,
+        notes="; ".join(f"{m}: p = {g.p:.3g}" for m, g in zip(FIGURE_7_5, grow, strict=True))))
+    spur = col(late, "spurious_obstacle_cells")
+    t_sp = paired_greater(spur["limcho"], spur["neural"], alpha)
+    out.append(Claim(
+        "ch7.fictitious-obstacles",
+        "Lim and Cho's map has line segments in the middle of free space that the neural "
+        "map does not", "7.4, figure 7.5", "shown in pictures (figure 7.5)",
+        f"spurious obstacle cells: Lim and Cho {t_sp.mean_x:.1f}, neural {t_sp.mean_y:.1f} "
+        f"(p = {t_sp.p:.3g}, {t_sp.n} runs)",
+        f"occupied cells the ideal map marks free, at {late} steps; paired one-sided "
+        "Wilcoxon, Lim and Cho > neural", _verdict([t_sp.holds]), simulated=sim))
+    upto = late
+    eq = early_mean(q, "quality", upto)
+    t_n = paired_greater(eq["neural"], eq["leerecce"], alpha)
+    t_l = paired_greater(eq["limcho"], eq["leerecce"], alpha)
+    out.append(Claim(
+        "ch7.grids-faster",
+        "Both grid methods (neural, Lim and Cho) build a map faster than the feature-based "
+        "method of Lee and Recce", "7.4, 7.5, figure 7.5",
+        "feature method 'slightly slower' (pictures)",
+        f"mean map quality over steps 1-{upto}: neural {t_n.mean_x:.3f}, Lim and Cho "
+        f"{t_l.mean_x:.3f}, Lee and Recce {t_n.mean_y:.3f} (p = {t_n.p:.3g}, {t_l.p:.3g})",
+        f"paired one-sided Wilcoxon over runs of each grid > Lee and Recce, alpha {alpha}",
+        _verdict([t_n.holds, t_l.holds]), simulated=sim,
+        notes="'faster' read as accumulating a map in fewer time steps (7.4: 'slightly "
+              "slower ... at accumulating a map'), not as computing time"))
+    err = col(late, "chamfer_map_to_true")
+    t_en = paired_greater(err["neural"], err["leerecce"], alpha)
+    t_el = paired_greater(err["limcho"], err["leerecce"], alpha)
+    out.append(Claim(
+        "ch7.feature-accurate",
+        "The feature-based method is the most accurate at placing the walls",
+        "7.4", "most accurate (pictures)",
+        f"wall-position error (mean distance of mapped walls to the true walls) at {late} "
+        f"steps: Lee and Recce {t_en.mean_y * 100:.1f} cm, neural {t_en.mean_x * 100:.1f} "
+        f"cm ({t_en.n} runs), Lim and Cho {t_el.mean_x * 100:.1f} cm "
+        f"(p = {t_en.p:.3g}, {t_el.p:.3g})",
+        "paired one-sided Wilcoxon over runs of each grid's error > Lee and Recce's "
+        "(chamfer map to true)", _verdict([t_en.holds, t_el.holds]), simulated=sim,
+        notes="runs where a map has no walls are dropped from its comparison"))
+    w = res.walls
+    box = [wid for wid in w["wall"].unique() if str(wid).startswith("box")]
+    if box:
+        sel = w[(w["steps"] == late) & w["wall"].isin(box) & (w["method"] == "leerecce")]
+        seen = sel.groupby("run")["coverage"].mean()
+        none = int((seen == 0).sum())
+        out.append(Claim(
+            "ch7.feature-misses-box",
+            "Even by 30 steps the feature-based method has not detected the cardboard box",
+            "7.4, figure 7.5", "not detected at 30 steps (one run)",
+            f"box walls covered by Lee and Recce at {late} steps: mean "
+            f"{seen.mean():.2f}; no box wall marked in {none} of {len(seen)} runs",
+            "fraction of the box's outline within 10 cm of an occupied cell, per run; "
+            "holds if most runs mark none", _verdict([none > len(seen) / 2]),
+            simulated=sim))
+    last = int(q["steps"].max())
+    spec, rough = col(last, "specular_wall_coverage"), col(last, "rough_wall_coverage")
+    t_e = paired_greater(spec["limcho"], spec["elfes"], alpha)
+    t_r = paired_greater(rough["elfes"], spec["elfes"], alpha)
+    out.append(Claim(
+        "ch7.elfes-specular",
+        "Elfes and Moravec's certainty grid performs poorly on specular walls",
+        "7.4", "performed poorly (no numbers)",
+        f"specular wall coverage after {last} steps: Elfes {t_e.mean_y:.2f}, Lim and Cho "
+        f"{t_e.mean_x:.2f} (p = {t_e.p:.3g}); Elfes rough walls {t_r.mean_x:.2f} "
+        f"(p = {t_r.p:.3g})",
+        "paired one-sided Wilcoxon over runs: Lim and Cho > Elfes on specular walls, and "
+        "Elfes's rough > its specular coverage", _verdict([t_e.holds, t_r.holds]),
+        simulated=sim))
+    return out
+
+
+def summary_table(res: Results, steps: int | None = None):
+    """Mean and standard error over runs of every measure per method at ``steps``
+    (default the last), as a DataFrame indexed by method."""
+    import pandas as pd
+
+    q = res.quality
+    steps = int(q["steps"].max()) if steps is None else steps
+    sel = q[q["steps"] == steps]
+    cols = [c for c in QUALITY_COLUMNS if c not in ("run", "method", "steps")]
+    g = sel.groupby("method")[cols]
+    mean, sem = g.mean(), g.sem()
+    order = [m for m in METHODS if m in mean.index]
+    out = pd.concat({"mean": mean.loc[order], "sem": sem.loc[order]}, axis=1)
+    return out.swaplevel(axis=1).sort_index(axis=1, level=0, sort_remaining=False)
+
+
+__all__ = ["METHODS", "FIGURE_7_5", "NAMES", "QUALITY_COLUMNS", "CompareParams",
+           "wall_pieces", "segment_orientation", "orientation_difference", "coherence",
+           "collinearity", "wall_alignment", "true_wall_samples", "covered_points",
+           "wall_coverage", "measure", "CertaintyMapper", "scored_steps", "map_sequence",
+           "place_scans", "RunResult", "compare_run", "find_runs", "compare", "write_csv",
+           "write_results", "Results", "load_results", "at_step", "early_mean", "Paired",
+           "paired_greater", "claims", "summary_table"]

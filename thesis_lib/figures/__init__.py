@@ -1,0 +1,1 @@
+"""Figure functions for the chapter notebooks: each returns ``(fig, ax)``."""

@@ -1,0 +1,397 @@
+"""ARNE's control system (figure 6.2): map-maker, simulated hippocampus and behaviour.
+
+Every time step: a sonar scan; Lee and Recce's localisation and map-maker fold it into
+the map (4.5); provisional elements the scan contradicts are deleted (6.2.1); the
+confirmed map is converted to robot-centred coordinates, rotated by the head-direction
+angle (6.1.3) and scored by every place unit (6.2.1); the running averages and the mode
+transitions of 6.3 follow; recall merges the maps of the firing units as provisional
+elements; exploration stores a new place unit; then the robot moves: wall following in
+orientation and exploration mode, and in recall mode straight along the shortest path
+through free space to a provisional goal, or wall following when there is none.
+
+:class:`ControlSystem` is the pure decision-maker (scans in, commands out);
+:func:`run_session` drives a :class:`~thesis_lib.robot.arne.SimulatedArne` with it in
+closed loop and can write the run as a trace with ``goal`` records.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from thesis_lib import geometry, trace
+from thesis_lib.hippocampus.frames import CameraParams, camera_sees, egocentric_map, room_map
+from thesis_lib.hippocampus.modes import (
+    EXPLORATION,
+    ORIENTATION,
+    RECALL,
+    ModeParams,
+    RunningAverage,
+    next_mode,
+)
+from thesis_lib.hippocampus.place import Hippocampus
+from thesis_lib.hippocampus.recall import Overlay, RecallParams
+from thesis_lib.mapping import ekf
+from thesis_lib.mapping.grid import DANGEROUS, FREE, Grid
+from thesis_lib.mapping.leerecce import LeeRecceMapper, extract_rcds
+from thesis_lib.mapping.planning import plan_path
+from thesis_lib.robot.explore import Command, WallFollower, WallFollowParams, dead_reckon
+
+
+@dataclass(frozen=True)
+class ControlParams:
+    """Everything ARNE's control system needs beyond the hippocampus's own constants."""
+
+    modes: ModeParams = field(default_factory=ModeParams)  # 6.3
+    recall: RecallParams = field(default_factory=RecallParams)  # 6.2.1
+    follow: WallFollowParams = field(default_factory=WallFollowParams)  # Lee and Recce
+    ekf: ekf.EkfParams = field(default_factory=ekf.EkfParams)  # 4.5.5 (and the map-maker)
+    camera: CameraParams = field(default_factory=CameraParams)  # 6.1.2
+    localise: bool = True  # run Lee and Recce's incremental localisation (4.5.5)
+    step: float = 0.30  # m, one goal-directed move (Lee and Recce's 30 cm step)
+    safety: float = 0.10  # m kept clear in front of a goal-directed move: our choice
+    min_step: float = 0.05  # m, shorter moves are not made: our choice
+
+
+@dataclass
+class StepInfo:
+    """What one time step did."""
+
+    step: int
+    mode: str  # the mode after this step's transition
+    phi: float  # the rotational angle used (rad)
+    map_fraction: float  # readings ascribed / readings this scan
+    map_quality: float  # its running average
+    firing: np.ndarray  # indices of the units that fired
+    recall_quality: float
+    lines: int  # confirmed line features
+    trained: int  # index of the unit trained this step, or -1
+    pose: np.ndarray  # the robot's pose estimate (map-maker frame)
+    goal_directed: bool = False
+
+
+class ControlSystem:
+    """The neocortex (map-maker), the hippocampus and the behavioural modes (figure 6.2).
+
+    One instance is one visit to a room: the map-maker starts empty in the frame of the
+    robot's start pose; the ``hippocampus`` is shared across visits.
+    """
+
+    def __init__(self, hippocampus: Hippocampus, params: ControlParams | None = None):
+        self.params = params or ControlParams()
+        self.hippocampus = hippocampus
+        self.mapper = LeeRecceMapper(self.params.ekf.mapper)
+        self.overlay = Overlay(self.params.recall)
+        self.follower = WallFollower(self.params.follow)
+        self.mode = ORIENTATION
+        self.phi = 0.0
+        self.map_avg = RunningAverage(self.params.modes.keep)
+        self.recall_avg = RunningAverage(self.params.modes.keep)
+        self.goal: np.ndarray | None = None  # confirmed: seen by the camera this visit
+        self.x: np.ndarray | None = None  # pose estimate in the map-maker's frame
+        self.p = np.zeros((3, 3))
+        self._prev_odo: np.ndarray | None = None
+        self._prev_x: np.ndarray | None = None
+        self._pending_goal: float | None = None  # fraction along the last move
+        self._plan: list[Command] = []
+        self._plan_source = "follower"
+        self.steps = 0
+        self._last_scan = (np.zeros(0), np.zeros(0))
+
+    # -- the neocortex -------------------------------------------------------------------
+    def confirmed_lines(self) -> np.ndarray:
+        """The map-maker's line features ``(L, 2, 2)`` (m, its frame)."""
+        segs = [f.segment for f in self.mapper.features if f.kind == "line"]
+        return np.array(segs, float).reshape(-1, 2, 2)
+
+    def local_map(self, phi: float | None = None, grid: Grid | None = None):
+        """The confirmed map as the hippocampus receives it (6.1.3)."""
+        hp = self.hippocampus.params
+        g = self.mapper.grid() if grid is None else grid
+        return egocentric_map(self.confirmed_lines(), g, self.goal, self.x[:2],
+                              self.phi if phi is None else phi, hp.resolution, hp.window)
+
+    def merged_grid(self) -> Grid:
+        """Confirmed and provisional free-space marks (for planning and map quality)."""
+        return self.overlay.merged_grid(self.mapper.grid())
+
+    def camera_signal(self, fraction: float | None = None) -> None:
+        """The overhead camera saw ARNE (6.1.2), ``fraction`` of the way along the last
+        move (None: where it stands). The goal is set at the next scan's estimate."""
+        self._pending_goal = 1.0 if fraction is None else float(fraction)
+
+    # -- one time step -------------------------------------------------------------------
+    def process_scan(self, odometry, angles, ranges) -> StepInfo:
+        """Fold one scan into the map and run the hippocampus and the modes (6.2, 6.3)."""
+        prm = self.params
+        odo = np.asarray(odometry, float)
+        mp = prm.ekf.mapper
+        rcds = extract_rcds(angles, ranges, mp.rcd_tolerance, mp.max_range)
+        if self.x is None:
+            self.x, self.p = odo.copy(), np.zeros((3, 3))
+        else:
+            self._prev_x = self.x.copy()
+            self.x, self.p = ekf.predict(self.x, self.p,
+                                         ekf.odometry_increment(self._prev_odo, odo), prm.ekf)
+            if prm.localise:
+                self.x, self.p, _ = ekf.update(self.x, self.p, rcds, self.mapper.features,
+                                               prm.ekf)
+        self._prev_odo = odo
+        if self._pending_goal is not None and self.goal is None:
+            a = self._prev_x if self._prev_x is not None else self.x
+            self.goal = a[:2] + self._pending_goal * (self.x[:2] - a[:2])
+            self.overlay.goal = None  # the confirmed goal supersedes any recalled one
+        self._pending_goal = None
+        report = self.mapper.add_scan(self.x, angles, ranges)
+        self._last_scan = (np.asarray(angles, float), np.asarray(ranges, float))
+        fraction = report.ascribed / report.rcds if report.rcds else 0.0
+        grid = self.mapper.grid()
+        lines = self.confirmed_lines()
+        self.overlay.contradict(grid, lines, self.x[:2], float(self.x[2]), rcds)
+        hip = self.hippocampus
+        if self.mode == ORIENTATION:
+            self.phi, scores, _ = hip.search(lines, grid, self.goal, self.x[:2])
+        else:
+            scores = hip.scores(self.local_map(grid=grid))
+        firing = np.flatnonzero(scores > hip.params.fire_threshold)
+        mq = self.map_avg.update(fraction)
+        rq = self.recall_avg.update(len(firing))
+        self.mode = next_mode(self.mode, mq, rq, len(lines), prm.modes)
+        if self.mode != ORIENTATION and len(firing):
+            self._recall(firing, lines, grid)
+        trained = -1
+        if self.mode == EXPLORATION:
+            unit = hip.train(self.local_map(grid=grid), step=self.steps)
+            trained = -1 if unit is None else unit.index
+        info = StepInfo(self.steps, self.mode, self.phi, fraction, mq, firing, rq, len(lines),
+                        trained, self.x.copy())
+        self._decide(info)
+        self.steps += 1
+        return info
+
+    def _recall(self, firing, lines, grid) -> None:
+        """Merge the stored maps of the firing units as provisional elements (6.2.1)."""
+        res = self.hippocampus.params.resolution
+        all_l, all_c, all_m, goals = [], [], [], []
+        for k in firing:
+            stored = self.hippocampus.units[int(k)].stored
+            ln, c, m, g = room_map(stored, self.x[:2], self.phi, res)
+            all_l.append(ln)
+            all_c.append(c)
+            all_m.append(m)
+            if g is not None and self.goal is None:
+                goals.append(g)
+        self.overlay.merge(np.concatenate(all_l), np.concatenate(all_c),
+                           np.concatenate(all_m), np.array(goals).reshape(-1, 2), lines, grid)
+
+    # -- behaviour -----------------------------------------------------------------------
+    def _decide(self, info: StepInfo) -> None:
+        angles, ranges = self._last_scan
+        self.follower.observe(angles, ranges)
+        self._plan, self._plan_source = [], "follower"
+        goal = self.overlay.goal
+        if self.mode != RECALL or self.goal is not None or goal is None:
+            return
+        if np.hypot(*(goal - self.x[:2])) <= self.params.recall.goal_reached:
+            self.overlay.disprove_goal()  # here, and the camera saw nothing
+            return
+        cmds = self.goal_commands(self.merged_grid(), goal)
+        if cmds:
+            self._plan, self._plan_source = cmds, "goal"
+            info.goal_directed = True
+
+    def goal_commands(self, grid: Grid, goal) -> list[Command]:
+        """One step along the shortest free-space path to ``goal`` (6.3), straight to the point
+        one step (30 cm) along it.
+
+        The path is the distance-transform planner's (4.5.4) through free cells (then,
+        failing that, free or dangerous cells); with no path at all, the straight line.
+        The move is shortened to keep ``safety`` clear of the last scan's echoes.
+        """
+        prm = self.params
+        here = self.x[:2]
+        path = None
+        for marks in ((FREE,), (FREE, DANGEROUS)):
+            g = Grid(grid.origin, grid.resolution, grid.marks.copy())
+            i, j, ok = g.cell_of(np.array([here, goal]))
+            g.marks[i[ok], j[ok]] = FREE
+            path = plan_path(g, here, goal, passable_marks=marks)
+            if path is not None:
+                break
+        pts = np.vstack([here, np.asarray(goal, float)]) if path is None or len(path) < 2 \
+            else np.vstack([here, path[1:-1], goal])
+        arc = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(pts, axis=0).T))])
+        # the point one step along the path (or the goal, when nearer)
+        target = np.array([np.interp(min(prm.step, arc[-1]), arc, pts[:, c]) for c in (0, 1)])
+        d = float(np.hypot(*(target - here)))
+        d = min(d, prm.step)
+        rel = float(geometry.wrap_angle(np.arctan2(*(target - here)[::-1]) - self.x[2]))
+        angles, ranges = self._last_scan
+        room = self.follower.path_clearance(self.follower.points(angles, ranges), rel)
+        d = min(d, room - prm.safety)
+        if d < prm.min_step:
+            return []
+        cmds = [Command.turn(rel)] if abs(rel) > 1e-4 else []
+        return cmds + [Command.forward(d)]
+
+    def next_command(self) -> Command | None:
+        if self._plan_source == "goal":
+            return self._plan[0] if self._plan else None
+        return self.follower.next_command()
+
+    def outcome(self, cmd: Command, measured: float, bumped: bool = False) -> None:
+        """Report the result of :meth:`next_command`."""
+        if self._plan_source == "goal":
+            self._plan.pop(0)
+            if bumped:
+                self._plan = []
+        else:
+            self.follower.outcome(cmd, measured, bumped)
+
+
+# ---- closed-loop sessions on the simulated robot ------------------------------------------
+@dataclass
+class SessionResult:
+    """One visit to a room, step by step (index = step)."""
+
+    environment: str
+    start: list
+    infos: list[StepInfo]
+    true_poses: np.ndarray  # (N, 3) at each scan
+    path: np.ndarray  # (M, 2) true positions after every motion, from the start
+    goal_step: int | None  # steps taken when the camera first saw ARNE (0: at the start)
+    system: ControlSystem
+
+    @property
+    def modes(self) -> list[str]:
+        return [i.mode for i in self.infos]
+
+    @property
+    def path_length(self) -> float:
+        """Distance driven (m), up to the goal if it was reached."""
+        return float(np.hypot(*np.diff(self.path, axis=0).T).sum()) if len(self.path) > 1 \
+            else 0.0
+
+
+def run_session(env, start, hippocampus: Hippocampus, steps: int, seed: int, *,
+                params: ControlParams | None = None, stop_at_goal: bool = False,
+                trace_path=None, header_extra: dict | None = None, robot=None,
+                on_step=None, ideal_odometry: bool = False) -> SessionResult:
+    """ARNE placed in ``env`` at true pose ``start`` for ``steps`` time steps (closed loop).
+
+    The map-maker's frame is the start pose (odometry begins at ``[0, 0, 0]``): the robot
+    does not know where in the room it was put. The overhead camera (the room's ``goal``
+    and ``goal_radius``) watches continuously; with ``stop_at_goal`` the visit ends when
+    it first sees ARNE. ``on_step(k, info, system)`` is called after every step. With
+    ``trace_path`` the visit is written as a simulated trace
+    whose scan records add ``mode`` and ``firing`` keys. ``ideal_odometry`` (a diagnostic,
+    never the default) gives the map-maker the true motion instead of the encoders'.
+    """
+    from thesis_lib.robot.arne import SimulatedArne
+
+    params = params or ControlParams()
+    system = ControlSystem(hippocampus, params)
+    if robot is None:
+        robot = SimulatedArne(env, start, seed)
+    fp = params.follow
+    odo = np.zeros(3)
+    radius = env.goal_radius or 0.15
+    seen = camera_sees(robot.true_pose, robot.true_pose, env.goal, radius)
+    goal_step = 0 if seen else None
+    if seen:
+        system.camera_signal(None)
+    writer = None
+    if trace_path is not None:
+        header = trace.make_header("simulated", environment=env.name, seed=int(seed),
+                                   start_pose=[float(v) for v in start],
+                                   **(header_extra or {}))
+        writer = trace.TraceWriter(trace_path, header)
+        if seen:
+            writer.write({"record": "goal", "step": 0, "t": 0.0,
+                          "brightness": params.camera.brightness})
+    infos, poses, path = [], [], [np.array(robot.true_pose[:2])]
+    try:
+        for k in range(steps):
+            if stop_at_goal and goal_step is not None:
+                break
+            sc = robot.scan(fp.readings, fp.spacing, 0.0)
+            poses.append(np.array(robot.true_pose))
+            info = system.process_scan(odo, sc.angles, sc.ranges)
+            infos.append(info)
+            if writer is not None:
+                writer.write(trace.scan_record(
+                    k, robot.clock(), odo, sc.angles, sc.ranges, pose=info.pose,
+                    true_pose=robot.true_pose, mode=info.mode,
+                    firing=[int(u) for u in info.firing]))
+            while (cmd := system.next_command()) is not None:
+                before = np.array(robot.true_pose)
+                bumped = False
+                if cmd.kind == "forward":
+                    res = robot.move(cmd.value)
+                    measured, bumped = res.measured, res.bumped
+                else:
+                    measured = robot.turn(cmd.value)
+                odo = dead_reckon(odo, cmd.kind, measured)
+                if ideal_odometry:
+                    rel = geometry.to_robot(start, robot.true_pose[None, :2])[0]
+                    odo = np.array([rel[0], rel[1],
+                                    float(geometry.wrap_angle(robot.true_pose[2] - start[2]))])
+                system.outcome(cmd, measured, bumped)
+                path.append(np.array(robot.true_pose[:2]))
+                if writer is not None:
+                    writer.write(trace.move_record(k, robot.clock(), cmd.kind, cmd.value,
+                                                   measured, odo, bumped=bumped))
+                if goal_step is None and camera_sees(before, robot.true_pose, env.goal,
+                                                     radius):
+                    goal_step = k + 1
+                    frac = _closest_fraction(before[:2], robot.true_pose[:2], env.goal)
+                    system.camera_signal(frac)
+                    if writer is not None:
+                        writer.write({"record": "goal", "step": k, "t": round(robot.clock(), 3),
+                                      "brightness": params.camera.brightness})
+                    if stop_at_goal:
+                        break
+            if on_step is not None:
+                on_step(k, info, system)
+        if writer is not None:
+            writer.end(len(infos), "completed")
+    finally:
+        if writer is not None:
+            writer.close()
+    return SessionResult(env.name, [float(v) for v in start], infos,
+                         np.array(poses).reshape(-1, 3), np.array(path).reshape(-1, 2),
+                         goal_step, system)
+
+
+def _closest_fraction(p, q, g) -> float:
+    d = np.asarray(q, float) - np.asarray(p, float)
+    dd = float(d @ d)
+    if dd <= 0:
+        return 1.0
+    return float(np.clip((np.asarray(g, float) - p) @ d / dd, 0.0, 1.0))
+
+
+def replay_scans(scans, hippocampus: Hippocampus, params: ControlParams | None = None,
+                 on_step=None):
+    """Feed a recorded run's scans to a fresh control system (the 6.4 trace-file runs).
+
+    Odometry is re-based to the first scan's (the map-maker's frame is the start pose).
+    Yields ``(info, system)`` after every scan; the robot's motion is the recorded one.
+    """
+    system = ControlSystem(hippocampus, params)
+    o0 = None
+    for k, sc in enumerate(scans):
+        odo = np.asarray(sc.odometry, float)
+        if o0 is None:
+            o0 = odo.copy()
+        rel = geometry.to_robot(o0, odo[None, :2])[0]
+        based = np.array([rel[0], rel[1], float(geometry.wrap_angle(odo[2] - o0[2]))])
+        info = system.process_scan(based, sc.angles, sc.ranges)
+        if on_step is not None:
+            on_step(k)
+        yield info, system
+
+
+__all__ = ["ControlParams", "ControlSystem", "StepInfo", "SessionResult", "run_session",
+           "replay_scans"]

@@ -1,0 +1,250 @@
+"""Place units, the simulated hippocampus (section 6.2.1), and the head-direction search (6.3).
+
+A place unit is naive (its stored map empty) or trained; training copies the input map --
+free-space map and line features, no point features -- into it, and it is never altered
+again. Its score for an input map ``I`` against its stored map ``L`` is the mean of
+
+- the *free-space score*: the fraction of ``I``'s marked lattice cells for which ``L``
+  carries the same mark (free, dangerous or occupied), at most 1, equal to 1 when ``I``
+  is a subset of ``L``;
+- the *line score*: ``sum over l in L, m in I of overlap(l, m)``, divided by the number of
+  lines in ``I`` (figure 6.1's overlap: the fraction of input line ``m`` overlapped by
+  stored line ``l``, damped by angle and offset).
+
+A trained unit fires when its score exceeds 0.6. Units do not inhibit each other.
+
+Every unit's free-space map lives in one dense ``(units, 2W, 2W)`` lattice stack, so the
+scores of all units for an input map are one vectorised lookup, and the 32 rotations of
+the head-direction search are 32 such lookups.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from thesis_lib.hippocampus.frames import LocalMap, egocentric_cells, to_egocentric
+from thesis_lib.mapping.features import OverlapParams
+
+_OVERLAP = OverlapParams()  # figure 6.1: C = 10 degrees, D = 200 mm
+
+NAIVE, TRAINED = "naive", "trained"
+
+
+@dataclass(frozen=True)
+class HippocampusParams:
+    """Constants of the simulated hippocampus (6.2.1, 6.3, figure 6.1)."""
+
+    fire_threshold: float = 0.6  # a trained unit fires above this score (6.2.1)
+    head_directions: int = 32  # angles searched in orientation mode: 1/32 revolution (6.3)
+    overlap: OverlapParams = field(default_factory=OverlapParams)  # C = 10 deg, D = 200 mm
+    resolution: float = 0.1  # m, the free-space map's cells (4.5.4)
+    window: float = 6.0  # m, half-width of the robot-centred square stored: our choice
+    capacity: int = 2000  # naive units available: our choice (the thesis sets no limit)
+
+
+# ---- the overlap function of figure 6.1, vectorised ---------------------------------------
+def overlap_matrix(l, m, params: OverlapParams = _OVERLAP) -> np.ndarray:
+    """``overlap(l_a, m_b)`` for every pair of segments: ``(A, B)`` (figure 6.1).
+
+    ``l`` ``(A, 2, 2)`` and ``m`` ``(B, 2, 2)`` are segments (m). ``overlap(l, m) = omega *
+    exp(-theta^2 / C^2 - (d1 + d2)^2 / D^2)`` with ``omega`` the fraction of ``m`` covered
+    by the projection of ``l``, ``d1, d2`` the distances (m) of ``l``'s endpoints from the
+    line through ``m`` and ``theta`` the angle between the lines (the same function as
+    :func:`thesis_lib.mapping.features.overlap`, over arrays).
+    """
+    l = np.asarray(l, dtype=float).reshape(-1, 2, 2)
+    m = np.asarray(m, dtype=float).reshape(-1, 2, 2)
+    if len(l) == 0 or len(m) == 0:
+        return np.zeros((len(l), len(m)))
+    ex, ey = m[:, 1, 0] - m[:, 0, 0], m[:, 1, 1] - m[:, 0, 1]  # (B,)
+    diff = (np.arctan2(l[:, 1, 1] - l[:, 0, 1], l[:, 1, 0] - l[:, 0, 0])[:, None]
+            - np.arctan2(ey, ex)[None, :])
+    theta = np.abs((diff + np.pi) % (2 * np.pi) - np.pi)
+    theta = np.minimum(theta, np.pi - theta)
+    # pairs whose angle factor alone is below 1e-12 are left at 0 (a 30x saving)
+    near = theta < params.C * np.sqrt(-np.log(1e-12))
+    near &= (ex * ex + ey * ey)[None, :] > 0
+    ia, ib = np.nonzero(near)
+    out = np.zeros(theta.shape)
+    out[ia, ib] = _overlap_pairs(l[ia], m[ib], theta[ia, ib], params)
+    return out
+
+
+def _overlap_pairs(l, m, theta, params: OverlapParams) -> np.ndarray:
+    """overlap(l_k, m_k) for paired segments ``(K, 2, 2)`` with their angles ``theta``."""
+    ex, ey = m[:, 1, 0] - m[:, 0, 0], m[:, 1, 1] - m[:, 0, 1]
+    len2 = ex * ex + ey * ey
+    inv = 1.0 / np.where(len2 > 0, len2, 1.0)
+    relx = l[:, :, 0] - m[:, 0, 0, None]  # (K, 2 ends)
+    rely = l[:, :, 1] - m[:, 0, 1, None]
+    s = (relx * ex[:, None] + rely * ey[:, None]) * inv[:, None]
+    omega = np.clip(np.minimum(1.0, s.max(axis=1)) - np.maximum(0.0, s.min(axis=1)), 0, None)
+    norm = np.sqrt(inv)
+    d = np.abs(relx * (-ey * norm)[:, None] + rely * (ex * norm)[:, None]).sum(axis=1)
+    return omega * np.exp(-theta ** 2 / params.C ** 2 - d ** 2 / params.D ** 2)
+
+
+def free_space_score(stored_marks: np.ndarray, input_marks: np.ndarray) -> np.ndarray:
+    """The free-space score (6.2.1): the fraction of the input's marked cells that the
+    stored map marks the same. ``stored_marks`` ``(U, K)`` are the stored marks looked up at
+    the input's ``K`` cells, ``input_marks`` ``(K,)``; 0 for an input with no marked cells.
+    """
+    if input_marks.size == 0:
+        return np.zeros(stored_marks.shape[0])
+    return (stored_marks == input_marks[None, :]).mean(axis=1)
+
+
+def line_score(overlaps: np.ndarray, owner: np.ndarray, units: int,
+               n_input: int) -> np.ndarray:
+    """The line score (6.2.1): ``sum_{l in L, m in I} overlap(l, m) / |I|`` per unit.
+
+    ``overlaps`` ``(N, M)`` holds overlap(stored line, input line) for the N stored lines of
+    all units, ``owner`` ``(N,)`` the unit of each stored line; 0 when the input has no line.
+    """
+    if n_input == 0 or overlaps.size == 0:
+        return np.zeros(units)
+    return np.bincount(owner, weights=overlaps.sum(axis=1), minlength=units) / n_input
+
+
+@dataclass
+class PlaceUnit:
+    """One place unit (6.2.1): ``state`` naive or trained, and its stored map."""
+
+    index: int
+    state: str = NAIVE
+    stored: LocalMap | None = None
+    trained_at: dict = field(default_factory=dict)  # where and when it was trained
+
+
+class Hippocampus:
+    """The simulated hippocampus: a pool of place units (6.2.1).
+
+    :meth:`scores` and :meth:`firing` evaluate every trained unit for an input
+    :class:`LocalMap`; :meth:`train` copies an input map into the next naive unit;
+    :meth:`search` is orientation mode's head-direction search (6.3).
+    """
+
+    def __init__(self, params: HippocampusParams | None = None):
+        self.params = params or HippocampusParams()
+        self.units: list[PlaceUnit] = []
+        self._half = int(np.ceil(self.params.window / self.params.resolution))
+        n = 2 * self._half
+        self._stack = np.zeros((0, n, n), np.uint8)
+        self._lines = np.zeros((0, 2, 2))
+        self._owner = np.zeros(0, np.int64)
+
+    # -- the pool ------------------------------------------------------------------------
+    @property
+    def trained(self) -> int:
+        return len(self.units)
+
+    @property
+    def naive(self) -> int:
+        return self.params.capacity - self.trained
+
+    def train(self, local: LocalMap, **where) -> PlaceUnit | None:
+        """Copy ``local`` into a naive unit and mark it trained (6.2.1); None if none is left.
+
+        Only line features and the free-space map are stored (point features "did not
+        improve performance"); the goal is stored with them (figure 6.3B).
+        """
+        if self.naive <= 0:
+            return None
+        k = self.trained
+        stored = LocalMap(local.lines.copy(), local.cells.copy(), local.marks.copy(),
+                          None if local.goal is None else np.array(local.goal, float))
+        unit = PlaceUnit(k, TRAINED, stored, dict(where))
+        self.units.append(unit)
+        n = 2 * self._half
+        if k >= len(self._stack):  # grow the lattice stack in chunks
+            grow = max(16, len(self._stack))
+            self._stack = np.concatenate([self._stack, np.zeros((grow, n, n), np.uint8)])
+        ii, jj, ok = self._lattice(local.cells)
+        self._stack[k, ii[ok], jj[ok]] = local.marks[ok]
+        self._lines = np.concatenate([self._lines, stored.lines.reshape(-1, 2, 2)])
+        self._owner = np.concatenate([self._owner, np.full(len(stored.lines), k, np.int64)])
+        return unit
+
+    def _lattice(self, cells) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        c = np.asarray(cells, np.int64).reshape(-1, 2) + self._half
+        ok = (c >= 0).all(axis=1) & (c < 2 * self._half).all(axis=1)
+        return c[:, 0], c[:, 1], ok
+
+    @property
+    def goals(self) -> np.ndarray:
+        """Stored goals ``(U, 2)`` (m, NaN where a unit stored none)."""
+        out = np.full((self.trained, 2), np.nan)
+        for u in self.units:
+            if u.stored.goal is not None:
+                out[u.index] = u.stored.goal
+        return out
+
+    # -- scoring -------------------------------------------------------------------------
+    def scores(self, local: LocalMap) -> np.ndarray:
+        """The score of every trained unit for input ``local``: ``(U,)`` in [0, ~1] (6.2.1)."""
+        u = self.trained
+        if u == 0:
+            return np.zeros(0)
+        ii, jj, ok = self._lattice(local.cells)
+        stored = np.zeros((u, len(ii)), np.uint8)
+        stored[:, ok] = self._stack[:u, ii[ok], jj[ok]]
+        free = free_space_score(stored, local.marks)
+        ov = overlap_matrix(self._lines, local.lines, self.params.overlap)
+        lines = line_score(ov, self._owner, u, local.n_lines)
+        return 0.5 * (free + lines)
+
+    def firing(self, local: LocalMap) -> np.ndarray:
+        """Which trained units fire for ``local``: score above the threshold, ``(U,)`` bool."""
+        return self.scores(local) > self.params.fire_threshold
+
+    def search(self, lines, grid, goal, xy, *, candidates=None
+               ) -> tuple[float, np.ndarray, np.ndarray]:
+        """Orientation mode's head-direction search (6.3).
+
+        Every rotational angle ``phi = 2 pi k / 32`` is tried; the angle at which most
+        units fire wins (ties: the larger summed score, then the smaller k -- our choice).
+        Returns ``(phi, scores at phi (U,), number firing at each angle (32,))``. All
+        angles are scored at once (one lattice lookup, one overlap matrix).
+        """
+        n = self.params.head_directions
+        phis = 2.0 * np.pi * np.arange(n) / n if candidates is None else np.asarray(candidates)
+        u = self.trained
+        if u == 0:
+            return float(phis[0]), np.zeros(0), np.zeros(len(phis), np.int64)
+        scores = self.scores_at(lines, grid, xy, phis)
+        fire = (scores > self.params.fire_threshold).sum(axis=1)
+        order = np.lexsort((np.arange(len(phis)), -scores.sum(axis=1), -fire))
+        best = int(order[0])
+        return float(phis[best]), scores[best], fire
+
+    def scores_at(self, lines, grid, xy, phis) -> np.ndarray:
+        """Scores ``(P, U)`` of every unit for the map rotated by each angle of ``phis``."""
+        hp = self.params
+        u = self.trained
+        sets = egocentric_cells(grid, xy, phis, hp.resolution, hp.window)
+        sizes = np.array([len(m) for _, m in sets])
+        free = np.zeros((len(phis), u))
+        if sizes.sum():
+            cells = np.concatenate([c for c, _ in sets])
+            marks = np.concatenate([m for _, m in sets])
+            ii, jj, ok = self._lattice(cells)
+            stored = np.zeros((u, len(ii)), np.uint8)
+            stored[:, ok] = self._stack[:u, ii[ok], jj[ok]]
+            same = stored == marks[None, :]
+            starts = np.cumsum(sizes) - sizes
+            for k in np.flatnonzero(sizes):
+                free[k] = same[:, starts[k]:starts[k] + sizes[k]].mean(axis=1)
+        lines = np.asarray(lines, float).reshape(-1, 2, 2)
+        line = np.zeros((len(phis), u))
+        if len(lines) and len(self._lines):
+            rot = np.stack([to_egocentric(lines.reshape(-1, 2), xy, float(p)).reshape(-1, 2, 2)
+                            for p in phis])  # (P, L, 2, 2)
+            ov = overlap_matrix(self._lines, rot.reshape(-1, 2, 2), hp.overlap)  # (N, P*L)
+            per_unit = np.zeros((u, ov.shape[1]))
+            have = np.flatnonzero(np.bincount(self._owner, minlength=u))
+            first = np.searchsorted(self._owner, have)  # units own contiguous rows
+            per_unit[have] = np.add.reduceat(ov, first, axis=0)
+            line = per_unit.reshape(u, len(phis), len(lines)).sum(axis=2).T / len(lines)
+        return 0.5 * (free + line)

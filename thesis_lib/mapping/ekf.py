@@ -1,0 +1,196 @@
+"""Lee and Recce's incremental localisation (section 4.5.5): an extended Kalman filter.
+
+After every movement a *plant model* predicts the robot's pose and its uncertainty from
+odometry; a *measurement model* predicts, from the features of the robot's own map, the
+range of every reading (RCD) ascribed to a feature; the difference corrects the pose
+(Leonard and Durrant-Whyte 1992). The map is the one the map-maker
+(:mod:`~thesis_lib.mapping.leerecce`) is building at the same time, from the corrected
+poses, so localisation and mapping run together, as in 9.4.2.
+
+The thesis defers the models' details to Lee (1996), which we do not have. Ours:
+
+- plant: the odometry increment between successive scans, composed onto the estimate;
+  noise along the motion grows with distance, heading noise with distance (wander) and
+  angle turned, lateral noise with distance times heading wander (:class:`EkfParams`);
+- measurement: an RCD's range is the perpendicular distance to a line feature, or the
+  distance to a point feature, from the sensor at the robot's centre (figure 4.2), with
+  additive Gaussian noise ``range_sd``;
+- association: the four criteria of 4.5.3 with a wide range window, then a gate on the
+  innovation (Mahalanobis distance, chi-squared with one degree of freedom); a reading
+  is used only when exactly one feature passes;
+- the start pose is the first odometry with zero uncertainty: the map's frame is the
+  odometry frame at the start.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from thesis_lib import geometry
+from thesis_lib.mapping.leerecce import (
+    LeeRecceMapper,
+    LeeRecceParams,
+    extract_rcds,
+    match,
+)
+
+
+@dataclass(frozen=True)
+class EkfParams:
+    """Constants of the plant and measurement models (ours: 4.5.5 defers to Lee 1996)."""
+
+    distance_sd: float = 0.02  # fraction of the distance driven, along-track s.d.
+    distance_floor: float = 0.002  # m, along-track s.d. of any move
+    turn_sd: float = 1.0 / 90.0  # fraction of the angle turned, heading s.d.
+    turn_floor: float = float(np.radians(0.2))  # rad, heading s.d. of any turn
+    wander_sd: float = float(np.radians(1.0))  # rad per sqrt(m), heading wander driving
+    wander_bias: float = float(np.radians(0.5))  # rad per m, curve of unequal wheels (as noise)
+    range_sd: float = 0.1  # m, s.d. of a range about a mapped line's distance, map error too
+    point_range_sd: float = 0.1  # m, the same for a point feature
+    use_points: bool = True  # point features also correct the pose
+    gate: float = 6.63  # innovation gate: chi-squared, 1 d.o.f., 99 %
+    search_window: float = 0.3  # m, range window of criterion 3 when associating
+    mapper: LeeRecceParams = field(default_factory=LeeRecceParams)
+
+
+def odometry_increment(odo_prev, odo_next) -> np.ndarray:
+    """The motion ``[dx, dy, dtheta]`` in the frame of ``odo_prev`` that reaches ``odo_next``."""
+    a = np.asarray(odo_prev, float)
+    b = np.asarray(odo_next, float)
+    dxy = geometry.to_robot(a, b[None, :2])[0]
+    return np.array([dxy[0], dxy[1], float(geometry.wrap_angle(b[2] - a[2]))])
+
+
+def plant_noise(delta, params: EkfParams = EkfParams()) -> np.ndarray:
+    """Covariance (3x3, robot frame of the previous pose) of one odometry increment.
+
+    Along-track s.d. ``distance_sd * d + distance_floor``; heading variance
+    ``(turn_sd |dtheta| + turn_floor)^2 + wander_sd^2 d + (wander_bias d)^2``; lateral
+    s.d. ``d`` times half the driving part of the heading s.d. (the heading error acts,
+    on average, half-way along the move).
+    """
+    dx, dy, dth = (float(v) for v in delta)
+    d = float(np.hypot(dx, dy))
+    turned = abs(dth) > 1e-9
+    var_wander = params.wander_sd ** 2 * d + (params.wander_bias * d) ** 2
+    var_th = (params.turn_sd * abs(dth) + (params.turn_floor if turned else 0.0)) ** 2
+    var_th += var_wander
+    s_along = params.distance_sd * d + (params.distance_floor if d > 1e-9 else 0.0)
+    s_lat = d * 0.5 * np.sqrt(var_wander)
+    phi = np.arctan2(dy, dx) if d > 1e-9 else 0.0
+    r = geometry.rotation(phi)
+    q = np.zeros((3, 3))
+    q[:2, :2] = r @ np.diag([s_along ** 2, s_lat ** 2]) @ r.T
+    q[2, 2] = var_th
+    return q
+
+
+def predict(x, p, delta, params: EkfParams = EkfParams()) -> tuple[np.ndarray, np.ndarray]:
+    """The plant model: compose ``delta`` onto pose ``x`` (covariance ``p``)."""
+    x = np.asarray(x, float)
+    c, s = np.cos(x[2]), np.sin(x[2])
+    dx, dy, _ = delta
+    f = np.array([[1.0, 0.0, -s * dx - c * dy], [0.0, 1.0, c * dx - s * dy], [0.0, 0.0, 1.0]])
+    g = np.eye(3)
+    g[:2, :2] = [[c, -s], [s, c]]
+    x_new = geometry.compose(x, delta)
+    p_new = f @ p @ f.T + g @ plant_noise(delta, params) @ g.T
+    return x_new, 0.5 * (p_new + p_new.T)
+
+
+@dataclass
+class Correction:
+    """What one measurement update did."""
+
+    readings: int = 0  # RCDs in the scan
+    used: int = 0  # readings that updated the pose
+    rejected: int = 0  # readings with candidates but none (or several) inside the gate
+
+
+def update(x, p, rcds, features, params: EkfParams = EkfParams()
+           ) -> tuple[np.ndarray, np.ndarray, Correction]:
+    """The measurement model and Kalman update for one scan's RCDs (section 4.5.5)."""
+    x = np.asarray(x, float)
+    report = Correction(readings=len(rcds))
+    if len(rcds) == 0 or not features:
+        return x, p, report
+    wide = dataclasses.replace(params.mapper, range_gate=params.search_window)
+    m = match(features, x, rcds, wide)
+    # H = d(range)/d(pose): moving towards a feature shortens its range; no heading term
+    h_rows = np.zeros((len(features), 3))
+    h_rows[:, :2] = -m.direction
+    is_line = np.array([f.kind == "line" for f in features])
+    r_var = np.where(is_line, params.range_sd ** 2, params.point_range_sd ** 2)
+    s_var = np.einsum("fi,ij,fj->f", h_rows, p, h_rows) + r_var
+    nu = rcds.range[:, None] - m.predicted[None, :]
+    inside = m.feasible & (nu ** 2 / s_var[None, :] <= params.gate)
+    if not params.use_points:
+        inside &= is_line[None, :]
+    n_in = inside.sum(axis=1)
+    use = np.flatnonzero(n_in == 1)
+    report.rejected = int(((m.feasible.sum(axis=1) > 0) & (n_in != 1)).sum())
+    if len(use) == 0:
+        return x, p, report
+    f_idx = np.argmax(inside[use], axis=1)
+    h = h_rows[f_idx]
+    innov = nu[use, f_idx]
+    r = np.diag(r_var[f_idx])
+    s = h @ p @ h.T + r
+    k = np.linalg.solve(s, h @ p).T  # P H^T S^-1 (S symmetric)
+    x_new = x + k @ innov
+    x_new[2] = float(geometry.wrap_angle(x_new[2]))
+    i_kh = np.eye(3) - k @ h
+    p_new = i_kh @ p @ i_kh.T + k @ r @ k.T  # Joseph form: stays symmetric positive
+    report.used = len(use)
+    return x_new, 0.5 * (p_new + p_new.T), report
+
+
+@dataclass
+class LocalisationResult:
+    """Corrected poses ``(N, 3)``, their covariances ``(N, 3, 3)``, and the final map."""
+
+    poses: np.ndarray
+    covariances: np.ndarray
+    corrections: list
+    mapper: LeeRecceMapper
+
+
+def localise(scans, params: EkfParams | None = None) -> LocalisationResult:
+    """Run Lee and Recce's localisation and map-maker together over a run's scans.
+
+    ``scans`` are :class:`~thesis_lib.trace.Scan` in order; only their ``odometry``,
+    ``angles`` and ``ranges`` are used (never ``true_pose``).
+    """
+    params = params or EkfParams()
+    mapper = LeeRecceMapper(params.mapper)
+    poses, covs, notes = [], [], []
+    x = p = None
+    prev_odo = None
+    for sc in scans:
+        odo = np.asarray(sc.odometry, float)
+        if x is None:
+            x, p = odo.copy(), np.zeros((3, 3))
+        else:
+            x, p = predict(x, p, odometry_increment(prev_odo, odo), params)
+        prev_odo = odo
+        rcds = extract_rcds(sc.angles, sc.ranges, params.mapper.rcd_tolerance,
+                            params.mapper.max_range)
+        x, p, note = update(x, p, rcds, mapper.features, params)
+        mapper.add_scan(x, sc.angles, sc.ranges)
+        poses.append(x.copy())
+        covs.append(p.copy())
+        notes.append(note)
+    return LocalisationResult(np.array(poses).reshape(-1, 3), np.array(covs).reshape(-1, 3, 3),
+                              notes, mapper)
+
+
+def pose_errors(poses, truth) -> tuple[np.ndarray, np.ndarray]:
+    """Position error (m) and absolute heading error (rad) of each pose against truth."""
+    poses = np.asarray(poses, float).reshape(-1, 3)
+    truth = np.asarray(truth, float).reshape(-1, 3)
+    pos = np.hypot(*(poses[:, :2] - truth[:, :2]).T)
+    head = np.abs(geometry.wrap_angle(poses[:, 2] - truth[:, 2]))
+    return pos, head
