@@ -1,9 +1,18 @@
-"""Benchmark: the chapter 9 mapper on a `walls` run: median per-map time for 1, 5, 10, 20,
-40 and 80 scans (one core, mapping alone; target <= 0.1 s at 40), peak memory, and a
-cProfile breakdown of the 40-scan map.
+"""Benchmark: the chapter 9 mapper on simulated `walls` runs (issue 7, item 3).
 
-Until ``thesis simulate run`` is used here, the run is a loop of viewpoints 30 cm apart
-inside the room (a wall-following-like path), scanned with the chapter 8 simulator.
+Prints the cold compile time of the numba kernels (a fresh process with an empty cache),
+then, warm, for maps from the first 1, 5, 10, 20, 40 and 80 scans of each run, the median
+time per map (one core, the mapping alone: ``bayes.build``; CPU time and wall time) and
+where it goes (the ``timings`` of :func:`~thesis_lib.mapping.bayes.build`), the peak
+resident memory, a cProfile of the 40-scan maps, and the figure 9.13 grid: every scan
+count 1..100 of the 10 runs of one room timed on 2 processes, times 3 rooms. Target: <= 0.1 s
+median at 40 scans, < 1 GB, the grid <= 5 minutes on 2 cores.
+
+The runs are made here with the library call behind ``thesis simulate run`` (wall
+following, ``--env walls --start K --steps 100 --seed K``), so this runs from a clean
+checkout; maps use the odometry poses (``Scan.best_pose``).
+
+    .venv/bin/python benchmarks/bench_bayes.py [--runs 10] [--repeat 1] [--no-grid]
 """
 
 import os
@@ -11,59 +20,153 @@ import os
 os.environ.setdefault("OMP_NUM_THREADS", "1")
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
+import argparse  # noqa: E402
 import cProfile  # noqa: E402
+import multiprocessing  # noqa: E402
 import pstats  # noqa: E402
 import resource  # noqa: E402
+import subprocess  # noqa: E402
+import sys  # noqa: E402
+import tempfile  # noqa: E402
+import time  # noqa: E402
+from pathlib import Path  # noqa: E402
 
 import numpy as np  # noqa: E402
 
+from thesis_lib import trace  # noqa: E402
 from thesis_lib.mapping import bayes  # noqa: E402
-from thesis_lib.sonar.simulate import Sonar  # noqa: E402
-from thesis_lib.trace import Scan  # noqa: E402
+from thesis_lib.robot.runs import simulate_run  # noqa: E402
 from thesis_lib.world import load_environment  # noqa: E402
 
-LOOP = [(0.45, 0.45), (1.9, 0.45), (1.9, 1.35), (0.5, 1.35), (0.5, 2.2), (1.9, 2.2),
-        (1.9, 2.95), (3.4, 2.95), (3.9, 2.3), (3.7, 0.45), (2.7, 0.45), (2.7, 2.1)]
+COUNTS = (1, 5, 10, 20, 40, 80)
 
 
-def walls_run(n: int = 80, seed: int = 0) -> list[Scan]:
-    env = load_environment("walls")
-    sonar = Sonar(env)
-    rng = np.random.default_rng(seed)
-    pts = []
-    for p, q in zip(LOOP, LOOP[1:] + LOOP[:1], strict=True):
-        p, q = np.array(p), np.array(q)
-        k = max(1, int(np.hypot(*(q - p)) / 0.3))
-        pts += [p + (q - p) * i / k for i in range(k)]
-    ang = np.arange(20) * np.radians(18)
-    scans = []
-    for k in range(n):
-        x, y = pts[k % len(pts)] + rng.normal(0, 0.02, 2)
-        pose = np.array([x, y, 0.0])
-        s = np.column_stack([np.full(20, x), np.full(20, y), ang])
-        scans.append(Scan(k, float(k), pose, pose, pose, ang, sonar.ping(s, rng)))
-    return scans
+_COLD = """
+import time
+t0 = time.perf_counter()
+from thesis_lib.mapping import bayes
+from thesis_lib.robot.runs import simulate_run
+from thesis_lib import trace
+from thesis_lib.world import load_environment
+import tempfile, pathlib
+with tempfile.TemporaryDirectory() as tmp:
+    path = pathlib.Path(tmp) / "w.jsonl"
+    simulate_run(load_environment("walls"), 0, 12, 0, path)
+    scans = trace.read_trace(path).scans
+t1 = time.perf_counter()
+bayes.build(scans)
+t2 = time.perf_counter()
+bayes.build(scans)
+t3 = time.perf_counter()
+print(t2 - t1 - (t3 - t2))
+"""
+
+
+def first_build_overhead(cache_dir: str | None) -> float:
+    """Seconds the first ``bayes.build`` of a fresh process takes beyond a warm one: the
+    kernels' compilation (``cache_dir`` empty) or loading them from the cache."""
+    env = dict(os.environ)
+    if cache_dir is not None:
+        env["NUMBA_CACHE_DIR"] = cache_dir
+    out = subprocess.run([sys.executable, "-c", _COLD], env=env, capture_output=True,
+                         text=True, check=True)
+    return float(out.stdout.split()[-1])
+
+
+def walls_runs(n_runs: int, steps: int = 100, room: str = "walls") -> list[list]:
+    """``n_runs`` simulated wall-following runs of a room (start K, seed K)."""
+    env = load_environment(room)
+    out = []
+    with tempfile.TemporaryDirectory() as tmp:
+        for k in range(n_runs):
+            path = Path(tmp) / f"{room}-{k}.jsonl"
+            simulate_run(env, k % len(env.starts), steps, k, path)
+            out.append(trace.read_trace(path).scans)
+    return out
+
+
+def time_map(scans, repeat: int):
+    """Median (cpu s, wall s) of ``repeat`` builds, and the timings of the last."""
+    cpu, wall = [], []
+    for _ in range(repeat):
+        c0, w0 = time.process_time(), time.perf_counter()
+        res = bayes.build(scans)
+        cpu.append(time.process_time() - c0)
+        wall.append(time.perf_counter() - w0)
+    return float(np.median(cpu)), float(np.median(wall)), res
+
+
+def _grid_job(job):
+    """One run of the figure 9.13 grid: a map for every scan count (CPU seconds)."""
+    room, k, steps = job
+    env = load_environment(room)
+    with tempfile.TemporaryDirectory() as tmp:
+        path = Path(tmp) / f"{room}-{k}.jsonl"
+        simulate_run(env, k % len(env.starts), steps, k, path)
+        scans = trace.read_trace(path).scans
+    c0 = time.process_time()
+    for n in range(1, len(scans) + 1):
+        bayes.build(scans[:n])
+    return time.process_time() - c0
+
+
+def time_grid(room: str, n_runs: int, steps: int = 100) -> tuple[float, float]:
+    """Wall time (s) and summed CPU time of the grid for one room on 2 processes."""
+    ctx = multiprocessing.get_context("spawn")
+    w0 = time.perf_counter()
+    with ctx.Pool(2) as pool:
+        cpu = pool.map(_grid_job, [(room, k, steps) for k in range(n_runs)], chunksize=1)
+    return time.perf_counter() - w0, float(sum(cpu))
 
 
 def main() -> None:
-    scans = walls_run()
-    for n in (1, 5, 10, 20, 40, 80):
-        times, parts = [], []
-        for _ in range(5):
-            res = bayes.build(scans[:n])
-            times.append(res.timings["total"])
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--runs", type=int, default=10, help="walls runs (start/seed 0..runs-1)")
+    ap.add_argument("--repeat", type=int, default=1, help="builds per map (median)")
+    ap.add_argument("--no-grid", action="store_true", help="skip timing the figure 9.13 grid")
+    args = ap.parse_args()
+    with tempfile.TemporaryDirectory() as cache:
+        cold = first_build_overhead(cache)
+    warm_load = first_build_overhead(None)
+    print(f"numba kernels: cold compile {cold:.1f} s (empty cache); first build of a later "
+          f"process +{warm_load:.2f} s (loading the cache)")
+    t0 = time.perf_counter()
+    runs = walls_runs(args.runs)
+    print(f"{args.runs} walls runs of 100 scans simulated in {time.perf_counter() - t0:.1f} s")
+    bayes.build(runs[0][:10])  # warm-up: lookup tables, imports
+    medians = {}
+    for n in COUNTS:
+        cpu, wall, parts, kept, cands, feats = [], [], [], [], [], []
+        for scans in runs:
+            c, w, res = time_map(scans[:n], args.repeat)
+            cpu.append(c)
+            wall.append(w)
             parts.append(res.timings)
-        med = parts[int(np.argsort(times)[len(times) // 2])]
-        detail = ", ".join(f"{k} {v * 1e3:.0f}" for k, v in med.items() if k != "total")
-        print(f"{n:>3} scans ({len(res.readings):>4} readings kept): median "
-              f"{np.median(times) * 1e3:6.1f} ms  [{detail} ms]; "
-              f"{len(res.candidates)} candidates, {len(res.sonar_map.features)} features")
+            kept.append(len(res.kept_scans))
+            cands.append(len(res.candidates))
+            feats.append(len(res.sonar_map.features))
+        medians[n] = float(np.median(cpu))
+        detail = ", ".join(f"{k} {np.median([p.get(k, 0.0) for p in parts]) * 1e3:.1f}"
+                           for k in ("readings", "edges", "walls", "combine", "grid"))
+        print(f"{n:>3} scans: median {np.median(cpu) * 1e3:6.1f} ms cpu "
+              f"({np.median(wall) * 1e3:6.1f} ms wall, max {max(cpu) * 1e3:6.1f} ms)  "
+              f"[{detail} ms]; scans kept {np.median(kept):.0f}, "
+              f"candidates {np.median(cands):.0f}, features {np.median(feats):.0f}")
     peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
     print(f"peak resident memory: {peak:.0f} MB")
+    ns = np.arange(1, 101)
+    per = np.interp(ns, list(medians), list(medians.values()))
+    print(f"figure 9.13 grid estimate from the medians: {per.sum() * 30 / 2:.0f} s on 2 cores")
+    if not args.no_grid:
+        wall, cpu = time_grid("walls", args.runs)
+        print(f"figure 9.13 grid, walls room, {args.runs} runs x 100 scan counts on 2 "
+              f"processes: {wall:.1f} s wall ({cpu:.1f} s cpu); x3 rooms: {3 * wall:.0f} s")
     prof = cProfile.Profile()
     prof.enable()
-    bayes.build(scans[:40])
+    for scans in runs:
+        bayes.build(scans[:40])
     prof.disable()
+    print(f"profile of the {len(runs)} 40-scan maps:")
     pstats.Stats(prof).sort_stats("tottime").print_stats(15)
 
 

@@ -413,3 +413,83 @@ def test_shared_ray_distances_same_free_space(noisy_readings):
     cells = search.beam_free_cells(*args)
     assert len(cells) > 50
     np.testing.assert_array_equal(search.beam_free_cells(*args, ray_t=t), cells)
+
+
+# ---- the compiled kernels (bayes_kernels) equal the numpy reference -----------------------
+def test_kernel_special_functions_match_scipy():
+    from scipy.special import j1, ndtr
+
+    from thesis_lib.mapping import bayes_kernels as kern
+
+    x = np.concatenate([np.linspace(-16.0, 16.0, 2001), [0.0, 1e-9, 4.999999, 5.0, 5.000001]])
+    got = np.array([kern.bessel_j1(v) for v in x])
+    np.testing.assert_allclose(got, j1(x), rtol=1e-13, atol=1e-16)
+    z = np.concatenate([np.linspace(-40.0, 40.0, 2001), [-np.inf, np.inf, 1.0, -1.0]])
+    np.testing.assert_allclose([kern._ndtr(v) for v in z], ndtr(z), rtol=1e-13, atol=1e-300)
+
+
+def _with_reference(monkeypatch, fn):
+    monkeypatch.setattr(search, "KERNELS", False)
+    out = fn()
+    monkeypatch.setattr(search, "KERNELS", True)
+    return out
+
+
+def test_edge_kernels_equal_reference(noisy_readings, monkeypatch):
+    r = noisy_readings
+    grid, origin = search.edge_grid_gains(r)
+    ref, ref_origin = _with_reference(monkeypatch, lambda: search.edge_grid_gains(r))
+    np.testing.assert_array_equal(origin, ref_origin)
+    assert (grid != 0).sum() > 500
+    np.testing.assert_allclose(grid, ref, rtol=0, atol=1e-9)
+    pts = np.random.default_rng(4).uniform([-0.5, -0.5], [3.0, 2.5], (400, 2))
+    got = search.edge_gains(r, pts)
+    np.testing.assert_allclose(got, _with_reference(monkeypatch, lambda: search.edge_gains(r, pts)),
+                               rtol=0, atol=1e-9)
+    assert (got != 0).sum() > 100
+
+
+def test_wall_kernels_equal_reference(noisy_readings, monkeypatch):
+    r = noisy_readings
+    rng = np.random.default_rng(5)
+    n = len(r)
+    for spec in (False, True):
+        grid, _, _ = search.wall_grid_gains(r, spec)
+        ref, _, _ = _with_reference(monkeypatch, lambda spec=spec: search.wall_grid_gains(r, spec))
+        fin = np.isfinite(ref)
+        assert fin.sum() > 50
+        np.testing.assert_array_equal(np.isfinite(grid), fin)
+        np.testing.assert_allclose(grid[fin], ref[fin], rtol=0, atol=1e-9)
+        # the Nelder-Mead objective: random lines, each over a random subset of readings
+        b = 1000
+        rh, th = rng.uniform(0.0, 3.5, b), rng.uniform(0.0, 2 * np.pi, b)
+        counts = rng.integers(0, n + 1, b)
+        offsets = np.cumsum(counts) - counts
+        flat = np.concatenate([np.sort(rng.choice(n, k, replace=False)) for k in counts])
+        args = (r, rh, th, spec, (offsets, counts, flat))
+        got = search._wall_objective_gains(*args)
+        want = _with_reference(monkeypatch, lambda args=args: search._wall_objective_gains(*args))
+        np.testing.assert_array_equal(np.isfinite(got), np.isfinite(want))
+        ok = np.isfinite(want)
+        assert ok.sum() > 30
+        np.testing.assert_allclose(got[ok], want[ok], rtol=0, atol=1e-9)
+
+
+def test_grouped_best_exact_on_far_lines():
+    """The per-line running minimum does not round with the line's index (a line far down
+    the batch gets the same best gain as alone)."""
+    left, right = np.array([0.0, 2.0]), np.array([1.0, 3.0])
+    gain = np.array([5.0 + 1e-9, 5.0])
+    alone = search._grouped_best(np.zeros(2, int), left, right, gain, 1)
+    far = search._grouped_best(np.full(2, 899), left, right, gain, 900)
+    assert far[899] == alone[0] == search.best_subline(left, right, gain)[0]
+
+
+def test_kernel_map_equals_reference_map(noise_free, monkeypatch):
+    _, scans, _ = noise_free
+    params = bayes.BayesParams(filter_radius=0.0)
+    a = bayes.build(scans[:8], model=SHARP, params=params)
+    b = _with_reference(monkeypatch,
+                        lambda: bayes.build(scans[:8], model=SHARP, params=params))
+    assert a.sonar_map.features == b.sonar_map.features and len(a.sonar_map.features) > 3
+    assert a.combination.scores[-1] == pytest.approx(b.combination.scores[-1], abs=1e-9)

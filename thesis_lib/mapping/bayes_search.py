@@ -16,6 +16,11 @@ within ``n_sigma`` standard deviations (otherwise ``P(X >= r) = P(X > r) = 1``).
   gain and the interval ``[L, R]`` of the line its figure 9.3 beam meets; the best finite
   sub-line follows from the step functions ``f(l)``, ``g(l)`` (figures 9.8, 9.9).
 
+The hot loops (the edge grid, edge gains at points, the wall grid and the walls'
+Nelder-Mead objective) run as the compiled kernels of
+:mod:`~thesis_lib.mapping.bayes_kernels`; the numpy versions here stay as the reference
+(``KERNELS = False`` runs them) and the tests check the two agree.
+
 All positions in metres, angles in radians; Hough coordinates are about the world origin:
 the line ``{p : p . n = r_h}`` with ``n = (cos theta_h, sin theta_h)``, ``r_h >= 0``, and
 ``l`` measured along ``t = (-sin theta_h, cos theta_h)`` from the foot ``r_h n``.
@@ -29,6 +34,7 @@ import numpy as np
 from scipy.special import ndtr
 
 from thesis_lib import geometry
+from thesis_lib.mapping import bayes_kernels as kern
 from thesis_lib.sonar.model import (
     return_angle,
     rough_wall,
@@ -38,6 +44,30 @@ from thesis_lib.sonar.model import (
 
 _HALF_PI = np.pi / 2
 _MAX_RETURN_ANGLE = np.radians(89.0)  # as sonar.model.rough_wall
+
+#: Run the hot loops as the compiled kernels of :mod:`~thesis_lib.mapping.bayes_kernels`
+#: (the default) or as the numpy reference versions here (``False``: tests, benchmarks).
+KERNELS = True
+
+
+def _kernel_inputs(readings):
+    """``(reading table, constants, edge reach table)`` for the kernels, cached on the
+    readings object."""
+    cache = readings.__dict__.get("_kernel_inputs")
+    if cache is None:
+        _, table = _edge_reach_table(readings.model, readings.params)
+        cache = (kern.reading_table(readings), kern.constants(readings.model, readings.params),
+                 np.ascontiguousarray(table, dtype=np.float64))
+        readings.__dict__["_kernel_inputs"] = cache
+    return cache
+
+
+def _i64(a):
+    return np.ascontiguousarray(a, dtype=np.int64)
+
+
+def _f64(a):
+    return np.ascontiguousarray(a, dtype=np.float64)
 
 
 # ---- shared pieces -------------------------------------------------------------------------
@@ -118,12 +148,25 @@ def _edge_gain_pairs(readings, ridx, px, py):
 
 
 def edge_gains(readings, points, chunk: int = 400_000) -> np.ndarray:
-    """Mean-field gain (9.6 minus its feature-free value) of an edge at each point (M, 2)."""
+    """Mean-field gain (9.6 minus its feature-free value) of an edge at each point (M, 2):
+    the sum over the readings within reach (kernel ``edge_point_gains``)."""
     pts = np.asarray(points, float).reshape(-1, 2)
     n = len(readings)
-    out = np.zeros(len(pts))
     if n == 0 or len(pts) == 0:
-        return out
+        return np.zeros(len(pts))
+    if not KERNELS:
+        return _edge_gains_reference(readings, pts, chunk)
+    rd, c, table = _kernel_inputs(readings)
+    m = len(pts)
+    return kern.edge_point_gains(rd, c, table, _f64(pts[:, 0]), _f64(pts[:, 1]),
+                                 np.zeros(m, np.int64), np.full(m, n, np.int64),
+                                 np.arange(n, dtype=np.int64), True)
+
+
+def _edge_gains_reference(readings, pts, chunk: int = 400_000) -> np.ndarray:
+    """The numpy reference version of :func:`edge_gains`."""
+    n = len(readings)
+    out = np.zeros(len(pts))
     per = max(1, chunk // n)
     for s0 in range(0, len(pts), per):
         sl = slice(s0, min(len(pts), s0 + per))
@@ -170,6 +213,11 @@ def edge_grid_gains(readings):
     gmin = ilo.min(axis=0)
     gmax = ihi.max(axis=0)
     nx, ny = (gmax - gmin + 1)
+    if KERNELS:
+        rd, c, tab = _kernel_inputs(readings)
+        grid = kern.edge_grid(rd, c, tab, _i64(ilo), _i64(ihi), _i64(gmin), int(nx), int(ny),
+                              _f64(radius), float(g))
+        return grid.reshape(ny, nx), gmin * g
     cx = ihi[:, 0] - ilo[:, 0] + 1
     cy = ihi[:, 1] - ilo[:, 1] + 1
     rows, flat = _ragged(np.zeros(len(readings), np.int64), cx * cy)
@@ -232,6 +280,11 @@ def find_edges(readings):
     offsets = np.cumsum(counts) - counts
 
     def objective(x, which):
+        if KERNELS:
+            rd, c, table = _kernel_inputs(readings)
+            return -kern.edge_point_gains(rd, c, table, _f64(x[:, 0]), _f64(x[:, 1]),
+                                          _i64(offsets[which]), _i64(counts[which]),
+                                          _i64(ridx), False)
         rows, flat = _ragged(offsets[which], counts[which])
         r = ridx[flat]
         g = _edge_gain_pairs(readings, r, x[rows, 0], x[rows, 1])
@@ -470,17 +523,22 @@ def _grouped_best(group, left, right, gain, n_groups: int):
     posR = (gain[oR] > 0) & (np.abs(R[oR]) < span)
     if not posL.any() or not posR.any():
         return out
-    bound = 10.0 * (np.abs(gain).sum() + 1.0)
     # candidate l1s in (line, position) order, with the running minimum of g on each line
+    # (exact: per line in the rows of a padded matrix; an offset per line would round)
     k1, g1, v1 = kRs[posR], gR[posR], g_at[posR]
-    runmin = np.minimum.accumulate(v1 - g1 * (4.0 * bound)) + g1 * (4.0 * bound)
+    first = _run_starts(g1)
+    col = np.arange(len(g1)) - first
+    row = np.cumsum(first == np.arange(len(g1))) - 1
+    mat = np.full((row[-1] + 1, int(col.max()) + 1), np.inf)
+    mat[row, col] = v1
+    runmin = np.minimum.accumulate(mat, axis=1)[row, col]
     # each candidate l2: the l1s strictly before it (an l2 comes first at equal positions)
     k2, g2, v2 = kLs[posL], gL[posL], f_at[posL]
     before = np.searchsorted(k1, k2, side="left") - 1
     has = before >= 0
     has[has] = g1[before[has]] == g2[has]
     m = np.where(has, runmin[np.maximum(before, 0)], np.inf)
-    valid = has & (m < bound)
+    valid = has & (m < np.inf)
     np.maximum.at(out, g2[valid], v2[valid] - m[valid])
     return out
 
@@ -529,6 +587,10 @@ def wall_grid_gains(readings, specular: bool):
     rmax = float(np.hypot(*xy.T).max()) + model.max_range + params.reach_margin
     J = int(np.floor(rmax / dr)) + 1
     T = len(thetas)
+    if KERNELS:
+        rd, c, _ = _kernel_inputs(readings)
+        best = kern.wall_grid(rd, c, _f64(thetas), J, float(dr), bool(specular))
+        return best.reshape(T, J), np.arange(J) * dr, thetas
     ti = np.repeat(np.arange(T), 2 * n)
     ridx = np.tile(np.repeat(np.arange(n), 2), T)
     side = np.tile(np.array([1, -1]), T * n)
@@ -646,6 +708,19 @@ def wall_line_gains(readings, r_h, theta_h, specular: bool, ridx_of=None):
 
 
 def _wall_objective_gains(readings, r_h, theta_h, specular, ridx_of):
+    """Best sub-line gain (B,) of lines ``(r_h, theta_h)`` over their readings
+    ``ridx_of = (offsets, counts, readings)``: the Nelder-Mead objective of the wall
+    search (kernel ``wall_line_gains``)."""
+    if not KERNELS:
+        return _wall_objective_gains_reference(readings, r_h, theta_h, specular, ridx_of)
+    rd, c, _ = _kernel_inputs(readings)
+    offsets, counts, flat_r = ridx_of
+    return kern.wall_line_gains(rd, c, _f64(r_h), _f64(theta_h), _i64(offsets), _i64(counts),
+                                _i64(flat_r), bool(specular))
+
+
+def _wall_objective_gains_reference(readings, r_h, theta_h, specular, ridx_of):
+    """The numpy reference version of :func:`_wall_objective_gains`."""
     li, _, gain, left, right = _line_pairs(readings, r_h, theta_h, specular, ridx_of)
     return _grouped_best(li, left, right, gain, len(r_h))
 

@@ -1,0 +1,532 @@
+"""Compiled (numba) kernels for the hot loops of the chapter 9 mapper (issue 7, item 3).
+
+Each kernel fuses, per candidate feature, what :mod:`thesis_lib.mapping.bayes_search` does
+with numpy over flat (feature, reading) pair arrays: the cheap reach tests, the chapter 8
+model (8.4, 8.5.1) and the reading's change of mean-field term (equation 9.6), and for
+walls the best finite sub-line by the ``f(l), g(l)`` step functions (figures 9.8, 9.9).
+The numpy functions of ``bayes_search`` stay the reference implementation; the tests
+check that each kernel equals them (to rounding: ``exp``, ``log``, ``erf`` and ``j1`` here
+are libm's and a port of Cephes's, not numpy's SIMD loops and SciPy's, so values agree to
+~1e-12, not bit for bit).
+
+Four entry points, one signature each (float64 / int64 C arrays, a bool flag):
+
+- :func:`edge_grid` -- the exhaustive edge search of 9.3.3 on the 10 cm grid;
+- :func:`edge_point_gains` -- the gain of an edge at arbitrary points, over each point's
+  readings (the Nelder-Mead objective) or every reading within reach (``edge_gains``);
+- :func:`wall_grid` -- the exhaustive wall search over the Hough grid (figure 9.7);
+- :func:`wall_line_gains` -- the best sub-line gain of arbitrary lines (the objective).
+
+Readings come as one ``(N, 11)`` table (:func:`reading_table`), the model and mapper
+constants as one vector (:func:`constants`). ``cache=True``: later processes load the
+machine code from ``__pycache__``; no ``fastmath``, no ``parallel``: deterministic.
+"""
+
+from __future__ import annotations
+
+import math
+from functools import lru_cache
+
+import numba
+import numpy as np
+
+# ---- the packed inputs ------------------------------------------------------------------------
+# reading table columns
+X, Y, HEAD, COS, SIN, LO, HI, TOP, A, B, BASE = range(11)
+# constants vector entries
+(KA, FLOOR, REACH, P_MIN, N_SIGMA, E_WAVE, E_ALPHA, E_BETA, E_ETA, E_ZETA, E_SIGMA, NEAR,
+ TABLE_STEP, E_MU_OFFSET, S_ALPHA, S_BETA, S_ETA, S_ZETA, S_SIGMA, S_MU0_MIN, PHI, DR0,
+ DTHETA_R, END_HALF_WIDTH, P_NEGLIGIBLE, COS_LIMIT, F_LO, N_CONST) = range(28)
+
+_HALF_PI = math.pi / 2
+_TWO_PI = 2 * math.pi
+_MAX_RETURN_ANGLE = float(np.radians(89.0))  # as sonar.model.rough_wall
+_SPAN = 450.0  # m: beam ends beyond this are "never" (as bayes_search._grouped_best)
+
+
+def reading_table(readings) -> np.ndarray:
+    """The ``(N, 11)`` table of a :class:`~thesis_lib.mapping.bayes.Readings`: sensor
+    ``x, y, heading`` (m, rad), ``cos, sin`` of the heading, the bin edges ``lo, hi``, the
+    reach limit ``top`` (m) and the appendix C terms ``A, B, base``."""
+    s = readings.sensor
+    return np.ascontiguousarray(np.column_stack([
+        s[:, 0], s[:, 1], s[:, 2], readings.cos_heading, readings.sin_heading, readings.lo,
+        readings.hi, readings.top, readings.A, readings.B, readings.base]), dtype=np.float64)
+
+
+@lru_cache(maxsize=16)
+def _constants(model, params) -> tuple:
+    from thesis_lib.mapping import bayes_search as search
+
+    step, _ = search._edge_reach_table(model, params)
+    lp_min = float(np.log(model.power_floor))
+    e, s, r = model.edge, model.specular, model.rough
+    c = [0.0] * N_CONST
+    c[KA], c[FLOOR] = model.ka, model.power_floor
+    c[REACH], c[P_MIN], c[N_SIGMA] = model.max_range + params.reach_margin, params.p_min, \
+        params.n_sigma
+    c[E_WAVE], c[E_ALPHA], c[E_BETA], c[E_ETA], c[E_ZETA], c[E_SIGMA] = \
+        e.wavelength, e.alpha, e.beta, e.eta, e.zeta, e.sigma
+    c[NEAR], c[TABLE_STEP] = params.near_range, step
+    c[E_MU_OFFSET] = search._edge_mu_offset(model, params)
+    c[S_ALPHA], c[S_BETA], c[S_ETA], c[S_ZETA], c[S_SIGMA] = s.alpha, s.beta, s.eta, s.zeta, \
+        s.sigma
+    c[S_MU0_MIN] = s.eta + min(0.0, s.zeta) * lp_min * lp_min
+    c[PHI], c[DR0], c[DTHETA_R] = r.phi, r.dr0, r.dtheta_r
+    c[END_HALF_WIDTH], c[P_NEGLIGIBLE] = model.endpoint_half_width, params.p_negligible
+    c[COS_LIMIT], c[F_LO] = search._rough_range_bound(model, params)
+    return tuple(float(v) for v in c)
+
+
+def constants(model, params) -> np.ndarray:
+    """The model (chapter 8) and mapper (9.3) constants the kernels need, as one vector."""
+    return np.array(_constants(model, params), dtype=np.float64)
+
+
+# ---- scalar pieces (compiled into their callers) ----------------------------------------------
+_RP = np.array([-8.99971225705559398224E8, 4.52228297998194034323E11,
+                -7.27494245221818276015E13, 3.68295732863852883286E15])
+_RQ = np.array([6.20836478118054335476E2, 2.56987256757748830383E5, 8.35146791431949253037E7,
+                2.21511595479792499675E10, 4.74914122079991414898E12, 7.84369607876235854894E14,
+                8.95222336184627338078E16, 5.32278620332680085395E18])
+_PP = np.array([7.62125616208173112003E-4, 7.31397056940917570436E-2, 1.12719608129684925192E0,
+                5.11207951146807644818E0, 8.42404590141772420927E0, 5.21451598682361504063E0,
+                1.00000000000000000254E0])
+_PQ = np.array([5.71323128072548699714E-4, 6.88455908754495404082E-2, 1.10514232634061696926E0,
+                5.07386386128601488557E0, 8.39985554327604159757E0, 5.20982848682361821619E0,
+                9.99999999999999997461E-1])
+_QP = np.array([5.10862594750176621635E-2, 4.98213872951233449420E0, 7.58238284132545283818E1,
+                3.66779609360150777800E2, 7.10856304998926107277E2, 5.97489612400613639965E2,
+                2.11688757100572135698E2, 2.52070205858023719784E1])
+_QQ = np.array([7.42373277035675149943E1, 1.05644886038262816351E3, 4.98641058337653607651E3,
+                9.56231892404756170795E3, 7.99704160447350683650E3, 2.82619278517639096600E3,
+                3.36093607810698293419E2])
+_Z1 = 1.46819706421238932572E1
+_Z2 = 4.92184563216946036703E1
+_THPIO4 = 2.35619449019234492885
+_SQ2OPI = 0.79788456080286535588
+
+
+@numba.njit(cache=True)
+def _polevl(x, coef):
+    ans = coef[0]
+    for i in range(1, len(coef)):
+        ans = ans * x + coef[i]
+    return ans
+
+
+@numba.njit(cache=True)
+def _p1evl(x, coef):
+    ans = x + coef[0]
+    for i in range(1, len(coef)):
+        ans = ans * x + coef[i]
+    return ans
+
+
+@numba.njit(cache=True)
+def bessel_j1(x):
+    """Bessel function ``J1(x)`` (Cephes ``j1.c``, as ``scipy.special.j1``)."""
+    if x < 0.0:
+        return -bessel_j1(-x)
+    if x <= 5.0:
+        z = x * x
+        w = _polevl(z, _RP) / _p1evl(z, _RQ)
+        return w * x * (z - _Z1) * (z - _Z2)
+    w = 5.0 / x
+    z = w * w
+    p = _polevl(z, _PP) / _polevl(z, _PQ)
+    q = _polevl(z, _QP) / _p1evl(z, _QQ)
+    xn = x - _THPIO4
+    p = p * math.cos(xn) - w * q * math.sin(xn)
+    return p * _SQ2OPI / math.sqrt(x)
+
+
+@numba.njit(cache=True)
+def _ndtr(a):
+    """Standard normal CDF (Cephes ``ndtr``, as ``scipy.special.ndtr``)."""
+    x = a * 0.70710678118654752440
+    z = abs(x)
+    if z < 0.70710678118654752440:
+        return 0.5 + 0.5 * math.erf(x)
+    y = 0.5 * math.erfc(z)
+    return 1.0 - y if x > 0 else y
+
+
+@numba.njit(cache=True)
+def _wrap(a):
+    return (a + math.pi) % _TWO_PI - math.pi
+
+
+@numba.njit(cache=True)
+def _log_power(theta, c):
+    """``log P(theta)`` of the piston (8.3.3), ``P`` floored (sonar.model.log_power)."""
+    x = c[KA] * math.sin(theta)
+    g = 1.0 if abs(x) < 1e-8 else 2.0 * bessel_j1(x) / x
+    return math.log(max(g * g, c[FLOOR]))
+
+
+@numba.njit(cache=True)
+def _gain(rd, i, p, mu, sigma, p_min):
+    """One reading's change of mean-field term (9.6): bayes_search._gain_terms."""
+    sig = max(sigma, 1e-9)
+    q = 1.0 - p
+    ge = p * _ndtr((mu - rd[i, LO]) / sig) + q
+    gt = p * _ndtr((mu - rd[i, HI]) / sig) + q
+    val = rd[i, A] * ge - rd[i, B] * gt
+    return math.log(max(val, p_min)) - rd[i, BASE]
+
+
+@numba.njit(cache=True)
+def _edge_gain(rd, i, px, py, c):
+    """Gain of an edge at ``(px, py)`` for reading ``i`` (8.4 model; _edge_gain_pairs)."""
+    vx = px - rd[i, X]
+    vy = py - rd[i, Y]
+    d = math.hypot(vx, vy)
+    theta = _wrap(rd[i, HEAD] - math.atan2(vy, vx))
+    lp = math.log(c[E_WAVE] / max(d, 1e-6)) + _log_power(theta, c)
+    p = 1.0 / (1.0 + math.exp(-(c[E_ALPHA] + c[E_BETA] * lp)))
+    mu = d + c[E_ETA] + c[E_ZETA] * lp * lp
+    if not (abs(theta) < _HALF_PI and d <= c[REACH]):
+        p = 0.0
+    return _gain(rd, i, p, mu, c[E_SIGMA], c[P_MIN])
+
+
+@numba.njit(cache=True)
+def _edge_relevant(rd, i, px, py, c, table):
+    """Whether an edge at ``(px, py)`` is within reach of reading ``i``
+    (bayes_search._edge_pairs_relevant with no slack)."""
+    vx = px - rd[i, X]
+    vy = py - rd[i, Y]
+    d = math.hypot(vx, vy)
+    theta = abs(_wrap(rd[i, HEAD] - math.atan2(vy, vx)))
+    dtop = rd[i, TOP] - c[E_MU_OFFSET] + c[N_SIGMA] * c[E_SIGMA]
+    dd = max(d, 0.0)
+    k = min(int(dd / c[TABLE_STEP]), len(table) - 1)
+    ang_ok = dd < c[NEAR] or theta <= table[k]
+    return dd <= min(dtop, c[REACH]) and ang_ok and theta < _HALF_PI
+
+
+# ---- edges ------------------------------------------------------------------------------------
+@numba.njit(cache=True)
+def edge_grid(rd, c, table, ilo, ihi, gmin, nx, ny, radius, g):
+    """The exhaustive edge search of 9.3.3 (``bayes_search.edge_grid_gains``): each
+    reading's box ``ilo..ihi`` of grid indices (N, 2), pruned by its reach ``radius``
+    (N,) and the exact reach test, adds its gain to the (ny * nx) grid of points
+    ``(gmin + (j, i)) * g``, readings in order."""
+    out = np.zeros(ny * nx)
+    for r in range(rd.shape[0]):
+        cx = ihi[r, 0] - ilo[r, 0] + 1
+        cy = ihi[r, 1] - ilo[r, 1] + 1
+        rad = radius[r] + 1e-9
+        for flat in range(max(cx * cy, 0)):
+            ix = ilo[r, 0] + flat % cx
+            iy = ilo[r, 1] + flat // cx
+            px = ix * g
+            py = iy * g
+            vx = px - rd[r, X]
+            vy = py - rd[r, Y]
+            if not (vx * vx + vy * vy <= rad * rad
+                    and vx * rd[r, COS] + vy * rd[r, SIN] > -1e-9):
+                continue
+            if not _edge_relevant(rd, r, px, py, c, table):
+                continue
+            out[(iy - gmin[1]) * nx + (ix - gmin[0])] += _edge_gain(rd, r, px, py, c)
+    return out
+
+
+@numba.njit(cache=True)
+def edge_point_gains(rd, c, table, px, py, offsets, counts, ridx, within_reach):
+    """Gain (9.6 minus its feature-free value) of an edge at each point ``(px, py)``
+    summed over the readings ``ridx[offsets[k]:offsets[k] + counts[k]]`` of point k, in
+    order; with ``within_reach`` only over those the reach test keeps (``edge_gains``)."""
+    out = np.zeros(len(px))
+    for k in range(len(px)):
+        s = 0.0
+        for m in range(offsets[k], offsets[k] + counts[k]):
+            r = ridx[m]
+            if within_reach and not _edge_relevant(rd, r, px[k], py[k], c, table):
+                continue
+            s += _edge_gain(rd, r, px[k], py[k], c)
+        out[k] = s
+    return out
+
+
+# ---- walls ------------------------------------------------------------------------------------
+@numba.njit(cache=True)
+def _wall_constants(rd, i, normal, specular, c):
+    """The wall model's terms for reading ``i`` and a wall with this outward ``normal``
+    (bayes_search._wall_constants): ``(ok, dcap, p, mu0, mu1, s0, s1, tan_lo, tan_hi)``."""
+    tb = _wrap(rd[i, HEAD] - normal)
+    if not abs(tb) < _HALF_PI:
+        return False, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
+    k = c[N_SIGMA]
+    top = rd[i, TOP]
+    if specular:
+        lp = _log_power(tb, c)
+        p = 1.0 / (1.0 + math.exp(-(c[S_ALPHA] + c[S_BETA] * lp)))
+        mu0 = 0.0 + c[S_ETA] + c[S_ZETA] * lp * lp
+        mu1 = 1.0
+        s0 = c[S_SIGMA]
+        s1 = 0.0
+        centre = 0.0
+        if not p > c[P_NEGLIGIBLE]:
+            return False, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
+        dmax = top - mu0 + k * s0
+    else:
+        phi = c[PHI]
+        centre = tb + phi if tb <= -phi else (tb - phi if tb >= phi else 0.0)
+        tr = min(max(centre, -_MAX_RETURN_ANGLE), _MAX_RETURN_ANGLE)
+        cr = math.cos(tr)
+        mu1 = 1.0 / cr
+        sig1 = c[DR0] + c[DTHETA_R] * 1.0 * abs(math.sin(tr)) / (cr * cr)
+        p = 1.0
+        mu0 = 0.0
+        s0 = c[DR0]
+        s1 = sig1 - c[DR0]
+        coef = mu1 - k * s1
+        dmax = (top + k * s0) / coef if coef > 0 else np.inf
+    dcap = min(dmax, c[REACH])
+    a_lo = centre - c[END_HALF_WIDTH]
+    a_hi = centre + c[END_HALF_WIDTH]
+    tan_lo = -np.inf if a_lo <= -_HALF_PI else math.tan(max(a_lo, -_HALF_PI + 1e-12))
+    tan_hi = np.inf if a_hi >= _HALF_PI else math.tan(min(a_hi, _HALF_PI - 1e-12))
+    return dcap > 0, dcap, p, mu0, mu1, s0, s1, tan_lo, tan_hi
+
+
+@numba.njit(cache=True)
+def _argsort(keys, idx, tmp):
+    """Stable argsort of ``keys`` into ``idx`` (which holds 0..k-1): bottom-up merge sort
+    (``tmp``: scratch of the same length)."""
+    k = len(idx)
+    width = 1
+    while width < k:
+        for lo in range(0, k, 2 * width):
+            mid = min(lo + width, k)
+            hi = min(lo + 2 * width, k)
+            i, j, o = lo, mid, lo
+            while i < mid and j < hi:
+                if keys[idx[j]] < keys[idx[i]]:
+                    tmp[o] = idx[j]
+                    j += 1
+                else:
+                    tmp[o] = idx[i]
+                    i += 1
+                o += 1
+            while i < mid:
+                tmp[o] = idx[i]
+                i += 1
+                o += 1
+            while j < hi:
+                tmp[o] = idx[j]
+                j += 1
+                o += 1
+        for t in range(k):
+            idx[t] = tmp[t]
+        width *= 2
+
+
+@numba.njit(cache=True)
+def _line_best(left, right, gain, m, tiny):
+    """Best sub-line gain ``max f(l2) - g(l1)`` over ``l1 < l2`` of one line's ``m``
+    (reading) entries (figures 9.8, 9.9; bayes_search._grouped_best): ``f(l)`` sums the
+    gains with left end ``<= l``, ``g(l)`` those with right end ``< l``; ``l1`` is a right
+    end and ``l2`` a left end of entries with positive gain (ends clipped to +-450 m count
+    in the sums but are no candidates). Entries with ``|gain| <= tiny`` are dropped first.
+    ``-inf`` if no pair qualifies. Overwrites the buffers."""
+    k = 0
+    for i in range(m):
+        if abs(gain[i]) > tiny:
+            left[k] = min(max(left[i], -_SPAN), _SPAN)
+            right[k] = min(max(right[i], -_SPAN), _SPAN)
+            gain[k] = gain[i]
+            k += 1
+    if k == 0:
+        return -np.inf
+    L = left[:k]
+    R = right[:k]
+    G = gain[:k]
+    tmp = np.empty(k, np.int64)
+    oL = np.arange(k)
+    _argsort(L, oL, tmp)
+    oR = np.arange(k)
+    _argsort(R, oR, tmp)
+    # g at each right end (R order): sum of the gains strictly before its tie run
+    g_at = np.empty(k)
+    s = 0.0
+    run_val = -np.inf
+    run_sum = 0.0
+    for j in range(k):
+        v = R[oR[j]]
+        if j == 0 or v != run_val:
+            run_val = v
+            run_sum = s
+        g_at[j] = run_sum
+        s += G[oR[j]]
+    best = -np.inf
+    gmin = np.inf
+    jr = 0
+    i = 0
+    s = 0.0
+    while i < k:
+        # the tie run of left ends at L[oL[i]]: f includes all of it
+        v = L[oL[i]]
+        e = i
+        while e < k and L[oL[e]] == v:
+            s += G[oL[e]]
+            e += 1
+        if abs(v) < _SPAN:
+            while jr < k and R[oR[jr]] < v:
+                q = oR[jr]
+                if G[q] > 0 and abs(R[q]) < _SPAN and g_at[jr] < gmin:
+                    gmin = g_at[jr]
+                jr += 1
+            if gmin < np.inf:
+                for t in range(i, e):
+                    if G[oL[t]] > 0 and s - gmin > best:
+                        best = s - gmin
+        i = e
+    return best
+
+
+@numba.njit(cache=True)
+def _pair_ends(d, side, st, tan_lo, tan_hi):
+    """Where the figure 9.3 beam meets the line: ``(left, right)`` along it (m)."""
+    e_lo = d * tan_lo
+    e_hi = d * tan_hi
+    if side > 0:
+        return st + e_lo, st + e_hi
+    return st - e_hi, st - e_lo
+
+
+@numba.njit(cache=True)
+def wall_grid(rd, c, thetas, n_r, dr, specular):
+    """The exhaustive wall search of 9.3.3 (``bayes_search.wall_grid_gains``): the best
+    sub-line gain of every Hough line ``(j dr, thetas[t])``, ``j < n_r``, as a flat
+    (T * n_r) array; per (direction, reading, side) the model is evaluated once and the
+    lines within reach enumerated as an interval of ``j``."""
+    n = rd.shape[0]
+    T = len(thetas)
+    # pass 1: the model per (direction, reading, side), and how many pairs each line gets
+    nc = T * n * 2
+    okv = np.zeros(nc, np.bool_)
+    jlo_v = np.zeros(nc, np.int64)
+    jhi_v = np.zeros(nc, np.int64)
+    par = np.zeros((nc, 9))
+    counts = np.zeros(T * n_r, np.int64)
+    for t in range(T):
+        cth = math.cos(thetas[t])
+        sth = math.sin(thetas[t])
+        for r in range(n):
+            sn = rd[r, X] * cth + rd[r, Y] * sth
+            st = -rd[r, X] * sth + rd[r, Y] * cth
+            for si in range(2):
+                side = 1 if si == 0 else -1
+                q = (t * n + r) * 2 + si
+                normal = thetas[t] if side > 0 else thetas[t] + math.pi
+                ok, dcap, p, mu0, mu1, s0, s1, tlo, thi = _wall_constants(rd, r, normal,
+                                                                          specular, c)
+                if not ok:
+                    continue
+                if side > 0:
+                    jlo = math.floor(sn / dr + 1e-12) + 1
+                    jhi = math.floor((sn + dcap) / dr + 1e-12)
+                else:
+                    jlo = math.ceil((sn - dcap) / dr - 1e-12)
+                    jhi = math.ceil(sn / dr - 1e-12) - 1
+                jlo = max(jlo, 0)
+                jhi = min(jhi, n_r - 1)
+                if jhi < jlo:
+                    continue
+                okv[q] = True
+                jlo_v[q] = jlo
+                jhi_v[q] = jhi
+                par[q, 0], par[q, 1], par[q, 2], par[q, 3], par[q, 4] = p, mu0, mu1, s0, s1
+                par[q, 5], par[q, 6], par[q, 7], par[q, 8] = tlo, thi, sn, st
+                for j in range(jlo, jhi + 1):
+                    counts[t * n_r + j] += 1
+    start = np.zeros(T * n_r + 1, np.int64)
+    for g in range(T * n_r):
+        start[g + 1] = start[g] + counts[g]
+    total = start[T * n_r]
+    left = np.empty(total)
+    right = np.empty(total)
+    gain = np.empty(total)
+    fill = start[:-1].copy()
+    # pass 2: every (line, reading) pair within reach
+    for q in range(nc):
+        if not okv[q]:
+            continue
+        t = q // (2 * n)
+        r = (q // 2) % n
+        side = 1 if q % 2 == 0 else -1
+        p, mu0, mu1, s0, s1 = par[q, 0], par[q, 1], par[q, 2], par[q, 3], par[q, 4]
+        tlo, thi, sn, st = par[q, 5], par[q, 6], par[q, 7], par[q, 8]
+        for j in range(jlo_v[q], jhi_v[q] + 1):
+            g = t * n_r + j
+            d = abs(j * dr - sn)
+            m = fill[g]
+            fill[g] += 1
+            if not d > 1e-9:
+                gain[m] = 0.0  # dropped below (|gain| <= 1e-12)
+                left[m] = 0.0
+                right[m] = 0.0
+                continue
+            gain[m] = _gain(rd, r, p, mu0 + mu1 * d, s0 + s1 * d, c[P_MIN])
+            left[m], right[m] = _pair_ends(d, side, st, tlo, thi)
+    out = np.empty(T * n_r)
+    for g in range(T * n_r):
+        a, b = start[g], start[g + 1]
+        out[g] = _line_best(left[a:b], right[a:b], gain[a:b], b - a, 1e-12)
+    return out
+
+
+@numba.njit(cache=True)
+def wall_line_gains(rd, c, r_h, theta_h, offsets, counts, ridx, specular):
+    """Best sub-line gain of each line ``(r_h, theta_h)`` (B,) over its readings
+    ``ridx[offsets[k]:offsets[k] + counts[k]]`` (``bayes_search._wall_objective_gains``):
+    ``-inf`` where no sub-line qualifies."""
+    nb = len(r_h)
+    out = np.empty(nb)
+    mmax = 1
+    for k in range(nb):
+        mmax = max(mmax, counts[k])
+    left = np.empty(mmax)
+    right = np.empty(mmax)
+    gain = np.empty(mmax)
+    reach = c[REACH]
+    kk = c[N_SIGMA]
+    for k in range(nb):
+        cth = math.cos(theta_h[k])
+        sth = math.sin(theta_h[k])
+        m = 0
+        for q in range(offsets[k], offsets[k] + counts[k]):
+            r = ridx[q]
+            x = rd[r, X]
+            y = rd[r, Y]
+            sn = x * cth + y * sth
+            diff = r_h[k] - sn
+            side = 1 if diff > 0 else -1
+            d = abs(diff)
+            # cheap necessary conditions (bayes_search._wall_prefilter), then the model
+            if not (d > 1e-9 and d <= reach + 1e-9):
+                continue
+            cos_tb = side * (rd[r, COS] * cth + rd[r, SIN] * sth)
+            if not cos_tb > -1e-9:
+                continue
+            if specular:
+                if not d <= rd[r, TOP] - c[S_MU0_MIN] + kk * c[S_SIGMA] + 1e-6:
+                    continue
+            elif c[F_LO] > 0 and not (cos_tb < c[COS_LIMIT] + 1e-9
+                                      or d <= (rd[r, TOP] + kk * c[DR0]) / c[F_LO] + 1e-6):
+                continue
+            normal = theta_h[k] if side > 0 else theta_h[k] + math.pi
+            ok, dcap, p, mu0, mu1, s0, s1, tlo, thi = _wall_constants(rd, r, normal,
+                                                                      specular, c)
+            if not (ok and d <= dcap):
+                continue
+            st = -x * sth + y * cth
+            gain[m] = _gain(rd, r, p, mu0 + mu1 * d, s0 + s1 * d, c[P_MIN])
+            left[m], right[m] = _pair_ends(d, side, st, tlo, thi)
+            m += 1
+        out[k] = _line_best(left, right, gain, m, -1.0)
+    return out
