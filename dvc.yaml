@@ -1,3 +1,6 @@
+# The whole reproduction: `dvc repro` (or `make repro`). Every stage's command is a `thesis`
+# subcommand; outputs are committed to git (cache: false) so the results can be read on any
+# git host, and a second `dvc repro` changes nothing.
 stages:
   environments:
     cmd: thesis env render --figures reports/figures/environments --table data/derived/environments.csv
@@ -6,14 +9,281 @@ stages:
       - thesis_lib/world.py
       - thesis_lib/geometry.py
       - thesis_lib/jsonio.py
-      - thesis_lib/errors.py
-      - thesis_lib/paths.py
       - thesis_lib/mapping/grid.py
       - thesis_lib/plotting.py
-      - thesis_lib/cli.py
       - thesis_lib/commands/env.py
     outs:
       - reports/figures/environments:
           cache: false
       - data/derived/environments.csv:
+          cache: false
+
+  # ---- chapter 8 -------------------------------------------------------------------------
+  calibration:
+    cmd: thesis simulate calibration --out data/raw/calibration --seed ${calibration.seed} --quiet
+    deps:
+      - thesis_lib/sonar/calibration.py
+      - thesis_lib/sonar/simulate.py
+      - thesis_lib/sonar/model.py
+      - thesis_lib/world.py
+      - thesis_lib/geometry.py
+      - thesis_lib/trace.py
+      - thesis_lib/commands/_simulate_calibration.py
+    params:
+      - calibration
+    outs:
+      - data/raw/calibration:
+          cache: false
+  sensor_model:
+    cmd: thesis fit-sensor data/raw/calibration --out data/derived/sensor_model.json --quiet
+    deps:
+      - data/raw/calibration
+      - thesis_lib/sonar/fit.py
+      - thesis_lib/sonar/model.py
+      - thesis_lib/commands/fit_sensor.py
+    outs:
+      - data/derived/sensor_model.json:
+          cache: false
+  ch8_notebook:
+    cmd: thesis notebook run 01_ch8_sensor_model
+    deps:
+      - notebooks/01_ch8_sensor_model.ipynb
+      - data/raw/calibration
+      - data/derived/sensor_model.json
+      - thesis_lib/figures/ch8.py
+      - thesis_lib/sonar
+    outs:
+      - reports/figures/ch8:
+          cache: false
+      - reports/notebooks/01_ch8_sensor_model.ipynb:
+          cache: false
+      - reports/notebooks/01_ch8_sensor_model.html:
+          cache: false
+    metrics:
+      - reports/metrics/ch8.json:
+          cache: false
+
+  # ---- the robot's runs and their localisation (4.5, 9.4.2, 9.4.3) ----------------------
+  runs:
+    foreach: [empty, walls, columns]
+    do:
+      cmd: thesis simulate runs --env ${item} --steps ${runs.steps} --seed ${runs.seed} --out data/raw/runs --quiet
+      deps:
+        - data/raw/environments/${item}.json
+        - thesis_lib/robot
+        - thesis_lib/sonar/simulate.py
+        - thesis_lib/sonar/model.py
+        - thesis_lib/world.py
+        - thesis_lib/trace.py
+        - thesis_lib/commands/simulate.py
+      params:
+        - runs.steps
+        - runs.seed
+      outs:
+        - data/raw/runs/${item}:
+            cache: false
+  runs_mixed:
+    cmd: thesis simulate runs --env mixed --steps ${ch7.steps} --seed ${ch7.seed} --out data/raw/runs --quiet
+    deps:
+      - data/raw/environments/mixed.json
+      - thesis_lib/robot
+      - thesis_lib/sonar/simulate.py
+      - thesis_lib/sonar/model.py
+      - thesis_lib/world.py
+      - thesis_lib/trace.py
+      - thesis_lib/commands/simulate.py
+    params:
+      - ch7.steps
+      - ch7.seed
+    outs:
+      - data/raw/runs/mixed:
+          cache: false
+  localise:
+    foreach: [empty, walls, columns]
+    do:
+      cmd: for f in data/raw/runs/${item}/*.jsonl; do thesis localise "$f" --out data/derived/localised/${item}/$(basename "$f") --quiet || exit 1; done
+      deps:
+        - data/raw/runs/${item}
+        - thesis_lib/mapping/ekf.py
+        - thesis_lib/mapping/leerecce.py
+        - thesis_lib/mapping/features.py
+        - thesis_lib/commands/localise.py
+      outs:
+        - data/derived/localised/${item}:
+            cache: false
+
+  # ---- chapter 7 -------------------------------------------------------------------------
+  ch7_compare:
+    cmd: thesis ch7 compare --runs data/raw/runs/mixed --env mixed --out data/derived/ch7 --steps-every ${ch7.steps_every} --rebuild-every ${ch7.rebuild_every} --model data/derived/sensor_model.json --jobs 2 --quiet
+    deps:
+      - data/raw/runs/mixed
+      - data/raw/environments/mixed.json
+      - data/derived/sensor_model.json
+      - thesis_lib/experiments/ch7.py
+      - thesis_lib/commands/ch7.py
+      - thesis_lib/mapping
+      - thesis_lib/sonar/model.py
+    params:
+      - ch7.steps_every
+      - ch7.rebuild_every
+    outs:
+      - data/derived/ch7:
+          cache: false
+  ch7_notebook:
+    cmd: thesis notebook run 02_ch7_grid_mapping
+    deps:
+      - notebooks/02_ch7_grid_mapping.ipynb
+      - data/derived/ch7
+      - thesis_lib/figures/ch7.py
+      - thesis_lib/experiments/ch7.py
+      - thesis_lib/mapping/neural.py
+    outs:
+      - reports/figures/ch7:
+          cache: false
+      - reports/notebooks/02_ch7_grid_mapping.ipynb:
+          cache: false
+      - reports/notebooks/02_ch7_grid_mapping.html:
+          cache: false
+    metrics:
+      - reports/metrics/ch7.json:
+          cache: false
+
+  # ---- chapter 9 -------------------------------------------------------------------------
+  ch9_grid:
+    cmd: thesis ch9 grid --runs data/derived/localised --out data/derived/ch9 --counts ${ch9.counts} --runs-per-room ${ch9.runs_per_room} --model data/derived/sensor_model.json --jobs 2 --quiet
+    deps:
+      - data/derived/localised
+      - data/derived/sensor_model.json
+      - data/raw/environments
+      - thesis_lib/experiments/ch9.py
+      - thesis_lib/commands/ch9.py
+      - thesis_lib/mapping
+      - thesis_lib/sonar/model.py
+    params:
+      - ch9.counts
+      - ch9.runs_per_room
+    outs:
+      - data/derived/ch9:
+          cache: false
+  ch9_notebook:
+    cmd: thesis notebook run 03_ch9_bayesian_mapping
+    deps:
+      - notebooks/03_ch9_bayesian_mapping.ipynb
+      - data/derived/ch9
+      - data/derived/localised
+      - data/derived/sensor_model.json
+      - thesis_lib/experiments/ch9.py
+      - thesis_lib/figures/ch9.py
+      - thesis_lib/mapping
+    outs:
+      - reports/figures/ch9:
+          cache: false
+      - reports/notebooks/03_ch9_bayesian_mapping.ipynb:
+          cache: false
+      - reports/notebooks/03_ch9_bayesian_mapping.html:
+          cache: false
+    metrics:
+      - reports/metrics/ch9.json:
+          cache: false
+
+  # ---- chapter 6 -------------------------------------------------------------------------
+  ch6_watermaze:
+    cmd: thesis watermaze --env watermaze --seed ${ch6.seed} --train-steps ${ch6.watermaze.train_steps} --max-steps ${ch6.watermaze.max_steps} --extra-starts ${ch6.watermaze.extra_starts} --out data/derived/ch6/watermaze --quiet
+    deps: &ch6deps
+      - data/raw/environments
+      - thesis_lib/hippocampus
+      - thesis_lib/experiments/ch6.py
+      - thesis_lib/mapping
+      - thesis_lib/robot
+      - thesis_lib/sonar/simulate.py
+      - thesis_lib/sonar/model.py
+      - thesis_lib/commands/watermaze.py
+      - thesis_lib/commands/ch6.py
+    params:
+      - ch6.seed
+      - ch6.watermaze
+    outs:
+      - data/derived/ch6/watermaze:
+          cache: false
+  ch6_quality:
+    cmd: thesis ch6 quality --runs ${ch6.quality.runs} --steps ${ch6.quality.steps} --out data/derived/ch6/quality --seed ${ch6.seed} --quiet
+    deps: *ch6deps
+    params:
+      - ch6.seed
+      - ch6.quality
+    outs:
+      - data/derived/ch6/quality:
+          cache: false
+  ch6_placeunits:
+    cmd: thesis ch6 placeunits --out data/derived/ch6/placeunits --seed ${ch6.seed} --quiet
+    deps: *ch6deps
+    params:
+      - ch6.seed
+    outs:
+      - data/derived/ch6/placeunits:
+          cache: false
+  ch6_notebook:
+    cmd: thesis notebook run 04_ch6_hippocampus
+    deps:
+      - notebooks/04_ch6_hippocampus.ipynb
+      - data/derived/ch6/watermaze
+      - data/derived/ch6/quality
+      - data/derived/ch6/placeunits
+      - thesis_lib/figures/ch6.py
+      - thesis_lib/experiments/ch6.py
+      - thesis_lib/hippocampus
+    outs:
+      - reports/figures/ch6:
+          cache: false
+      - reports/notebooks/04_ch6_hippocampus.ipynb:
+          cache: false
+      - reports/notebooks/04_ch6_hippocampus.html:
+          cache: false
+    metrics:
+      - reports/metrics/ch6.json:
+          cache: false
+
+  # ---- real data -------------------------------------------------------------------------
+  import_real:
+    cmd: thesis import imperial-nxt ../shared/data/real/imperial-nxt --out data/raw/real/imperial-nxt
+    deps:
+      - ../shared/data/real/imperial-nxt
+      - thesis_lib/importers
+      - thesis_lib/commands/import_data.py
+    outs:
+      - data/raw/real/imperial-nxt:
+          cache: false
+  real_notebook:
+    cmd: thesis notebook run 05_real_data
+    deps:
+      - notebooks/05_real_data.ipynb
+      - data/raw/real/imperial-nxt
+      - thesis_lib/realdata.py
+      - thesis_lib/mapping
+      - thesis_lib/sonar/fit.py
+      - thesis_lib/sonar/model.py
+    outs:
+      - reports/figures/real:
+          cache: false
+      - reports/notebooks/05_real_data.ipynb:
+          cache: false
+      - reports/notebooks/05_real_data.html:
+          cache: false
+    metrics:
+      - reports/metrics/real.json:
+          cache: false
+
+  # ---- the scorecard ---------------------------------------------------------------------
+  report:
+    cmd: thesis report
+    deps:
+      - reports/metrics
+      - reports/figures
+      - reports/notebooks
+      - thesis_lib/report.py
+      - thesis_lib/commands/report.py
+    outs:
+      - reports/README.md:
+          cache: false
+      - reports/index.html:
           cache: false

@@ -1,2 +1,21 @@
-# Parameters of the pipeline, grouped per stage. The thesis's values are the defaults in
-# the library's parameter dataclasses; what is here sets the experiments' sizes and seeds.
+# Parameters of the pipeline, grouped per stage. The thesis's values are the defaults in the
+# library's parameter dataclasses (each with its section); what is here sets the experiments'
+# sizes and seeds.
+calibration:
+  seed: 8            # the simulated calibration session of section 8.2
+runs:                # the chapter 9 data sets (9.4.3): one run from every start pose
+  rooms: empty walls columns
+  steps: 100         # scans per run: map quality levels off by then (9.5.2, figure 9.13)
+  seed: 0            # run K of a room uses seed + K
+ch7:
+  steps: 60          # scans per run in the figure 7.4 room
+  seed: 0
+  steps_every: 1
+  rebuild_every: 5   # the chapter 9 mapper is rebuilt every 5 scans (others are incremental)
+ch9:
+  counts: default    # figure 9.13's scan counts: 1-10, 12, 15, 20, 25, 30, 40, ..., 100 ('all' costs 5x)
+  runs_per_room: 10
+ch6:
+  seed: 1
+  watermaze: {train_steps: 120, max_steps: 60, extra_starts: 24}
+  quality: {runs: 10, steps: 60}
