@@ -62,3 +62,18 @@ def test_readme_block_shows_headline_claims(tmp_path):
     assert "claim 2" in text and "claim 1" not in text and "\nold\n" not in text
     assert text.endswith("rest\n")
     assert not report.update_readme(readme, tmp_path / "m")  # idempotent
+
+
+def test_executed_notebooks_lose_their_timing_and_version_noise():
+    from thesis_lib.notebooks_run import strip_timing
+
+    nb = {"metadata": {"papermill": {"duration": 3.2}, "language_info": {"name": "python",
+                                                                         "version": "3.11.7"}},
+          "cells": [{"metadata": {"execution": {"iopub.status.busy": "2026"},
+                                  "papermill": {"start_time": "x", "end_time": "y",
+                                                "duration": 1.0, "status": "completed"}},
+                     "outputs": [{"metadata": {"execution": 1}}]}]}
+    out = strip_timing(nb)
+    assert "papermill" not in out["metadata"]
+    assert out["metadata"]["language_info"] == {"name": "python"}
+    assert out["cells"][0]["metadata"] == {} and out["cells"][0]["outputs"][0]["metadata"] == {}

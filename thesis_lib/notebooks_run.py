@@ -19,6 +19,8 @@ def strip_timing(nb: dict) -> dict:
     """Remove the metadata that changes from run to run (times, durations, versions)."""
     nb.get("metadata", {}).pop("papermill", None)
     nb.get("metadata", {}).pop("widgets", None)
+    # the interpreter's patch version differs between machines; the kernel name says enough
+    nb.get("metadata", {}).get("language_info", {}).pop("version", None)
     for cell in nb.get("cells", []):
         md = cell.get("metadata", {})
         md.pop("execution", None)

@@ -26,8 +26,6 @@ tables into the chapter's claims, each with a paired test over runs.
 
 from __future__ import annotations
 
-import csv
-import math
 import time
 from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
@@ -38,6 +36,7 @@ from scipy.spatial import cKDTree
 
 from thesis_lib import geometry, trace
 from thesis_lib.errors import InputError
+from thesis_lib.experiments.tables import write_csv
 from thesis_lib.jsonio import load_json, write_json
 from thesis_lib.mapping import certainty, leerecce, neural
 from thesis_lib.mapping.grid import OCCUPIED, Grid
@@ -526,28 +525,6 @@ def compare(runs_dir: str | Path, env_ref: str, out_dir: str | Path,
             bar.close()
     elapsed = time.perf_counter() - t0
     return write_results(out, results, env, params, elapsed, model_path, timing)
-
-
-def _fmt(v) -> str:
-    if v is None:
-        return ""
-    if isinstance(v, (bool, np.bool_)):
-        return str(bool(v)).lower()
-    if isinstance(v, (int, np.integer)):
-        return str(int(v))
-    if isinstance(v, (float, np.floating)):
-        return "" if not math.isfinite(float(v)) else f"{float(v):.6g}"
-    return str(v)
-
-
-def write_csv(path: Path, rows: list[dict], columns: tuple[str, ...] | list[str]) -> None:
-    """A tidy CSV with fixed number formatting (6 significant digits; empty = undefined)."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    with open(path, "w", encoding="utf-8", newline="") as f:
-        w = csv.writer(f, lineterminator="\n")
-        w.writerow(columns)
-        for r in rows:
-            w.writerow([_fmt(r[c]) for c in columns])
 
 
 def write_results(out: Path, results: list[RunResult], env: Environment,

@@ -41,7 +41,6 @@ into the chapter's claims, each with the statistic behind its verdict.
 
 from __future__ import annotations
 
-import csv
 import math
 import os
 import time
@@ -55,6 +54,7 @@ from scipy import ndimage, stats
 from thesis_lib import geometry, trace
 from thesis_lib.claims import Claim
 from thesis_lib.errors import InputError
+from thesis_lib.experiments.tables import write_csv
 from thesis_lib.jsonio import write_json
 from thesis_lib.mapping import bayes
 from thesis_lib.mapping.grid import UNKNOWN, Grid
@@ -459,28 +459,6 @@ def run_grid(runs_dir: str | Path, out_dir: str | Path, params: Ch9Params = Ch9P
     summary = write_results(Path(out_dir), [results[i] for i in range(len(tasks))], params,
                             model_path, timing_path)
     return summary | {"seconds": round(elapsed, 3)}
-
-
-def _fmt(v) -> str:
-    if v is None:
-        return ""
-    if isinstance(v, (bool, np.bool_)):
-        return str(bool(v)).lower()
-    if isinstance(v, (int, np.integer)):
-        return str(int(v))
-    if isinstance(v, (float, np.floating)):
-        return "" if not math.isfinite(float(v)) else f"{float(v):.6g}"
-    return str(v)
-
-
-def write_csv(path: Path, rows: list[dict], columns) -> None:
-    """A tidy CSV with fixed number formatting (6 significant digits; empty = undefined)."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    with open(path, "w", encoding="utf-8", newline="") as f:
-        w = csv.writer(f, lineterminator="\n")
-        w.writerow(columns)
-        for r in rows:
-            w.writerow([_fmt(r[c]) for c in columns])
 
 
 def write_results(out: Path, results: list[RunResult], params: Ch9Params,
