@@ -8,6 +8,7 @@ import math
 import numpy as np
 import pytest
 
+from thesis_lib import geometry
 from thesis_lib.mapping import bayes
 from thesis_lib.mapping import bayes_search as search
 from thesis_lib.mapping.grid import FREE, OCCUPIED
@@ -28,6 +29,8 @@ ROOM = {"format": "thesis-environment", "version": 1, "name": "t", "description"
 SHARP = THESIS_MODEL.with_values(specular={"sigma": 0.002}, edge={"sigma": 0.002},
                                  rough={"dr0": 0.002, "dtheta_r": 0.002})
 ANGLES = np.arange(20) * np.radians(18)
+_NOISY_VIEWS = [(0.5, 0.5, 0.0), (1.8, 1.2, 0.3), (0.6, 1.5, 0.1), (2.2, 0.4, 0.2),
+                (0.3, 1.8, 0.5)]
 
 
 def _scans(env, model, viewpoints, seed=0):
@@ -109,6 +112,57 @@ def test_endpoint_choice_figure_9_9():
                                np.array([1.0, 3.0, 2.0, 3.0, 1.0, 3.0, 1.6, 6.0]),
                                np.array([5.0, 5.0, 5.0, 5.0, 5.0, 5.0, -3.0, -4.0]), 3)
     np.testing.assert_allclose(out, [10.0, -np.inf, 7.0])
+
+
+def test_wall_ends_only_at_readings_it_produces():
+    """9.3.3: the wall is as short as the readings that support it allow. A reading the
+    wall does not produce (figure 9.2 C: a rounding-size positive gain from the Gaussian's
+    tail) cannot stretch the wall to reach its beam, however far away."""
+    left, right = [0.0, 2.0, 9.0], [1.0, 3.0, 10.0]
+    gain = [5.0, 5.0, 1e-7]
+    g, l1, l2 = search.best_subline(left, right, gain, [True, True, False])
+    assert (g, l1, l2) == (10.0, 1.0, 2.0)
+    out = search._grouped_best(np.zeros(3, int), np.array(left), np.array(right),
+                               np.array(gain), 1, np.array([True, True, False]))
+    assert out[0] == 10.0
+    # without the support rule (every positive gain an end) the wall ran 7 m further
+    assert search.best_subline(left, right, gain)[2] == 9.0
+
+
+def test_found_walls_end_at_supporting_readings(noisy_readings):
+    """Every plausible wall (9.3.3) ends at the beam ends of readings it produces with
+    probability above p_min, and none runs far past the room's walls (the readings are
+    the chapter 8 model's, no multiple reflections)."""
+    r = noisy_readings
+    walls = search.find_walls(r)
+    assert len(walls) > 5
+    env = parse_environment(ROOM)
+    ta = np.array([w.a for w in env.walls])
+    tb = np.array([w.b for w in env.walls])
+    for a, b, spec, gain in walls:
+        u = (b - a) / np.hypot(*(b - a))
+        th = math.atan2(-u[0], u[1])
+        rh = a @ np.array([math.cos(th), math.sin(th)])
+        if rh < 0:
+            rh, th = -rh, th + math.pi
+        _, ridx, g, left, right, sup = search._line_pairs(r, np.array([rh]), np.array([th]),
+                                                          spec)
+        got, l1, l2 = search.best_subline(left, right, g, sup)
+        assert got == pytest.approx(gain, abs=1e-6)
+        assert (sup & (np.abs(right - l1) < 1e-9)).any()
+        assert (sup & (np.abs(left - l2) < 1e-9)).any()
+        # the supporting readings are really made by the finite wall: P(X = r) > p_min
+        # (the wall stretched by 1 um: its ends touch the beams' edges)
+        ge, gt = bayes.feature_bin_probabilities(
+            r, [wall(a - 1e-6 * u, b + 1e-6 * u, "specular" if spec else "rough")])
+        produced = (~r.censored) & ((ge - gt)[:, 0] > r.params.p_min)
+        on = sup & (left <= l2) & (right >= l1)  # the beams the finite wall meets
+        assert on.sum() >= 2 and produced[ridx[on]].all()
+    res = bayes.build(_scans(env, THESIS_MODEL, _NOISY_VIEWS), model=THESIS_MODEL,
+                      params=bayes.BayesParams(filter_radius=0.0))
+    for f in res.sonar_map.walls:
+        pts = np.array(f["a"]) + np.linspace(0, 1, 50)[:, None] * (np.array(f["b"]) - f["a"])
+        assert geometry.point_segment_distance(pts, ta, tb).min(axis=1).max() < 1.0, f
 
 
 def test_mean_field_equals_brute_force_sum_over_maps():
@@ -272,8 +326,7 @@ def test_deterministic_and_build_map_smoke(noise_free):
 @pytest.fixture(scope="module")
 def noisy_readings():
     env = parse_environment(ROOM)
-    views = [(0.5, 0.5, 0.0), (1.8, 1.2, 0.3), (0.6, 1.5, 0.1), (2.2, 0.4, 0.2), (0.3, 1.8, 0.5)]
-    return _readings(env, THESIS_MODEL, views)
+    return _readings(env, THESIS_MODEL, _NOISY_VIEWS)
 
 
 def test_wall_prefilter_is_a_necessary_condition(noisy_readings):
@@ -311,9 +364,14 @@ def test_grouped_best_equals_reference():
         right[rng.random(m) < 0.05] = np.inf
         left[rng.random(m) < 0.05] = -np.inf
         gain = rng.normal(0.5, 2, m)
-        ref = search._grouped_best_reference(g, left, right, gain, ng)
-        np.testing.assert_allclose(search._grouped_best(g, left, right, gain, ng), ref,
+        sup = None if trial % 4 < 2 else rng.random(m) < 0.6
+        ref = search._grouped_best_reference(g, left, right, gain, ng, sup)
+        np.testing.assert_allclose(search._grouped_best(g, left, right, gain, ng, sup), ref,
                                    atol=1e-9)
+        one = g == 0
+        best = search.best_subline(left[one], right[one], gain[one],
+                                   None if sup is None else sup[one])[0]
+        assert best == pytest.approx(ref[0], abs=1e-9) or best == ref[0] == -np.inf
 
 
 def _combine_dense(readings, candidates):
@@ -457,11 +515,11 @@ def test_wall_kernels_equal_reference(noisy_readings, monkeypatch):
         grid, _, _ = search.wall_grid_gains(r, spec)
         ref, _, _ = _with_reference(monkeypatch, lambda spec=spec: search.wall_grid_gains(r, spec))
         fin = np.isfinite(ref)
-        assert fin.sum() > 50
+        assert fin.sum() > 30
         np.testing.assert_array_equal(np.isfinite(grid), fin)
         np.testing.assert_allclose(grid[fin], ref[fin], rtol=0, atol=1e-9)
         # the Nelder-Mead objective: random lines, each over a random subset of readings
-        b = 1000
+        b = 3000
         rh, th = rng.uniform(0.0, 3.5, b), rng.uniform(0.0, 2 * np.pi, b)
         counts = rng.integers(0, n + 1, b)
         offsets = np.cumsum(counts) - counts

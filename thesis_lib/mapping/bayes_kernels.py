@@ -3,7 +3,8 @@
 Each kernel fuses, per candidate feature, what :mod:`thesis_lib.mapping.bayes_search` does
 with numpy over flat (feature, reading) pair arrays: the cheap reach tests, the chapter 8
 model (8.4, 8.5.1) and the reading's change of mean-field term (equation 9.6), and for
-walls the best finite sub-line by the ``f(l), g(l)`` step functions (figures 9.8, 9.9).
+walls the best finite sub-line by the ``f(l), g(l)`` step functions (figures 9.8, 9.9),
+its ends placed only at readings the wall produces (``P(X_0 = r) > p_min``).
 The numpy functions of ``bayes_search`` stay the reference implementation; the tests
 check that each kernel equals them (to rounding: ``exp``, ``log``, ``erf`` and ``j1`` here
 are libm's and a port of Cephes's, not numpy's SIMD loops and SciPy's, so values agree to
@@ -177,6 +178,19 @@ def _gain(rd, i, p, mu, sigma, p_min):
 
 
 @numba.njit(cache=True)
+def _gain_support(rd, i, p, mu, sigma, p_min):
+    """One reading's gain (:func:`_gain`) and whether the feature supports it: produces
+    it with probability ``P(X_0 = r) > p_min`` and raises its term
+    (bayes_search._produces)."""
+    g = _gain(rd, i, p, mu, sigma, p_min)
+    if not (g > 0 and rd[i, HI] < np.inf):
+        return g, False
+    sig = max(sigma, 1e-9)
+    in_bin = p * (_ndtr((mu - rd[i, LO]) / sig) - _ndtr((mu - rd[i, HI]) / sig))
+    return g, in_bin > p_min
+
+
+@numba.njit(cache=True)
 def _edge_gain(rd, i, px, py, c):
     """Gain of an edge at ``(px, py)`` for reading ``i`` (8.4 model; _edge_gain_pairs)."""
     vx = px - rd[i, X]
@@ -326,25 +340,27 @@ def _argsort(keys, idx, tmp):
 
 
 @numba.njit(cache=True)
-def _line_best(left, right, gain, m, tiny):
+def _line_best(left, right, gain, sup, m, tiny):
     """Best sub-line gain ``max f(l2) - g(l1)`` over ``l1 < l2`` of one line's ``m``
     (reading) entries (figures 9.8, 9.9; bayes_search._grouped_best): ``f(l)`` sums the
     gains with left end ``<= l``, ``g(l)`` those with right end ``< l``; ``l1`` is a right
-    end and ``l2`` a left end of entries with positive gain (ends clipped to +-450 m count
-    in the sums but are no candidates). Entries with ``|gain| <= tiny`` are dropped first.
-    ``-inf`` if no pair qualifies. Overwrites the buffers."""
+    end and ``l2`` a left end of supporting entries (``sup``, positive gain; ends clipped
+    to +-450 m count in the sums but are no candidates). Entries with ``|gain| <= tiny``
+    are dropped first. ``-inf`` if no pair qualifies. Overwrites the buffers."""
     k = 0
     for i in range(m):
         if abs(gain[i]) > tiny:
             left[k] = min(max(left[i], -_SPAN), _SPAN)
             right[k] = min(max(right[i], -_SPAN), _SPAN)
             gain[k] = gain[i]
+            sup[k] = sup[i]
             k += 1
     if k == 0:
         return -np.inf
     L = left[:k]
     R = right[:k]
     G = gain[:k]
+    S = sup[:k]
     tmp = np.empty(k, np.int64)
     oL = np.arange(k)
     _argsort(L, oL, tmp)
@@ -377,12 +393,12 @@ def _line_best(left, right, gain, m, tiny):
         if abs(v) < _SPAN:
             while jr < k and R[oR[jr]] < v:
                 q = oR[jr]
-                if G[q] > 0 and abs(R[q]) < _SPAN and g_at[jr] < gmin:
+                if G[q] > 0 and S[q] and abs(R[q]) < _SPAN and g_at[jr] < gmin:
                     gmin = g_at[jr]
                 jr += 1
             if gmin < np.inf:
                 for t in range(i, e):
-                    if G[oL[t]] > 0 and s - gmin > best:
+                    if G[oL[t]] > 0 and S[oL[t]] and s - gmin > best:
                         best = s - gmin
         i = e
     return best
@@ -451,6 +467,7 @@ def wall_grid(rd, c, thetas, n_r, dr, specular):
     left = np.empty(total)
     right = np.empty(total)
     gain = np.empty(total)
+    sup = np.zeros(total, np.bool_)
     fill = start[:-1].copy()
     # pass 2: every (line, reading) pair within reach
     for q in range(nc):
@@ -471,12 +488,12 @@ def wall_grid(rd, c, thetas, n_r, dr, specular):
                 left[m] = 0.0
                 right[m] = 0.0
                 continue
-            gain[m] = _gain(rd, r, p, mu0 + mu1 * d, s0 + s1 * d, c[P_MIN])
+            gain[m], sup[m] = _gain_support(rd, r, p, mu0 + mu1 * d, s0 + s1 * d, c[P_MIN])
             left[m], right[m] = _pair_ends(d, side, st, tlo, thi)
     out = np.empty(T * n_r)
     for g in range(T * n_r):
         a, b = start[g], start[g + 1]
-        out[g] = _line_best(left[a:b], right[a:b], gain[a:b], b - a, 1e-12)
+        out[g] = _line_best(left[a:b], right[a:b], gain[a:b], sup[a:b], b - a, 1e-12)
     return out
 
 
@@ -493,6 +510,7 @@ def wall_line_gains(rd, c, r_h, theta_h, offsets, counts, ridx, specular):
     left = np.empty(mmax)
     right = np.empty(mmax)
     gain = np.empty(mmax)
+    sup = np.zeros(mmax, np.bool_)
     reach = c[REACH]
     kk = c[N_SIGMA]
     for k in range(nb):
@@ -525,8 +543,8 @@ def wall_line_gains(rd, c, r_h, theta_h, offsets, counts, ridx, specular):
             if not (ok and d <= dcap):
                 continue
             st = -x * sth + y * cth
-            gain[m] = _gain(rd, r, p, mu0 + mu1 * d, s0 + s1 * d, c[P_MIN])
+            gain[m], sup[m] = _gain_support(rd, r, p, mu0 + mu1 * d, s0 + s1 * d, c[P_MIN])
             left[m], right[m] = _pair_ends(d, side, st, tlo, thi)
             m += 1
-        out[k] = _line_best(left, right, gain, m, -1.0)
+        out[k] = _line_best(left, right, gain, sup, m, -1.0)
     return out

@@ -14,7 +14,11 @@ within ``n_sigma`` standard deviations (otherwise ``P(X >= r) = P(X > r) = 1``).
 - Walls (9.3.3, figure 9.7): per infinite line ``(r_h, theta_h)`` the readings within
   reach are enumerated per ``(theta_h, reading)`` as an interval of ``r_h``; each gives a
   gain and the interval ``[L, R]`` of the line its figure 9.3 beam meets; the best finite
-  sub-line follows from the step functions ``f(l)``, ``g(l)`` (figures 9.8, 9.9).
+  sub-line follows from the step functions ``f(l)``, ``g(l)`` (figures 9.8, 9.9), its
+  ends placed only at the beams of readings the wall *produces* (its own ``P(X_0 = r) >
+  p_min``, as 9.4.1 judges it): a reading it does not produce is figure 9.2's case C
+  and, though the Gaussian's tail leaves it a rounding-size positive gain, supports no
+  length of wall (9.3.3: "as short as possible").
 
 The hot loops (the edge grid, edge gains at points, the wall grid and the walls'
 Nelder-Mead objective) run as the compiled kernels of
@@ -92,6 +96,20 @@ def _gain_terms(readings, ridx, p, mu, sigma):
         gt = p * ndtr((mu - hi) / sig) + q  # B = 0 for censored readings (hi = inf)
     val = readings.A[ridx] * ge - readings.B[ridx] * gt
     return np.log(np.maximum(val, readings.params.p_min)) - readings.base[ridx]
+
+
+def _produces(readings, ridx, p, mu, sigma):
+    """Whether the feature *produces* each pair's reading: its own probability of an echo
+    in the reading's bin, ``P(X_0 = r) = P(X_0 >= r) - P(X_0 > r)``, exceeds ``p_min``
+    (the criterion of 9.4.1). A reading it does not produce is figure 9.2's case C (the
+    feature predicts a longer reading, or none): its gain is at most a rounding-size
+    remnant of the Gaussian's tail and it does not support the feature (9.3.3)."""
+    lo = readings.lo[ridx]
+    hi = readings.hi[ridx]
+    sig = np.maximum(sigma, 1e-9)
+    with np.errstate(invalid="ignore"):
+        in_bin = p * (ndtr((mu - lo) / sig) - ndtr((mu - hi) / sig))
+    return (~readings.censored[ridx]) & (in_bin > readings.params.p_min)
 
 
 @lru_cache(maxsize=16)
@@ -414,28 +432,32 @@ def _wall_constants(readings, theta_h, ridx, side, specular: bool):
 
 
 def _wall_pair_terms(readings, ridx, d, side, st, c, sel):
-    """Gain and beam interval ``[L, R]`` on the line of each (line, reading) pair."""
+    """Gain, beam interval ``[L, R]`` on the line and support (:func:`_produces`: the
+    wall produces the reading) of each (line, reading) pair."""
     p = c["p"][sel]
     mu = c["mu0"][sel] + c["mu1"][sel] * d
     sigma = c["s0"][sel] + c["s1"][sel] * d
     gain = _gain_terms(readings, ridx, p, mu, sigma)
+    support = _produces(readings, ridx, p, mu, sigma) & (gain > 0)
     with np.errstate(invalid="ignore"):
         e_lo = d * c["tan_lo"][sel]
         e_hi = d * c["tan_hi"][sel]
     left = np.where(side > 0, st + e_lo, st - e_hi)
     right = np.where(side > 0, st + e_hi, st - e_lo)
-    return gain, left, right
+    return gain, left, right, support
 
 
-def _grouped_best_reference(group, left, right, gain, n_groups: int):
+def _grouped_best_reference(group, left, right, gain, n_groups: int, support=None):
     """Reference version of :func:`_grouped_best` (merges by ``lexsort``; for tests).
 
     Best sub-line gain of each group (line) by the f(l), g(l) step functions (9.3.3):
     ``max f(l2) - g(l1)`` over ``l1 < l2``, ``l1`` a right beam end and ``l2`` a left beam
-    end of readings with positive gain; ``-inf`` where no such pair exists."""
+    end of supporting readings (``support``; default: positive gain); ``-inf`` where no
+    such pair exists."""
     out = np.full(n_groups, -np.inf)
     if len(gain) == 0:
         return out
+    support = gain > 0 if support is None else np.asarray(support, bool) & (gain > 0)
     span = 450.0
     L = np.clip(left, -span, span)
     R = np.clip(right, -span, span)
@@ -454,8 +476,8 @@ def _grouped_best_reference(group, left, right, gain, n_groups: int):
     csR = np.concatenate([[0.0], np.cumsum(gain[oR])])
     startR = np.searchsorted(gR, gR, side="left")
     g_at = csR[np.searchsorted(kRs, kRs, side="left")] - csR[startR]
-    posL = (gain[oL] > 0) & (np.abs(L[oL]) < span)
-    posR = (gain[oR] > 0) & (np.abs(R[oR]) < span)
+    posL = support[oL] & (np.abs(L[oL]) < span)
+    posR = support[oR] & (np.abs(R[oR]) < span)
     if not posL.any() or not posR.any():
         return out
     # merge: candidate l1 (value g) and l2 (value f); at equal positions l2 comes first
@@ -492,10 +514,11 @@ def _run_ends(keys):
     return np.minimum.accumulate(idx[::-1])[::-1]
 
 
-def _grouped_best(group, left, right, gain, n_groups: int):
+def _grouped_best(group, left, right, gain, n_groups: int, support=None):
     """Best sub-line gain of each group (line) by the f(l), g(l) step functions (9.3.3):
     ``max f(l2) - g(l1)`` over ``l1 < l2``, ``l1`` a right beam end and ``l2`` a left beam
-    end of readings with positive gain; ``-inf`` where no such pair exists.
+    end of readings that support the wall (``support`` (K,) bool, and a positive gain;
+    default: every reading with a positive gain); ``-inf`` where no such pair exists.
 
     Two sorts per call: ``f`` and ``g`` from cumulative sums over the readings sorted by
     (line, end), tie runs and line starts found in one pass, and each ``l2`` paired with
@@ -503,6 +526,7 @@ def _grouped_best(group, left, right, gain, n_groups: int):
     out = np.full(n_groups, -np.inf)
     if len(gain) == 0:
         return out
+    support = gain > 0 if support is None else np.asarray(support, bool) & (gain > 0)
     span = 450.0
     L = np.clip(left, -span, span)
     R = np.clip(right, -span, span)
@@ -519,8 +543,8 @@ def _grouped_best(group, left, right, gain, n_groups: int):
     kRs, gR = kR[oR], group[oR]
     csR = np.concatenate([[0.0], np.cumsum(gain[oR])])
     g_at = csR[_run_starts(kRs)] - csR[_run_starts(gR)]
-    posL = (gain[oL] > 0) & (np.abs(L[oL]) < span)
-    posR = (gain[oR] > 0) & (np.abs(R[oR]) < span)
+    posL = support[oL] & (np.abs(L[oL]) < span)
+    posR = support[oR] & (np.abs(R[oR]) < span)
     if not posL.any() or not posR.any():
         return out
     # candidate l1s in (line, position) order, with the running minimum of g on each line
@@ -543,7 +567,7 @@ def _grouped_best(group, left, right, gain, n_groups: int):
     return out
 
 
-def best_subline(left, right, gain):
+def best_subline(left, right, gain, support=None):
     """The best sub-line of one infinite line by the f(l), g(l) method (figures 9.8, 9.9).
 
     ``left, right`` (K,) are where each reading's figure 9.3 beam meets the line (m along
@@ -551,13 +575,19 @@ def best_subline(left, right, gain):
     mean-field term. ``f(l) = sum gain[left <= l]``, ``g(l) = sum gain[right < l]``; the
     score of ``[l1, l2]`` is ``f(l2) - g(l1)``. Local maxima have ``l1`` at a step up of
     ``g`` (the right end of a reading with positive gain) and ``l2`` at a step up of ``f``
-    (a left end), ``l1 < l2``: the shortest wall with that score. Returns ``(gain, l1, l2)``,
-    ``(-inf, nan, nan)`` when no pair qualifies (figure 9.9 B).
+    (a left end), ``l1 < l2``: the shortest wall with that score. Only readings the wall
+    supports can place an end (``support`` (K,) bool: the wall produces the reading,
+    :func:`_produces`; default every reading with a positive gain): a reading it does not
+    produce leaves the score unchanged (figure 9.2 C) however far along the line its beam
+    lies. Returns ``(gain, l1, l2)``, ``(-inf, nan, nan)`` when no pair qualifies
+    (figure 9.9 B).
     """
     left = np.asarray(left, float)
     right = np.asarray(right, float)
     gain = np.asarray(gain, float)
     pos = gain > 0
+    if support is not None:
+        pos &= np.asarray(support, bool)
     l1c = np.unique(right[pos & np.isfinite(right)])
     l2c = np.unique(left[pos & np.isfinite(left)])
     if len(l1c) == 0 or len(l2c) == 0:
@@ -611,16 +641,19 @@ def wall_grid_gains(readings, specular: bool):
     d = np.abs(j * dr - sn[tri])
     good = d > 1e-9
     tri, j, d = tri[good], j[good], d[good]
-    gain, left, right = _wall_pair_terms(readings, ridx[tri], d, side[tri], st[tri], c, tri)
+    gain, left, right, sup = _wall_pair_terms(readings, ridx[tri], d, side[tri], st[tri], c,
+                                              tri)
     keep = np.abs(gain) > 1e-12
     group = ti[tri[keep]] * J + j[keep]
-    best = _grouped_best(group, left[keep], right[keep], gain[keep], T * J)
+    best = _grouped_best(group, left[keep], right[keep], gain[keep], T * J, sup[keep])
     return best.reshape(T, J), np.arange(J) * dr, thetas
 
 
 def _line_pairs(readings, r_h, theta_h, specular: bool, ridx_of=None):
-    """(line, reading) pairs within reach, with gains and beam intervals, for arbitrary
-    lines ``(B,)``; ``ridx_of = (offsets, counts, readings)`` limits each line's readings.
+    """(line, reading) pairs within reach, with gains, beam intervals and support
+    (:func:`_produces`), for arbitrary lines ``(B,)``: ``(line, reading, gain, left,
+    right, support)``; ``ridx_of = (offsets, counts, readings)`` limits each line's
+    readings.
 
     The wall model is evaluated only on the pairs that pass :func:`_wall_prefilter`, a
     cheap necessary condition of being within reach, so the result is that of evaluating
@@ -646,8 +679,9 @@ def _line_pairs(readings, r_h, theta_h, specular: bool, ridx_of=None):
     st = -x * sth[pre] + y * cth[pre]
     c = _wall_constants(readings, theta_h[li], ridx, side, specular)
     sel = np.flatnonzero(c["ok"] & (d <= c["dcap"]) & (d > 1e-9))
-    gain, left, right = _wall_pair_terms(readings, ridx[sel], d[sel], side[sel], st[sel], c, sel)
-    return li[sel], ridx[sel], gain, left, right
+    gain, left, right, sup = _wall_pair_terms(readings, ridx[sel], d[sel], side[sel], st[sel],
+                                              c, sel)
+    return li[sel], ridx[sel], gain, left, right, sup
 
 
 @lru_cache(maxsize=16)
@@ -694,16 +728,16 @@ def wall_line_gains(readings, r_h, theta_h, specular: bool, ridx_of=None):
     r_h = np.asarray(r_h, float)
     theta_h = np.asarray(theta_h, float)
     b = len(r_h)
-    li, _, gain, left, right = _line_pairs(readings, r_h, theta_h, specular, ridx_of)
+    li, _, gain, left, right, sup = _line_pairs(readings, r_h, theta_h, specular, ridx_of)
     out = np.full(b, -np.inf)
     l1 = np.full(b, np.nan)
     l2 = np.full(b, np.nan)
     order = np.argsort(li, kind="stable")
-    li, gain, left, right = li[order], gain[order], left[order], right[order]
+    li, gain, left, right, sup = li[order], gain[order], left[order], right[order], sup[order]
     bounds = np.searchsorted(li, np.arange(b + 1))
     for k in range(b):
         s = slice(bounds[k], bounds[k + 1])
-        out[k], l1[k], l2[k] = best_subline(left[s], right[s], gain[s])
+        out[k], l1[k], l2[k] = best_subline(left[s], right[s], gain[s], sup[s])
     return out, l1, l2
 
 
@@ -721,8 +755,8 @@ def _wall_objective_gains(readings, r_h, theta_h, specular, ridx_of):
 
 def _wall_objective_gains_reference(readings, r_h, theta_h, specular, ridx_of):
     """The numpy reference version of :func:`_wall_objective_gains`."""
-    li, _, gain, left, right = _line_pairs(readings, r_h, theta_h, specular, ridx_of)
-    return _grouped_best(li, left, right, gain, len(r_h))
+    li, _, gain, left, right, sup = _line_pairs(readings, r_h, theta_h, specular, ridx_of)
+    return _grouped_best(li, left, right, gain, len(r_h), sup)
 
 
 def line_endpoints(r_h, theta_h, l1, l2):
