@@ -28,8 +28,12 @@ $(STAMP): environment.lock pyproject.toml
 	test -d .dvc || $(BIN)/dvc init --quiet
 	touch $(STAMP)
 
+# Regenerates every stage from the raw inputs (--force), so a fresh clone recomputes all
+# results; they are deterministic, so the committed outputs and dvc.lock come back
+# byte-identical. `dvc repro` alone re-runs only what changed.
 repro: $(STAMP)
-	$(BIN)/dvc repro
+	$(BIN)/dvc repro --force
+	$(BIN)/dvc status
 
 test: $(STAMP)
 	$(BIN)/ruff check thesis_lib tests benchmarks

@@ -48,6 +48,9 @@ stages:
     cmd: thesis notebook run 01_ch8_sensor_model
     deps:
       - notebooks/01_ch8_sensor_model.ipynb
+      - thesis_lib/notebooks_run.py
+      - thesis_lib/claims.py
+      - thesis_lib/plotting.py
       - data/raw/calibration
       - data/derived/sensor_model.json
       - thesis_lib/figures/ch8.py
@@ -133,6 +136,9 @@ stages:
     cmd: thesis notebook run 02_ch7_grid_mapping
     deps:
       - notebooks/02_ch7_grid_mapping.ipynb
+      - thesis_lib/notebooks_run.py
+      - thesis_lib/claims.py
+      - thesis_lib/plotting.py
       - data/derived/ch7
       - thesis_lib/figures/ch7.py
       - thesis_lib/experiments/ch7.py
@@ -169,6 +175,9 @@ stages:
     cmd: thesis notebook run 03_ch9_bayesian_mapping
     deps:
       - notebooks/03_ch9_bayesian_mapping.ipynb
+      - thesis_lib/notebooks_run.py
+      - thesis_lib/claims.py
+      - thesis_lib/plotting.py
       - data/derived/ch9
       - data/derived/localised
       - data/derived/sensor_model.json
@@ -193,7 +202,12 @@ stages:
       - data/raw/environments
       - thesis_lib/hippocampus
       - thesis_lib/experiments/ch6.py
-      - thesis_lib/mapping
+      - thesis_lib/mapping/leerecce.py
+      - thesis_lib/mapping/features.py
+      - thesis_lib/mapping/ekf.py
+      - thesis_lib/mapping/planning.py
+      - thesis_lib/mapping/quality.py
+      - thesis_lib/mapping/grid.py
       - thesis_lib/robot
       - thesis_lib/sonar/simulate.py
       - thesis_lib/sonar/model.py
@@ -226,6 +240,9 @@ stages:
     cmd: thesis notebook run 04_ch6_hippocampus
     deps:
       - notebooks/04_ch6_hippocampus.ipynb
+      - thesis_lib/notebooks_run.py
+      - thesis_lib/claims.py
+      - thesis_lib/plotting.py
       - data/derived/ch6/watermaze
       - data/derived/ch6/quality
       - data/derived/ch6/placeunits
@@ -257,6 +274,9 @@ stages:
     cmd: thesis notebook run 05_real_data
     deps:
       - notebooks/05_real_data.ipynb
+      - thesis_lib/notebooks_run.py
+      - thesis_lib/claims.py
+      - thesis_lib/plotting.py
       - data/raw/real/imperial-nxt
       - thesis_lib/realdata.py
       - thesis_lib/mapping

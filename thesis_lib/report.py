@@ -40,6 +40,13 @@ def _cell(text) -> str:
     return str(text).replace("|", "\\|").replace("\n", " ")
 
 
+def _source(chapter: dict, claim: dict) -> str:
+    """Where our value comes from: simulated data, real data, or the model itself."""
+    if claim.get("simulated", True):
+        return " (simulated)"
+    return " (real data)" if chapter["chapter"] == "real" else ""
+
+
 def claims_markdown(chapters: list[dict], *, headline_only: bool = False) -> str:
     rows = ["| claim | section | thesis | ours | statistic | verdict |",
             "|---|---|---|---|---|---|"]
@@ -48,7 +55,7 @@ def claims_markdown(chapters: list[dict], *, headline_only: bool = False) -> str
         if headline_only:  # the chapter's headline claims, else its first two
             claims = [c for c in claims if c.get("headline")] or claims[:2]
         for c in claims:
-            sim = " (simulated)" if c.get("simulated", True) else " (real data)"
+            sim = _source(ch, c)
             rows.append("| " + " | ".join(_cell(x) for x in (
                 c["statement"], c["section"], c["thesis_value"], c["our_value"] + sim,
                 c["statistic"], MARK.get(c["verdict"], c["verdict"]))) + " |")
@@ -108,7 +115,7 @@ def build(out_dir: Path | None = None, *, headline: list[str] | None = None) -> 
         h.append("<table><tr><th>claim</th><th>section</th><th>thesis</th><th>ours</th>"
                  "<th>statistic</th><th>verdict</th></tr>")
         for c in ch["claims"]:
-            sim = " (simulated)" if c.get("simulated", True) else " (real data)"
+            sim = _source(ch, c)
             h.append("<tr>" + "".join(f"<td>{html.escape(str(x))}</td>" for x in (
                 c["statement"], c["section"], c["thesis_value"], c["our_value"] + sim,
                 c["statistic"], MARK.get(c["verdict"], c["verdict"]))) + "</tr>")
