@@ -551,3 +551,71 @@ def test_kernel_map_equals_reference_map(noise_free, monkeypatch):
                         lambda: bayes.build(scans[:8], model=SHARP, params=params))
     assert a.sonar_map.features == b.sonar_map.features and len(a.sonar_map.features) > 3
     assert a.combination.scores[-1] == pytest.approx(b.combination.scores[-1], abs=1e-9)
+
+
+def _kernel_vs_batch_simplex(r, kind, x0, steps, specular):
+    """The compiled simplex (kernel ``nelder_mead``) and ``nelder_mead_batch`` with the
+    kernels' objective, each search over a random subset of the readings."""
+    from thesis_lib.mapping import bayes_kernels as kern
+
+    rd, c, table = search._kernel_inputs(r)
+    n = len(r)
+    rng = np.random.default_rng(11 + kind)
+    counts = rng.integers(n // 2, n + 1, len(x0))
+    offsets = np.cumsum(counts) - counts
+    flat = np.concatenate([np.sort(rng.choice(n, k, replace=False)) for k in counts])
+
+    def fun(x, which):
+        if kind == kern.EDGE:
+            return -kern.edge_point_gains(rd, c, table, search._f64(x[:, 0]),
+                                          search._f64(x[:, 1]), offsets[which],
+                                          counts[which], flat, False)
+        g = kern.wall_line_gains(rd, c, search._f64(x[:, 0]), search._f64(x[:, 1]),
+                                 offsets[which], counts[which], flat, specular)
+        return -np.where(np.isfinite(g), g, -1e6)
+
+    p = r.params
+    want = search.nelder_mead_batch(fun, x0, steps, p.nm_ftol, p.nm_max_iter)
+    got = kern.nelder_mead(kind, search._f64(x0), search._f64(steps), float(p.nm_ftol),
+                           int(p.nm_max_iter), rd, c, offsets, counts, flat, specular)
+    return got, want
+
+
+def test_kernel_simplex_equals_batch_simplex(noisy_readings):
+    """The compiled Nelder-Mead of the searches takes the same steps as the batched numpy
+    one (9.3.3): the same best vertices, values and convergence flags, bit for bit."""
+    from thesis_lib.mapping import bayes_kernels as kern
+
+    r = noisy_readings
+    rng = np.random.default_rng(7)
+    p = r.params
+    pts = rng.uniform([-0.3, -0.3], [2.8, 2.3], (150, 2))
+    got, want = _kernel_vs_batch_simplex(r, kern.EDGE, pts, np.array([p.nm_edge_step] * 2),
+                                         False)
+    for g, w in zip(got, want, strict=True):
+        np.testing.assert_array_equal(g, w)
+    assert got[2].sum() > 50 and np.abs(got[0] - pts).max() > 0.01
+    lines = np.column_stack([rng.uniform(0.0, 3.0, 150), rng.uniform(0.0, 2 * np.pi, 150)])
+    for spec in (False, True):
+        got, want = _kernel_vs_batch_simplex(r, kern.WALL, lines,
+                                             np.array([p.nm_r_step, p.nm_theta_step]), spec)
+        for g, w in zip(got, want, strict=True):
+            np.testing.assert_array_equal(g, w)
+        # some searches find a wall, and they move
+        assert (got[1] < 0).sum() >= 5 and np.abs(got[0] - lines).max() > 0.01
+
+
+def test_beam_cells_kernel_equals_reference(noise_free, monkeypatch):
+    """The compiled ray marching of the free-space grid (9.4.1) sweeps the same cells as
+    the numpy reference, walls stopping the rays."""
+    _, _, res = noise_free
+    r = res.readings
+    feats = res.sonar_map.features
+    a, b, _, _ = bayes.feature_arrays(feats)
+    reach = np.random.default_rng(3).uniform(0.0, r.model.max_range, len(r))
+    args = (r, reach, a, b, np.array([-1.0, -1.2]), 0.1, (45, 52), r.params.beam_half_width)
+    got = search.beam_free_cells(*args)
+    want = _with_reference(monkeypatch, lambda: search.beam_free_cells(*args))
+    np.testing.assert_array_equal(got, want)
+    assert got.dtype == want.dtype and len(got) > 200
+    assert len(got) < len(search.beam_free_cells(r, reach, a[:0], b[:0], *args[4:]))

@@ -10,13 +10,15 @@ check that each kernel equals them (to rounding: ``exp``, ``log``, ``erf`` and `
 are libm's and a port of Cephes's, not numpy's SIMD loops and SciPy's, so values agree to
 ~1e-12, not bit for bit).
 
-Four entry points, one signature each (float64 / int64 C arrays, a bool flag):
+Five entry points, one signature each (float64 / int64 C arrays, a bool flag):
 
 - :func:`edge_grid` -- the exhaustive edge search of 9.3.3 on the 10 cm grid;
 - :func:`edge_point_gains` -- the gain of an edge at arbitrary points, over each point's
   readings (the Nelder-Mead objective) or every reading within reach (``edge_gains``);
 - :func:`wall_grid` -- the exhaustive wall search over the Hough grid (figure 9.7);
-- :func:`wall_line_gains` -- the best sub-line gain of arbitrary lines (the objective).
+- :func:`wall_line_gains` -- the best sub-line gain of arbitrary lines (the objective);
+- :func:`nelder_mead` -- the searches' downhill simplex (``nelder_mead_batch``'s steps,
+  search by search) with the edge or wall objective evaluated inside it.
 
 Readings come as one ``(N, 11)`` table (:func:`reading_table`), the model and mapper
 constants as one vector (:func:`constants`). ``cache=True``: later processes load the
@@ -167,14 +169,23 @@ def _log_power(theta, c):
 
 
 @numba.njit(cache=True)
-def _gain(rd, i, p, mu, sigma, p_min):
-    """One reading's change of mean-field term (9.6): bayes_search._gain_terms."""
+def _gain_cdfs(rd, i, p, mu, sigma, p_min):
+    """One reading's change of mean-field term (9.6), bayes_search._gain_terms, with the
+    two normal CDFs it used: ``(gain, ndtr((mu - lo) / sigma), ndtr((mu - hi) / sigma))``."""
     sig = max(sigma, 1e-9)
     q = 1.0 - p
-    ge = p * _ndtr((mu - rd[i, LO]) / sig) + q
-    gt = p * _ndtr((mu - rd[i, HI]) / sig) + q
+    n_lo = _ndtr((mu - rd[i, LO]) / sig)
+    n_hi = _ndtr((mu - rd[i, HI]) / sig)
+    ge = p * n_lo + q
+    gt = p * n_hi + q
     val = rd[i, A] * ge - rd[i, B] * gt
-    return math.log(max(val, p_min)) - rd[i, BASE]
+    return math.log(max(val, p_min)) - rd[i, BASE], n_lo, n_hi
+
+
+@numba.njit(cache=True)
+def _gain(rd, i, p, mu, sigma, p_min):
+    """One reading's change of mean-field term (9.6): bayes_search._gain_terms."""
+    return _gain_cdfs(rd, i, p, mu, sigma, p_min)[0]
 
 
 @numba.njit(cache=True)
@@ -182,21 +193,24 @@ def _gain_support(rd, i, p, mu, sigma, p_min):
     """One reading's gain (:func:`_gain`) and whether the feature supports it: produces
     it with probability ``P(X_0 = r) > p_min`` and raises its term
     (bayes_search._produces)."""
-    g = _gain(rd, i, p, mu, sigma, p_min)
+    g, n_lo, n_hi = _gain_cdfs(rd, i, p, mu, sigma, p_min)
     if not (g > 0 and rd[i, HI] < np.inf):
         return g, False
-    sig = max(sigma, 1e-9)
-    in_bin = p * (_ndtr((mu - rd[i, LO]) / sig) - _ndtr((mu - rd[i, HI]) / sig))
+    in_bin = p * (n_lo - n_hi)
     return g, in_bin > p_min
 
 
 @numba.njit(cache=True)
-def _edge_gain(rd, i, px, py, c):
-    """Gain of an edge at ``(px, py)`` for reading ``i`` (8.4 model; _edge_gain_pairs)."""
+def _edge_geometry(rd, i, px, py):
+    """Distance (m) and signed off-axis angle (rad) of ``(px, py)`` from reading ``i``."""
     vx = px - rd[i, X]
     vy = py - rd[i, Y]
-    d = math.hypot(vx, vy)
-    theta = _wrap(rd[i, HEAD] - math.atan2(vy, vx))
+    return math.hypot(vx, vy), _wrap(rd[i, HEAD] - math.atan2(vy, vx))
+
+
+@numba.njit(cache=True)
+def _edge_gain_at(rd, i, d, theta, c):
+    """:func:`_edge_gain` from the point's :func:`_edge_geometry`."""
     lp = math.log(c[E_WAVE] / max(d, 1e-6)) + _log_power(theta, c)
     p = 1.0 / (1.0 + math.exp(-(c[E_ALPHA] + c[E_BETA] * lp)))
     mu = d + c[E_ETA] + c[E_ZETA] * lp * lp
@@ -206,18 +220,29 @@ def _edge_gain(rd, i, px, py, c):
 
 
 @numba.njit(cache=True)
-def _edge_relevant(rd, i, px, py, c, table):
-    """Whether an edge at ``(px, py)`` is within reach of reading ``i``
-    (bayes_search._edge_pairs_relevant with no slack)."""
-    vx = px - rd[i, X]
-    vy = py - rd[i, Y]
-    d = math.hypot(vx, vy)
-    theta = abs(_wrap(rd[i, HEAD] - math.atan2(vy, vx)))
+def _edge_relevant_at(rd, i, d, theta, c, table):
+    """:func:`_edge_relevant` from the point's :func:`_edge_geometry`."""
+    theta = abs(theta)
     dtop = rd[i, TOP] - c[E_MU_OFFSET] + c[N_SIGMA] * c[E_SIGMA]
     dd = max(d, 0.0)
     k = min(int(dd / c[TABLE_STEP]), len(table) - 1)
     ang_ok = dd < c[NEAR] or theta <= table[k]
     return dd <= min(dtop, c[REACH]) and ang_ok and theta < _HALF_PI
+
+
+@numba.njit(cache=True)
+def _edge_gain(rd, i, px, py, c):
+    """Gain of an edge at ``(px, py)`` for reading ``i`` (8.4 model; _edge_gain_pairs)."""
+    d, theta = _edge_geometry(rd, i, px, py)
+    return _edge_gain_at(rd, i, d, theta, c)
+
+
+@numba.njit(cache=True)
+def _edge_relevant(rd, i, px, py, c, table):
+    """Whether an edge at ``(px, py)`` is within reach of reading ``i``
+    (bayes_search._edge_pairs_relevant with no slack)."""
+    d, theta = _edge_geometry(rd, i, px, py)
+    return _edge_relevant_at(rd, i, d, theta, c, table)
 
 
 # ---- edges ------------------------------------------------------------------------------------
@@ -242,9 +267,10 @@ def edge_grid(rd, c, table, ilo, ihi, gmin, nx, ny, radius, g):
             if not (vx * vx + vy * vy <= rad * rad
                     and vx * rd[r, COS] + vy * rd[r, SIN] > -1e-9):
                 continue
-            if not _edge_relevant(rd, r, px, py, c, table):
+            d, theta = _edge_geometry(rd, r, px, py)
+            if not _edge_relevant_at(rd, r, d, theta, c, table):
                 continue
-            out[(iy - gmin[1]) * nx + (ix - gmin[0])] += _edge_gain(rd, r, px, py, c)
+            out[(iy - gmin[1]) * nx + (ix - gmin[0])] += _edge_gain_at(rd, r, d, theta, c)
     return out
 
 
@@ -258,21 +284,23 @@ def edge_point_gains(rd, c, table, px, py, offsets, counts, ridx, within_reach):
         s = 0.0
         for m in range(offsets[k], offsets[k] + counts[k]):
             r = ridx[m]
-            if within_reach and not _edge_relevant(rd, r, px[k], py[k], c, table):
+            d, theta = _edge_geometry(rd, r, px[k], py[k])
+            if within_reach and not _edge_relevant_at(rd, r, d, theta, c, table):
                 continue
-            s += _edge_gain(rd, r, px[k], py[k], c)
+            s += _edge_gain_at(rd, r, d, theta, c)
         out[k] = s
     return out
 
 
 # ---- walls ------------------------------------------------------------------------------------
 @numba.njit(cache=True)
-def _wall_constants(rd, i, normal, specular, c):
+def _wall_model(rd, i, normal, specular, c):
     """The wall model's terms for reading ``i`` and a wall with this outward ``normal``
-    (bayes_search._wall_constants): ``(ok, dcap, p, mu0, mu1, s0, s1, tan_lo, tan_hi)``."""
+    (bayes_search._wall_constants) but the beam-edge tangents: ``(ok, dcap, p, mu0, mu1,
+    s0, s1, centre)`` (``centre``: the return angle, for :func:`_wall_tangents`)."""
     tb = _wrap(rd[i, HEAD] - normal)
     if not abs(tb) < _HALF_PI:
-        return False, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
+        return False, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
     k = c[N_SIGMA]
     top = rd[i, TOP]
     if specular:
@@ -284,7 +312,7 @@ def _wall_constants(rd, i, normal, specular, c):
         s1 = 0.0
         centre = 0.0
         if not p > c[P_NEGLIGIBLE]:
-            return False, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
+            return False, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
         dmax = top - mu0 + k * s0
     else:
         phi = c[PHI]
@@ -300,11 +328,30 @@ def _wall_constants(rd, i, normal, specular, c):
         coef = mu1 - k * s1
         dmax = (top + k * s0) / coef if coef > 0 else np.inf
     dcap = min(dmax, c[REACH])
+    return dcap > 0, dcap, p, mu0, mu1, s0, s1, centre
+
+
+@numba.njit(cache=True)
+def _wall_tangents(centre, c):
+    """``(tan_lo, tan_hi)``: the tangents of the figure 9.3 beam's edge rays from the
+    normal (``-inf``/``+inf`` where an edge ray never meets the line)."""
     a_lo = centre - c[END_HALF_WIDTH]
     a_hi = centre + c[END_HALF_WIDTH]
     tan_lo = -np.inf if a_lo <= -_HALF_PI else math.tan(max(a_lo, -_HALF_PI + 1e-12))
     tan_hi = np.inf if a_hi >= _HALF_PI else math.tan(min(a_hi, _HALF_PI - 1e-12))
-    return dcap > 0, dcap, p, mu0, mu1, s0, s1, tan_lo, tan_hi
+    return tan_lo, tan_hi
+
+
+@numba.njit(cache=True)
+def _wall_constants(rd, i, normal, specular, c):
+    """The wall model's terms for reading ``i`` and a wall with this outward ``normal``
+    (bayes_search._wall_constants): ``(ok, dcap, p, mu0, mu1, s0, s1, tan_lo, tan_hi)``,
+    all zero where not ``ok``."""
+    ok, dcap, p, mu0, mu1, s0, s1, centre = _wall_model(rd, i, normal, specular, c)
+    if not ok:  # the terms of a pair out of reach are never used
+        return False, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
+    tan_lo, tan_hi = _wall_tangents(centre, c)
+    return ok, dcap, p, mu0, mu1, s0, s1, tan_lo, tan_hi
 
 
 @numba.njit(cache=True)
@@ -341,12 +388,21 @@ def _argsort(keys, idx, tmp):
 
 @numba.njit(cache=True)
 def _line_best(left, right, gain, sup, m, tiny):
+    """:func:`_line_best_into` with scratch of its own."""
+    n = max(m, 1)
+    return _line_best_into(left, right, gain, sup, m, tiny, np.empty(n, np.int64),
+                           np.empty(n, np.int64), np.empty(n, np.int64), np.empty(n))
+
+
+@numba.njit(cache=True)
+def _line_best_into(left, right, gain, sup, m, tiny, tmp, o_l, o_r, g_at):
     """Best sub-line gain ``max f(l2) - g(l1)`` over ``l1 < l2`` of one line's ``m``
     (reading) entries (figures 9.8, 9.9; bayes_search._grouped_best): ``f(l)`` sums the
     gains with left end ``<= l``, ``g(l)`` those with right end ``< l``; ``l1`` is a right
     end and ``l2`` a left end of supporting entries (``sup``, positive gain; ends clipped
     to +-450 m count in the sums but are no candidates). Entries with ``|gain| <= tiny``
-    are dropped first. ``-inf`` if no pair qualifies. Overwrites the buffers."""
+    are dropped first. ``-inf`` if no pair qualifies. Overwrites the buffers; ``tmp,
+    o_l, o_r`` (int64) and ``g_at`` are scratch of at least ``m`` entries."""
     k = 0
     for i in range(m):
         if abs(gain[i]) > tiny:
@@ -361,13 +417,15 @@ def _line_best(left, right, gain, sup, m, tiny):
     R = right[:k]
     G = gain[:k]
     S = sup[:k]
-    tmp = np.empty(k, np.int64)
-    oL = np.arange(k)
+    tmp = tmp[:k]
+    oL = o_l[:k]
+    oR = o_r[:k]
+    for t in range(k):
+        oL[t] = t
+        oR[t] = t
     _argsort(L, oL, tmp)
-    oR = np.arange(k)
     _argsort(R, oR, tmp)
     # g at each right end (R order): sum of the gains strictly before its tie run
-    g_at = np.empty(k)
     s = 0.0
     run_val = -np.inf
     run_sum = 0.0
@@ -498,6 +556,74 @@ def wall_grid(rd, c, thetas, n_r, dr, specular):
 
 
 @numba.njit(cache=True)
+def _wall_gather(rd, c, ridx, specular):
+    """What the wall objective's prefilter reads of each entry of ``ridx``, gathered in
+    order as one ``(len(ridx), 5)`` table: sensor ``x, y``, ``cos, sin`` of the heading and
+    the range limit of ``bayes_search._wall_prefilter`` (m; the same expression, so the
+    same value)."""
+    kk = c[N_SIGMA]
+    out = np.empty((len(ridx), 5))
+    for q in range(len(ridx)):
+        r = ridx[q]
+        out[q, 0] = rd[r, X]
+        out[q, 1] = rd[r, Y]
+        out[q, 2] = rd[r, COS]
+        out[q, 3] = rd[r, SIN]
+        if specular:
+            out[q, 4] = rd[r, TOP] - c[S_MU0_MIN] + kk * c[S_SIGMA] + 1e-6
+        elif c[F_LO] > 0:
+            out[q, 4] = (rd[r, TOP] + kk * c[DR0]) / c[F_LO] + 1e-6
+        else:
+            out[q, 4] = np.inf
+    return out
+
+
+@numba.njit(cache=True)
+def _wall_line_gain(rd, c, r_h, theta_h, ridx, gathered, first, stop, specular, left, right,
+                    gain, sup, scratch, g_at):
+    """Best sub-line gain of the line ``(r_h, theta_h)`` over the readings
+    ``ridx[first:stop]`` (one line of :func:`wall_line_gains`; ``gathered``: their
+    :func:`_wall_gather`; the buffers, and the (3, .) int64 ``scratch``, hold at least
+    ``stop - first`` entries)."""
+    reach = c[REACH] + 1e-9
+    cos_limit = c[COS_LIMIT] + 1e-9
+    bounded = c[F_LO] > 0
+    cth = math.cos(theta_h)
+    sth = math.sin(theta_h)
+    m = 0
+    for q in range(first, stop):
+        x = gathered[q, 0]
+        y = gathered[q, 1]
+        sn = x * cth + y * sth
+        diff = r_h - sn
+        side = 1 if diff > 0 else -1
+        d = abs(diff)
+        # cheap necessary conditions (bayes_search._wall_prefilter), then the model
+        if not (d > 1e-9 and d <= reach):
+            continue
+        cos_tb = side * (gathered[q, 2] * cth + gathered[q, 3] * sth)
+        if not cos_tb > -1e-9:
+            continue
+        if specular:
+            if not d <= gathered[q, 4]:
+                continue
+        elif bounded and not (cos_tb < cos_limit or d <= gathered[q, 4]):
+            continue
+        r = ridx[q]
+        normal = theta_h if side > 0 else theta_h + math.pi
+        ok, dcap, p, mu0, mu1, s0, s1, centre = _wall_model(rd, r, normal, specular, c)
+        if not (ok and d <= dcap):
+            continue
+        tlo, thi = _wall_tangents(centre, c)
+        st = -x * sth + y * cth
+        gain[m], sup[m] = _gain_support(rd, r, p, mu0 + mu1 * d, s0 + s1 * d, c[P_MIN])
+        left[m], right[m] = _pair_ends(d, side, st, tlo, thi)
+        m += 1
+    return _line_best_into(left, right, gain, sup, m, -1.0, scratch[0], scratch[1],
+                           scratch[2], g_at)
+
+
+@numba.njit(cache=True)
 def wall_line_gains(rd, c, r_h, theta_h, offsets, counts, ridx, specular):
     """Best sub-line gain of each line ``(r_h, theta_h)`` (B,) over its readings
     ``ridx[offsets[k]:offsets[k] + counts[k]]`` (``bayes_search._wall_objective_gains``):
@@ -511,40 +637,175 @@ def wall_line_gains(rd, c, r_h, theta_h, offsets, counts, ridx, specular):
     right = np.empty(mmax)
     gain = np.empty(mmax)
     sup = np.zeros(mmax, np.bool_)
-    reach = c[REACH]
-    kk = c[N_SIGMA]
+    scratch = np.empty((3, mmax), np.int64)
+    g_at = np.empty(mmax)
+    gathered = _wall_gather(rd, c, ridx, specular)
     for k in range(nb):
-        cth = math.cos(theta_h[k])
-        sth = math.sin(theta_h[k])
-        m = 0
-        for q in range(offsets[k], offsets[k] + counts[k]):
-            r = ridx[q]
-            x = rd[r, X]
-            y = rd[r, Y]
-            sn = x * cth + y * sth
-            diff = r_h[k] - sn
-            side = 1 if diff > 0 else -1
-            d = abs(diff)
-            # cheap necessary conditions (bayes_search._wall_prefilter), then the model
-            if not (d > 1e-9 and d <= reach + 1e-9):
-                continue
-            cos_tb = side * (rd[r, COS] * cth + rd[r, SIN] * sth)
-            if not cos_tb > -1e-9:
-                continue
-            if specular:
-                if not d <= rd[r, TOP] - c[S_MU0_MIN] + kk * c[S_SIGMA] + 1e-6:
-                    continue
-            elif c[F_LO] > 0 and not (cos_tb < c[COS_LIMIT] + 1e-9
-                                      or d <= (rd[r, TOP] + kk * c[DR0]) / c[F_LO] + 1e-6):
-                continue
-            normal = theta_h[k] if side > 0 else theta_h[k] + math.pi
-            ok, dcap, p, mu0, mu1, s0, s1, tlo, thi = _wall_constants(rd, r, normal,
-                                                                      specular, c)
-            if not (ok and d <= dcap):
-                continue
-            st = -x * sth + y * cth
-            gain[m], sup[m] = _gain_support(rd, r, p, mu0 + mu1 * d, s0 + s1 * d, c[P_MIN])
-            left[m], right[m] = _pair_ends(d, side, st, tlo, thi)
-            m += 1
-        out[k] = _line_best(left, right, gain, sup, m, -1.0)
+        out[k] = _wall_line_gain(rd, c, r_h[k], theta_h[k], ridx, gathered, offsets[k],
+                                 offsets[k] + counts[k], specular, left, right, gain, sup,
+                                 scratch, g_at)
     return out
+
+
+# ---- the searches' downhill simplex -----------------------------------------------------------
+EDGE, WALL = 0, 1  # the objective of :func:`nelder_mead`
+
+
+@numba.njit(cache=True)
+def _objective(kind, k, x0, x1, rd, c, offsets, counts, ridx, gathered, specular, left,
+               right, gain, sup, scratch, g_at):
+    """Search ``k``'s objective at ``(x0, x1)`` over its readings: minus the edge gain at
+    the point ``(x0, x1)`` (``kind == EDGE``; ``bayes_search.find_edges``) or minus the best
+    sub-line gain of the line ``(r_h, theta_h) = (x0, x1)``, ``1e6`` where none qualifies
+    (``kind == WALL``; ``bayes_search.find_walls``)."""
+    first = offsets[k]
+    stop = first + counts[k]
+    if kind == EDGE:
+        s = 0.0
+        for m in range(first, stop):
+            s += _edge_gain(rd, ridx[m], x0, x1, c)
+        return -s
+    g = _wall_line_gain(rd, c, x0, x1, ridx, gathered, first, stop, specular, left, right,
+                        gain, sup, scratch, g_at)
+    if not np.isfinite(g):
+        g = -1e6
+    return -g
+
+
+@numba.njit(cache=True)
+def _before(a, b):
+    """``a`` sorts before ``b`` (numpy's order: NaN last)."""
+    if math.isnan(a):
+        return False
+    return math.isnan(b) or a < b
+
+
+@numba.njit(cache=True)
+def nelder_mead(kind, x0, steps, ftol, max_iter, rd, c, offsets, counts, ridx, specular):
+    """The downhill simplex of ``bayes_search.nelder_mead_batch`` (Press et al. 1993,
+    10.4; fractional tolerance ``ftol``, at most ``max_iter`` iterations, 9.3.3), run
+    search by search over the 2-D starts ``x0`` (B, 2) with the objective
+    :func:`_objective` inside; the same arithmetic in the same order, so the same result.
+    Returns ``(x_best (B, 2), f_best (B,), converged (B,))``."""
+    nb = x0.shape[0]
+    dim = 2
+    tiny = 1e-10
+    xb = np.empty((nb, dim))
+    fb = np.empty(nb)
+    conv = np.zeros(nb, np.bool_)
+    mmax = 1
+    for k in range(nb):
+        mmax = max(mmax, counts[k])
+    left = np.empty(mmax)
+    right = np.empty(mmax)
+    gain = np.empty(mmax)
+    sup = np.zeros(mmax, np.bool_)
+    scratch = np.empty((3, mmax), np.int64)
+    g_at = np.empty(mmax)
+    gathered = _wall_gather(rd, c, ridx if kind == WALL else ridx[:0], specular)
+    sim = np.empty((dim + 1, dim))
+    fv = np.empty(dim + 1)
+    cen = np.empty(dim)
+    xr = np.empty(dim)
+    x2 = np.empty(dim)
+    for b in range(nb):
+        for v in range(dim + 1):
+            for j in range(dim):
+                sim[v, j] = x0[b, j]
+        for j in range(dim):
+            sim[j + 1, j] += steps[j]
+        for v in range(dim + 1):
+            fv[v] = _objective(kind, b, sim[v, 0], sim[v, 1], rd, c, offsets, counts, ridx,
+                               gathered, specular, left, right, gain, sup, scratch, g_at)
+        for it in range(max_iter + 1):
+            # stable sort of the vertices by value
+            for i in range(1, dim + 1):
+                j = i
+                while j > 0 and _before(fv[j], fv[j - 1]):
+                    fv[j], fv[j - 1] = fv[j - 1], fv[j]
+                    for q in range(dim):
+                        sim[j, q], sim[j - 1, q] = sim[j - 1, q], sim[j, q]
+                    j -= 1
+            lo = fv[0]
+            hi = fv[dim]
+            if 2.0 * abs(hi - lo) <= ftol * (abs(hi) + abs(lo)) + tiny:
+                conv[b] = True
+                break
+            if it == max_iter:
+                break
+            for j in range(dim):
+                acc = sim[0, j]
+                for v in range(1, dim):
+                    acc = acc + sim[v, j]
+                cen[j] = acc / dim
+            for j in range(dim):
+                xr[j] = 2.0 * cen[j] - sim[dim, j]
+            fr = _objective(kind, b, xr[0], xr[1], rd, c, offsets, counts, ridx, gathered,
+                            specular, left, right, gain, sup, scratch, g_at)
+            fbest = fv[0]
+            fsecond = fv[dim - 1]
+            fworst = fv[dim]
+            expand = fr < fbest
+            accept_r = fr >= fbest and fr < fsecond
+            contract = fr >= fsecond
+            outside = contract and fr < fworst
+            for j in range(dim):
+                if expand:
+                    x2[j] = 3.0 * cen[j] - 2.0 * sim[dim, j]
+                elif outside:
+                    x2[j] = 0.5 * (cen[j] + xr[j])
+                else:
+                    x2[j] = 0.5 * (cen[j] + sim[dim, j])
+            f2 = np.inf
+            if expand or contract:
+                f2 = _objective(kind, b, x2[0], x2[1], rd, c, offsets, counts, ridx,
+                                gathered, specular, left, right, gain, sup, scratch, g_at)
+            e_ok = expand and f2 < fr
+            take_r = (expand and not e_ok) or accept_r
+            c_ok = contract and ((f2 <= fr) if outside else (f2 < fworst))
+            if c_ok or e_ok:
+                for j in range(dim):
+                    sim[dim, j] = x2[j]
+                fv[dim] = f2
+            elif take_r:
+                for j in range(dim):
+                    sim[dim, j] = xr[j]
+                fv[dim] = fr
+            if contract and not c_ok:
+                for v in range(1, dim + 1):
+                    for j in range(dim):
+                        sim[v, j] = sim[0, j] + 0.5 * (sim[v, j] - sim[0, j])
+                for v in range(1, dim + 1):
+                    fv[v] = _objective(kind, b, sim[v, 0], sim[v, 1], rd, c, offsets, counts,
+                                       ridx, gathered, specular, left, right, gain, sup,
+                                       scratch, g_at)
+        # the best vertex (np.argmin: the first minimum, or the first NaN)
+        o = 0
+        for v in range(dim + 1):
+            if math.isnan(fv[v]):
+                o = v
+                break
+            if fv[v] < fv[o]:
+                o = v
+        for j in range(dim):
+            xb[b, j] = sim[o, j]
+        fb[b] = fv[o]
+    return xb, fb, conv
+
+
+# ---- the free-space grid ----------------------------------------------------------------------
+@numba.njit(cache=True)
+def beam_cells(o, u, length, cnt, step, origin, res, ny, nx):
+    """Which cells of the ``(ny, nx)`` grid at ``origin`` (cell size ``res``, m) the rays
+    ``o + s u`` (R, 2) sweep (9.4.1; ``bayes_search.beam_free_cells``): sample ``k`` of
+    ray ``r`` at ``s = min(k step, length[r] - 1e-6)``, ``k < cnt[r]``. Returns the flat
+    (ny * nx) mask."""
+    mask = np.zeros(ny * nx, np.bool_)
+    for r in range(o.shape[0]):
+        for k in range(cnt[r]):
+            dist = min(k * step, length[r] - 1e-6)
+            j = math.floor((o[r, 0] + dist * u[r, 0] - origin[0]) / res)
+            i = math.floor((o[r, 1] + dist * u[r, 1] - origin[1]) / res)
+            if 0 <= i < ny and 0 <= j < nx:
+                mask[i * nx + j] = True
+    return mask

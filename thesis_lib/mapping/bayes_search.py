@@ -20,10 +20,11 @@ within ``n_sigma`` standard deviations (otherwise ``P(X >= r) = P(X > r) = 1``).
   and, though the Gaussian's tail leaves it a rounding-size positive gain, supports no
   length of wall (9.3.3: "as short as possible").
 
-The hot loops (the edge grid, edge gains at points, the wall grid and the walls'
-Nelder-Mead objective) run as the compiled kernels of
-:mod:`~thesis_lib.mapping.bayes_kernels`; the numpy versions here stay as the reference
-(``KERNELS = False`` runs them) and the tests check the two agree.
+The hot loops (the edge grid, edge gains at points, the wall grid, the walls'
+Nelder-Mead objective and both searches' Nelder-Mead loops with their objectives inside)
+run as the compiled kernels of :mod:`~thesis_lib.mapping.bayes_kernels`; the numpy
+versions here (``nelder_mead_batch`` among them) stay as the reference (``KERNELS =
+False`` runs them) and the tests check the two agree.
 
 All positions in metres, angles in radians; Hough coordinates are about the world origin:
 the line ``{p : p . n = r_h}`` with ``n = (cos theta_h, sin theta_h)``, ``r_h >= 0``, and
@@ -297,19 +298,21 @@ def find_edges(readings):
     counts = np.bincount(sidx, minlength=len(starts))
     offsets = np.cumsum(counts) - counts
 
-    def objective(x, which):
-        if KERNELS:
-            rd, c, table = _kernel_inputs(readings)
-            return -kern.edge_point_gains(rd, c, table, _f64(x[:, 0]), _f64(x[:, 1]),
-                                          _i64(offsets[which]), _i64(counts[which]),
-                                          _i64(ridx), False)
+    def objective(x, which):  # the reference (kernel: bayes_kernels._objective)
         rows, flat = _ragged(offsets[which], counts[which])
         r = ridx[flat]
         g = _edge_gain_pairs(readings, r, x[rows, 0], x[rows, 1])
         return -np.bincount(rows, weights=g, minlength=len(which))
 
-    x, f, conv = nelder_mead_batch(objective, starts, np.array([params.nm_edge_step] * 2),
-                                   params.nm_ftol, params.nm_max_iter)
+    steps = np.array([params.nm_edge_step] * 2)
+    if KERNELS:
+        rd, c, _ = _kernel_inputs(readings)
+        x, f, conv = kern.nelder_mead(kern.EDGE, _f64(starts), _f64(steps),
+                                      float(params.nm_ftol), int(params.nm_max_iter), rd, c,
+                                      _i64(offsets), _i64(counts), _i64(ridx), False)
+    else:
+        x, f, conv = nelder_mead_batch(objective, starts, steps, params.nm_ftol,
+                                       params.nm_max_iter)
     moved = np.hypot(*(x - starts).T)
     keep = conv & (moved <= params.nm_max_move)
     if not keep.any():
@@ -802,9 +805,16 @@ def find_walls(readings):
                                       (offsets[which], counts[which], ridx))
             return -np.where(np.isfinite(g), g, -1e6)
 
-        x, f, conv = nelder_mead_batch(objective, x0,
-                                       np.array([params.nm_r_step, params.nm_theta_step]),
-                                       params.nm_ftol, params.nm_max_iter)
+        steps = np.array([params.nm_r_step, params.nm_theta_step])
+        if KERNELS:
+            rd, c, _ = _kernel_inputs(readings)
+            x, f, conv = kern.nelder_mead(kern.WALL, _f64(x0), _f64(steps),
+                                          float(params.nm_ftol), int(params.nm_max_iter), rd,
+                                          c, _i64(offsets), _i64(counts), _i64(ridx),
+                                          bool(specular))
+        else:
+            x, f, conv = nelder_mead_batch(objective, x0, steps, params.nm_ftol,
+                                           params.nm_max_iter)
         keep = conv & (np.abs(x[:, 0] - x0[:, 0]) <= params.nm_max_move)
         if not keep.any():
             continue
@@ -891,6 +901,10 @@ def beam_free_cells(readings, reach, a, b, origin, res: float, shape, half_width
         length = np.minimum(length, t.min(axis=1))
     step = res / 2
     cnt = np.floor(np.maximum(length, 0.0) / step).astype(np.int64) + (length > 0)
+    if KERNELS:
+        mask = kern.beam_cells(_f64(o), _f64(u), _f64(length), _i64(cnt), float(step),
+                               _f64(origin), float(res), int(shape[0]), int(shape[1]))
+        return np.flatnonzero(mask)
     rows, k = _ragged(np.zeros(len(o), np.int64), cnt)
     dist = np.minimum(k * step, length[rows] - 1e-6)
     p = o[rows] + dist[:, None] * u[rows]
