@@ -11,7 +11,7 @@ from thesis_lib import trace, world
 from thesis_lib.cli import main
 from thesis_lib.errors import InputError
 from thesis_lib.robot.arne import ArneParams, SimulatedArne, free_distance
-from thesis_lib.robot.explore import Command, Explorer, WallFollower
+from thesis_lib.robot.explore import Command, Explorer, WallFollower, WallFollowParams
 from thesis_lib.robot.runs import simulate_run
 
 _NO_SONAR = object()  # for tests that only drive
@@ -158,3 +158,45 @@ def test_simulate_runs_batch(tmp_path):
     files = sorted((tmp_path / "columns").glob("run-*.jsonl"))
     assert len(files) == 10
     assert trace.read_trace(files[4]).header["seed"] == 14
+
+
+def test_wall_end_is_rounded_as_soon_as_it_is_passed():
+    """A wall that ends just behind the robot is lost at once and rounded towards it."""
+    p = WallFollowParams()
+    f = WallFollower(p)
+    angles = np.radians(np.arange(20) * 18.0)
+    beside = np.full(20, np.nan)
+    beside[[4, 5, 6]] = [0.42, 0.40, 0.42]  # a wall 0.4 m on the left
+    f.observe(angles, beside)
+    assert f.following
+    for c in list(f.plan):
+        f.outcome(c, c.value)
+    passed = np.full(20, np.nan)
+    passed[[7, 8]] = [0.5, 0.75]  # only the wall's end, 0.3-0.7 m behind on the left
+    plan = f.observe(angles, passed)
+    assert plan[0] == Command.turn(p.corner_turn) and plan[-1].kind == "forward"
+
+
+def _coverage(env, path) -> float:
+    """Fraction of the ideal map's free cells within 0.5 m of the true path."""
+    from thesis_lib.mapping.grid import FREE
+
+    tp = np.array([s.true_pose[:2] for s in trace.read_trace(path).scans])
+    pts = np.concatenate([np.linspace(a, b, 8) for a, b in zip(tp[:-1], tp[1:], strict=True)])
+    g = env.ideal_grid()
+    free = g.centres()[g.marks.ravel() == FREE]
+    d = np.sqrt(((free[:, None, :] - pts[None]) ** 2).sum(-1)).min(axis=1)
+    return float((d <= 0.5).mean())
+
+
+def test_wall_following_goes_round_the_dividers(tmp_path):
+    """In the walls room (9.4.3) the follower rounds the dividers into both halves."""
+    env = world.load_environment("walls")
+    cov, halves = [], []
+    for k in (0, 1, 3):
+        simulate_run(env, k, 100, k, tmp_path / f"r{k}.jsonl")
+        cov.append(_coverage(env, tmp_path / f"r{k}.jsonl"))
+        x = np.array([s.true_pose[0] for s in trace.read_trace(tmp_path / f"r{k}.jsonl").scans])
+        halves.append((x < 2.3).any() and (x > 2.3).any())
+    assert all(halves)
+    assert np.mean(cov) > 0.8

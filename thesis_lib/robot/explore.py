@@ -3,10 +3,18 @@
 Every data set of chapter 9 was collected "using the same exploration strategy -- simple
 wall following" (9.4.3), in steps of about 30 cm (9.5.3, 9.6.6), with a 20-reading scan
 after every movement (4.5.2). The thesis gives no more detail; :class:`WallFollower` is
-this project's version: keep a wall on one side at about half a metre, turn away from what
-is in front, round a wall's end by turning towards it when it is lost, and after a bump
-back off and turn away. It decides only from the last scan and its own odometry and bumper
-(never from the true room), so the same code drives the simulated and a real robot.
+this project's version: keep a wall on one side at about 0.4 m, turn away from what is in
+front, round a wall's end by turning towards it when it is lost, and after a bump back off
+and turn away. Only echoes nearly abreast of the robot (``side_behind``..``side_ahead``)
+count as the wall being followed: an isolated can passes through that window in a step or
+two and is then simply passed (it still counts as an obstacle ahead), while a wall or
+divider stays in it; and a wall's end is rounded tightly (``corner_turn``) as soon as it
+is passed, so the follower goes round the dividers of the walls room (9.4.3, 9.6.6:
+"the robot must explore thoroughly") instead of swinging wide and looping in one half.
+If it still turns through more than ``circle_turn`` in ``circle_steps`` steps (round a
+can, or round a small pocket of the room), it drives away for ``leave_steps`` steps.
+It decides only from the last scan and its own odometry and bumper (never from the true
+room), so the same code drives the simulated and a real robot.
 
 :class:`Explorer` runs it on any robot (:class:`thesis_lib.robot.arne.Robot`) and hands
 each trace record to a callback; its state can be rebuilt from a trace (``--resume``).
@@ -35,13 +43,20 @@ class WallFollowParams:
     side: int = 1  # +1: keep the wall on the left; -1: on the right
     wall_distance: float = 0.4  # m, the distance kept from the wall
     lost_distance: float = 0.8  # m: nothing nearer than this on the side = wall lost
+    # the side window: only echoes nearly abreast count as the wall being followed, so a
+    # can or a wall end ahead does not pull the robot off its wall early, and a wall's end
+    # is noticed as soon as the robot passes it (not 0.4 m later, when it is too far off
+    # to round through the 0.8 m passage of the walls room, 9.4.3)
+    side_behind: float = 0.2  # m: echoes up to this far behind the robot are beside it
+    side_ahead: float = 0.3  # m: ... and up to this far ahead
     robot_radius: float = 0.125  # m, ARNE's base (4.5.1)
     corridor: float = 0.19  # m, half-width of the path checked for obstacles
     safety: float = 0.10  # m kept clear in front after a step
     min_step: float = 0.05  # m: a shorter forward move is not worth making
     lookahead: float = 0.6  # m: how far ahead the follower aims to regain the wall distance
     max_steer: float = math.radians(40.0)  # rad, largest steering turn per step
-    corner_turn: float = math.radians(45.0)  # rad towards the lost wall, per step
+    corner_turn: float = 1.2  # rad (69 degrees) towards the lost wall, per step: rounds a
+    # divider's end within about 0.4 m, where 45 degrees swung wide into the far wall
     corner_steps: int = 6  # steps spent turning round a lost wall's end before searching
     search_step: float = math.radians(18.0)  # rad: away-turns are tried in these increments
     backoff: float = 0.10  # m driven backwards after a bump
@@ -117,7 +132,8 @@ class WallFollower:
         if len(pts) == 0:
             return None
         lateral = self.p.side * pts[:, 1]
-        beside = (lateral > 0) & (pts[:, 0] > -0.4) & (pts[:, 0] < 0.6)
+        beside = (lateral > 0) & (pts[:, 0] > -self.p.side_behind) \
+            & (pts[:, 0] < self.p.side_ahead)
         if not beside.any():
             return None
         d = float(lateral[beside].min())
