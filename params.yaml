@@ -13,7 +13,7 @@ ch7:
   steps_every: 1
   rebuild_every: 5   # the chapter 9 mapper is rebuilt every 5 scans (others are incremental)
 ch9:
-  counts: default    # figure 9.13's scan counts: 1-10, 12, 15, 20, 25, 30, 40, ..., 100 ('all' costs 5x)
+  counts: all        # figure 9.13's scan counts: every one, 1-100 ('default' is a 21-count subset)
   runs_per_room: 10
 ch6:
   seed: 1

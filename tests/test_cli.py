@@ -249,7 +249,11 @@ def test_dvc_lock_is_up_to_date():
     lock = yaml.safe_load(paths.ROOT.joinpath("dvc.lock").read_text())["stages"]
     params = yaml.safe_load(paths.PARAMS.read_text())
     stages = yaml.safe_load(paths.ROOT.joinpath("dvc.yaml").read_text())["stages"]
-    assert set(lock) == set(stages), "a stage of dvc.yaml was never run: run `dvc repro`"
+    names = set()
+    for name, stage in stages.items():  # a foreach stage is NAME@ITEM in dvc.lock
+        items = stage.get("foreach")
+        names |= {f"{name}@{item}" for item in items} if isinstance(items, list) else {name}
+    assert set(lock) == names, "a stage of dvc.yaml was never run: run `dvc repro`"
     stale = []
     for name, stage in lock.items():
         for entry in stage.get("deps", []) + stage.get("outs", []):
