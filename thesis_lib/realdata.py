@@ -332,7 +332,7 @@ def compare_maps(variants: dict, env: Environment, methods=("bayes", "leerecce",
             if name.startswith("bayes-only") and method != "bayes":
                 continue
             try:
-                smap, seconds = build(method, scans, model)
+                smap, _ = build(method, scans, model)  # (times vary: not kept)
             except ImportError as exc:  # a mapper not (yet) in this checkout: say so
                 rows.append({"method": method, "variant": name, "scans": len(scans),
                              "missing": f"{type(exc).__name__}: {exc}"})
@@ -343,7 +343,7 @@ def compare_maps(variants: dict, env: Environment, methods=("bayes", "leerecce",
                          "readings": int(sum(len(s.ranges) for s in scans)), **res,
                          "features": len(smap.features),
                          "spurious_features": spurious_features(smap, env),
-                         "seconds": seconds, "missing": ""})
+                         "missing": ""})
     return pd.DataFrame(rows), maps
 
 
