@@ -234,12 +234,18 @@ def test_environments_stage_is_byte_identical(thesis_exe, tmp_path):
     assert (a / "t.csv").read_bytes() == (paths.ROOT / table).read_bytes()
 
 
+def _dvc_ignored(path) -> bool:
+    """The project's .dvcignore: Python and numba caches."""
+    return "__pycache__" in path.parts or path.suffix in (".pyc", ".nbi", ".nbc")
+
+
 def _dvc_md5(path) -> str:
     """DVC 3's md5 of a file, or of a folder (``.dir``: the md5 of its sorted listing)."""
     if path.is_file():
         return hashlib.md5(path.read_bytes()).hexdigest()
     entries = sorted(({"md5": _dvc_md5(f), "relpath": f.relative_to(path).as_posix()}
-                      for f in path.rglob("*") if f.is_file()), key=lambda e: e["relpath"])
+                      for f in path.rglob("*") if f.is_file() and not _dvc_ignored(f)),
+                     key=lambda e: e["relpath"])
     return hashlib.md5(json.dumps(entries, sort_keys=True).encode()).hexdigest() + ".dir"
 
 
