@@ -549,7 +549,20 @@ def test_kernel_map_equals_reference_map(noise_free, monkeypatch):
     a = bayes.build(scans[:8], model=SHARP, params=params)
     b = _with_reference(monkeypatch,
                         lambda: bayes.build(scans[:8], model=SHARP, params=params))
-    assert a.sonar_map.features == b.sonar_map.features and len(a.sonar_map.features) > 3
+    # the same features, to rounding (the kernels' libm and angle-sum identities; two
+    # additions that raise the map score by amounts equal to rounding may swap places)
+    def key(f):
+        return (f["kind"], f.get("surface", ""),
+                tuple(np.round(np.ravel([f[k] for k in ("a", "b", "position") if k in f]), 6)))
+
+    fa, fb = sorted(a.sonar_map.features, key=key), sorted(b.sonar_map.features, key=key)
+    assert len(fa) == len(fb) > 3
+    for x, y in zip(fa, fb, strict=True):
+        assert sorted(x) == sorted(y) and x["kind"] == y["kind"]
+        assert x.get("surface") == y.get("surface")
+        for key in ("a", "b", "position"):
+            if key in x:
+                np.testing.assert_allclose(x[key], y[key], rtol=0, atol=1e-9)
     assert a.combination.scores[-1] == pytest.approx(b.combination.scores[-1], abs=1e-9)
 
 
@@ -619,3 +632,22 @@ def test_beam_cells_kernel_equals_reference(noise_free, monkeypatch):
     np.testing.assert_array_equal(got, want)
     assert got.dtype == want.dtype and len(got) > 200
     assert len(got) < len(search.beam_free_cells(r, reach, a[:0], b[:0], *args[4:]))
+
+
+def test_wall_line_ends_kernel_equals_reference(noisy_readings, monkeypatch):
+    """The compiled best sub-line with its endpoints (the searches' last step and
+    ``mean_field_wall_scores``) equals ``best_subline`` over ``_line_pairs``: the same
+    gains, the same ends (the shortest of the best walls), ``-inf`` and NaN alike."""
+    r = noisy_readings
+    rng = np.random.default_rng(9)
+    rh, th = rng.uniform(0.0, 3.5, 2000), rng.uniform(0.0, 2 * np.pi, 2000)
+    for spec in (False, True):
+        got = search.wall_line_gains(r, rh, th, spec)
+        want = _with_reference(monkeypatch, lambda spec=spec: search.wall_line_gains(r, rh, th,
+                                                                                     spec))
+        ok = np.isfinite(want[0])
+        assert ok.sum() > 100 and (~ok).sum() > 100
+        np.testing.assert_array_equal(np.isfinite(got[0]), ok)
+        np.testing.assert_array_equal(np.isnan(got[1]), np.isnan(want[1]))
+        for g, w in zip(got, want, strict=True):
+            np.testing.assert_allclose(g[ok], w[ok], rtol=0, atol=1e-9)

@@ -26,6 +26,7 @@ import numpy as np
 from scipy.special import gammaln
 
 from thesis_lib import geometry
+from thesis_lib.mapping import bayes_map_kernels as mk
 from thesis_lib.mapping import bayes_search as search
 from thesis_lib.mapping.grid import DANGEROUS, FREE, OCCUPIED, UNKNOWN, Grid
 from thesis_lib.mapping.mapfile import SonarMap
@@ -230,6 +231,31 @@ def feature_arrays(features):
     return a, b, spec, pts
 
 
+def _kernel_readings(readings: Readings):
+    """``(reading table, constants)`` of :mod:`~thesis_lib.mapping.bayes_map_kernels`,
+    cached on the readings object."""
+    cache = readings.__dict__.get("_map_kernel_inputs")
+    if cache is None:
+        reach = readings.model.max_range + readings.params.reach_margin
+        cache = (mk.reading_table(readings), mk.constants(readings.model, reach))
+        readings.__dict__["_map_kernel_inputs"] = cache
+    return cache
+
+
+def _kernel_features(readings: Readings, features):
+    """Features as the kernels take them: ``(kind, index, a, b, specular, pts, vp,
+    angles)``, column k being wall ``index[k]`` of ``a, b, specular`` or edge ``index[k]``
+    of ``pts``, with ``bayes_map_kernels.viewpoint_angles`` of the readings."""
+    kind = np.array([mk.WALL if f["kind"] == "wall" else mk.EDGE for f in features],
+                    np.int64)
+    index = np.zeros(len(features), np.int64)
+    for w in (mk.WALL, mk.EDGE):
+        index[kind == w] = np.arange(int((kind == w).sum()))
+    a, b, spec, pts = (np.ascontiguousarray(x) for x in feature_arrays(features))
+    vp, angles = mk.viewpoint_angles(readings.sensor[:, :2], a, b, pts)
+    return kind, index, a, b, spec, pts, vp, angles
+
+
 def feature_echoes(readings: Readings, features) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """``(p, mu, sigma)`` (N, K) of each feature's echo for each reading (9.3.1).
 
@@ -237,9 +263,13 @@ def feature_echoes(readings: Readings, features) -> tuple[np.ndarray, np.ndarray
     ``edge_echo``), in the order of ``features``, plus one physical cut: a feature whose
     nearest point is farther than the maximum range (+ ``reach_margin``) cannot return an
     echo within range (the rough-wall model's grazing-incidence tail would otherwise).
-    ``surface: unknown`` walls are taken as rough.
+    ``surface: unknown`` walls are taken as rough. Runs as the kernel
+    ``bayes_map_kernels.feature_echoes`` unless ``bayes_search.KERNELS`` is False.
     """
     n, k = len(readings), len(features)
+    if search.KERNELS:
+        rd, c = _kernel_readings(readings)
+        return mk.feature_echoes(rd, c, *_kernel_features(readings, features))
     p = np.zeros((n, k))
     mu = np.zeros((n, k))
     sigma = np.ones((n, k))
@@ -263,7 +293,13 @@ def feature_echoes(readings: Readings, features) -> tuple[np.ndarray, np.ndarray
 
 
 def feature_bin_probabilities(readings: Readings, features):
-    """``P(X_i >= r_alpha)``, ``P(X_i > r_alpha)`` (N, K) for each reading and feature."""
+    """``P(X_i >= r_alpha)``, ``P(X_i > r_alpha)`` (N, K) for each reading and feature:
+    :func:`feature_echoes` through ``sonar.model.bin_probabilities`` (9.3.1), in one pass
+    per pair as the kernel ``bayes_map_kernels.bin_probabilities`` unless
+    ``bayes_search.KERNELS`` is False."""
+    if search.KERNELS:
+        rd, c = _kernel_readings(readings)
+        return mk.bin_probabilities(rd, c, *_kernel_features(readings, features))
     p, mu, sigma = feature_echoes(readings, features)
     r = np.where(readings.censored, np.nan, readings.r)[:, None]
     _, ge, gt = bin_probabilities(r, p, mu, sigma, readings.model)
@@ -330,7 +366,9 @@ def combine_features(readings: Readings, candidates: list[dict]) -> Combination:
     adding each remaining plausible feature is computed from the cached ``P(X >= r)``,
     ``P(X > r)`` of every candidate and reading and the running products of the map
     (errata: the products over the map's features take the place of ``A``, ``B``); the
-    best is added if it raises the score, else the search stops.
+    best is added if it raises the score, else the search stops. Runs as the kernel
+    ``bayes_map_kernels.hill_climb`` (the same sums in the same order) unless
+    ``bayes_search.KERNELS`` is False.
     """
     params = readings.params
     ge, gt = feature_bin_probabilities(readings, candidates)
@@ -340,6 +378,11 @@ def combine_features(readings: Readings, candidates: list[dict]) -> Combination:
     cur = reading_score(G, H, readings.censored, params.p_min)
     total = float(cur.sum())
     scores = [total + log_poisson(0, params.lam)]
+    if search.KERNELS:
+        chosen, sc = mk.hill_climb(ge, gt, np.ascontiguousarray(keep_b), cur.copy(),
+                                   float(params.p_min),
+                                   _log_prior_table(len(candidates), params.lam), scores[0])
+        return Combination([int(k) for k in chosen], [float(v) for v in sc], ge, gt)
     chosen: list[int] = []
     free = np.ones(len(candidates), dtype=bool)
     # A candidate with P(X >= r) = 1 and (or no second product) P(X > r) = 1 leaves a
@@ -351,7 +394,8 @@ def combine_features(readings: Readings, candidates: list[dict]) -> Combination:
     kb = keep_b.astype(float)
     while free.any():
         new = np.log(np.maximum(G[rows] * pge - (H[rows] * kb[rows]) * pgtb, params.p_min))
-        gain = np.bincount(cols, weights=new - cur[rows], minlength=len(candidates))
+        gain = np.bincount(cols, weights=new - cur[rows],
+                           minlength=len(candidates)).astype(float)  # float if no pairs
         gain[~free] = -np.inf
         k = int(np.argmax(gain))
         n = len(chosen)
@@ -368,7 +412,16 @@ def combine_features(readings: Readings, candidates: list[dict]) -> Combination:
     return Combination(chosen, scores, ge, gt)
 
 
+def _log_prior_table(n_max: int, lam: float) -> np.ndarray:
+    """:func:`log_poisson` of ``n = 0 .. n_max`` (equation 9.2), the same arithmetic."""
+    n = np.arange(n_max + 1)
+    return -lam + n * math.log(lam) - gammaln(n + 1)
+
+
 # ---- 9.4.1: the free-space map ---------------------------------------------------------------
+FREE_RAYS = 13  # rays per swept beam (impl.: 2.5 degrees apart across the 30 degree beam)
+
+
 def free_space_grid(readings: Readings, features: list[dict], path, *, ge=None, gt=None,
                     bounds=None) -> Grid:
     """The free-space map of 9.4.1 built from a feature map.
@@ -383,6 +436,8 @@ def free_space_grid(readings: Readings, features: list[dict], path, *, ge=None, 
 
     ``path`` is the (K, 2) sequence of robot positions (m); ``ge, gt`` may pass the cached
     bin probabilities of ``features``; ``bounds`` (lo, hi) fixes the box the grid covers.
+    The beams and the dangerous band run as the kernels ``bayes_map_kernels.swept_free``
+    and ``mark_dangerous`` unless ``bayes_search.KERNELS`` is False.
     """
     params, model = readings.params, readings.model
     res = params.free_grid
@@ -404,43 +459,82 @@ def free_space_grid(readings: Readings, features: list[dict], path, *, ge=None, 
     if len(readings):
         if ge is None or gt is None:
             ge, gt = feature_bin_probabilities(readings, features)
-        ray_t = search.beam_wall_distances(readings, a, b) if len(a) else None
-        reach = search.free_reach(readings, features, ge, gt, ray_t=ray_t)
-        cells = search.beam_free_cells(readings, reach, a, b, grid.origin, res, grid.shape,
-                                       params.beam_half_width, ray_t=ray_t)
-        free = np.zeros(grid.shape, dtype=bool)
-        free.ravel()[cells] = True
-        marks[free] = FREE
+        if search.KERNELS:
+            _sweep_free_kernel(readings, features, ge, gt, grid)
+        else:
+            ray_t = (search.beam_wall_distances(readings, a, b, FREE_RAYS) if len(a)
+                     else None)
+            reach = search.free_reach(readings, features, ge, gt, FREE_RAYS, ray_t=ray_t)
+            cells = search.beam_free_cells(readings, reach, a, b, grid.origin, res,
+                                           grid.shape, params.beam_half_width, FREE_RAYS,
+                                           ray_t=ray_t)
+            free = np.zeros(grid.shape, dtype=bool)
+            free.ravel()[cells] = True
+            marks[free] = FREE
     # dangerous: within one robot width of a feature
-    fr = np.flatnonzero(marks.ravel() == FREE)
-    if len(fr) and (len(a) or len(pts)):
-        c = grid.centres()[fr]
-        dist = np.full(len(c), np.inf)
-        if len(a):
-            dist = np.minimum(dist, geometry.point_segment_distance(c, a, b).min(axis=1))
-        if len(pts):
-            dist = np.minimum(dist, np.hypot(c[:, None, 0] - pts[None, :, 0],
-                                             c[:, None, 1] - pts[None, :, 1]).min(axis=1))
-        marks.ravel()[fr[dist < params.robot_width]] = DANGEROUS
+    if search.KERNELS:
+        mk.mark_dangerous(marks, grid.origin, res, np.ascontiguousarray(a),
+                          np.ascontiguousarray(b), np.ascontiguousarray(pts),
+                          float(params.robot_width))
+    else:
+        fr = np.flatnonzero(marks.ravel() == FREE)
+        if len(fr) and (len(a) or len(pts)):
+            c = grid.centres()[fr]
+            dist = np.full(len(c), np.inf)
+            if len(a):
+                dist = np.minimum(dist, geometry.point_segment_distance(c, a, b).min(axis=1))
+            if len(pts):
+                dist = np.minimum(dist, np.hypot(c[:, None, 0] - pts[None, :, 0],
+                                                 c[:, None, 1] - pts[None, :, 1]).min(axis=1))
+            marks.ravel()[fr[dist < params.robot_width]] = DANGEROUS
     # the robot's own path is free
     if len(path):
-        seg = [path[:1]]
-        for p, q in zip(path[:-1], path[1:], strict=True):
-            n = max(2, int(np.ceil(np.hypot(*(q - p)) / (res / 4))) + 1)
-            seg.append(p + np.linspace(0.0, 1.0, n)[:, None] * (q - p))
-        i, j, ok = grid.cell_of(np.vstack(seg))
+        i, j, ok = grid.cell_of(np.vstack([path[:1],
+                                           _segment_samples(path[:-1], path[1:], res / 4)]))
         marks[i[ok], j[ok]] = FREE
     marks[occupied] = OCCUPIED
     assert set(np.unique(marks)) <= {UNKNOWN, FREE, DANGEROUS, OCCUPIED}
     return grid
 
 
+def _sweep_free_kernel(readings: Readings, features: list[dict], ge, gt, grid: Grid) -> None:
+    """Mark free the cells the readings' beams sweep (9.4.1) with the kernel
+    ``bayes_map_kernels.swept_free``: what ``bayes_search.beam_wall_distances``,
+    ``free_reach`` and ``beam_free_cells`` do, in one pass over the readings."""
+    params = readings.params
+    rd, c = _kernel_readings(readings)
+    off = np.linspace(-params.beam_half_width, params.beam_half_width, FREE_RAYS)
+    u = geometry.unit((readings.sensor[:, 2:3] + off[None, :]).reshape(-1))
+    prob = np.where(readings.censored[:, None], ge, ge - gt)
+    kind, index, a, b, _, pts, vp, angles = _kernel_features(readings, features)
+    mask, _ = mk.swept_free(rd, c, np.ascontiguousarray(u), FREE_RAYS,
+                            np.ascontiguousarray(prob > params.p_min), kind, index, a, b, pts,
+                            vp, angles, float(params.beam_half_width),
+                            np.asarray(grid.origin, float), float(params.free_grid),
+                            int(grid.shape[0]), int(grid.shape[1]))
+    grid.marks.ravel()[mask] = FREE
+
+
 def _feature_samples(a, b, pts, step: float) -> np.ndarray:
-    out = [pts]
-    for p, q in zip(a, b, strict=True):
-        n = max(2, int(np.ceil(np.hypot(*(q - p)) / step)) + 1)
-        out.append(p + np.linspace(0.0, 1.0, n)[:, None] * (q - p))
-    return np.vstack(out) if out else np.zeros((0, 2))
+    """Points (m) on every feature: the edges ``pts`` and :func:`_segment_samples` of the
+    walls ``a-b``."""
+    return np.vstack([pts, _segment_samples(a, b, step)])
+
+
+def _segment_samples(p, q, step: float) -> np.ndarray:
+    """Points along each segment ``p-q`` (M, 2), every ``step`` (m) or closer, both ends
+    included: for each segment in turn ``p + np.linspace(0, 1, n)[:, None] * (q - p)``,
+    ``n = max(2, ceil(|q - p| / step) + 1)``, the same values without the loop."""
+    p = np.asarray(p, float).reshape(-1, 2)
+    q = np.asarray(q, float).reshape(-1, 2)
+    d = q - p
+    n = np.maximum(2, np.ceil(np.hypot(d[:, 0], d[:, 1]) / step).astype(np.int64) + 1)
+    seg = np.repeat(np.arange(len(p)), n)
+    last = np.cumsum(n) - 1
+    k = np.arange(len(seg)) - np.repeat(last + 1 - n, n)
+    t = k * (1.0 / (n - 1))[seg]  # np.linspace: k * step, the last exactly 1
+    t[last] = 1.0
+    return p[seg] + t[:, None] * d[seg]
 
 
 # ---- the whole mapper ----------------------------------------------------------------------

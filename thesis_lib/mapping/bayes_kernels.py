@@ -6,17 +6,20 @@ model (8.4, 8.5.1) and the reading's change of mean-field term (equation 9.6), a
 walls the best finite sub-line by the ``f(l), g(l)`` step functions (figures 9.8, 9.9),
 its ends placed only at readings the wall produces (``P(X_0 = r) > p_min``).
 The numpy functions of ``bayes_search`` stay the reference implementation; the tests
-check that each kernel equals them (to rounding: ``exp``, ``log``, ``erf`` and ``j1`` here
-are libm's and a port of Cephes's, not numpy's SIMD loops and SciPy's, so values agree to
-~1e-12, not bit for bit).
+check that each kernel equals them to rounding, ~1e-12, not bit for bit: ``exp``, ``log``,
+``erf`` and ``j1`` here are libm's and a port of Cephes's, not numpy's SIMD loops and
+SciPy's; the model's angles come from the cosines and sines of the headings by the
+angle-sum identities, not from ``atan2`` and trigonometric calls; and the step functions are
+summed per candidate end, not in sorted order.
 
-Five entry points, one signature each (float64 / int64 C arrays, a bool flag):
+Six entry points, one signature each (float64 / int64 C arrays, a bool flag):
 
 - :func:`edge_grid` -- the exhaustive edge search of 9.3.3 on the 10 cm grid;
 - :func:`edge_point_gains` -- the gain of an edge at arbitrary points, over each point's
   readings (the Nelder-Mead objective) or every reading within reach (``edge_gains``);
 - :func:`wall_grid` -- the exhaustive wall search over the Hough grid (figure 9.7);
 - :func:`wall_line_gains` -- the best sub-line gain of arbitrary lines (the objective);
+- :func:`wall_line_ends` -- the same over every reading, with the sub-line's endpoints;
 - :func:`nelder_mead` -- the searches' downhill simplex (``nelder_mead_batch``'s steps,
   search by search) with the edge or wall objective evaluated inside it.
 
@@ -39,7 +42,8 @@ X, Y, HEAD, COS, SIN, LO, HI, TOP, A, B, BASE = range(11)
 # constants vector entries
 (KA, FLOOR, REACH, P_MIN, N_SIGMA, E_WAVE, E_ALPHA, E_BETA, E_ETA, E_ZETA, E_SIGMA, NEAR,
  TABLE_STEP, E_MU_OFFSET, S_ALPHA, S_BETA, S_ETA, S_ZETA, S_SIGMA, S_MU0_MIN, PHI, DR0,
- DTHETA_R, END_HALF_WIDTH, P_NEGLIGIBLE, COS_LIMIT, F_LO, N_CONST) = range(28)
+ DTHETA_R, END_HALF_WIDTH, P_NEGLIGIBLE, COS_LIMIT, F_LO, COS_PHI, SIN_PHI, COS_W, SIN_W, TAN_W,
+ COS_MAX_RETURN, SIN_MAX_RETURN, N_CONST) = range(35)
 
 _HALF_PI = math.pi / 2
 _TWO_PI = 2 * math.pi
@@ -78,6 +82,11 @@ def _constants(model, params) -> tuple:
     c[PHI], c[DR0], c[DTHETA_R] = r.phi, r.dr0, r.dtheta_r
     c[END_HALF_WIDTH], c[P_NEGLIGIBLE] = model.endpoint_half_width, params.p_negligible
     c[COS_LIMIT], c[F_LO] = search._rough_range_bound(model, params)
+    # for the angle-sum identities of _wall_terms
+    w = model.endpoint_half_width
+    c[COS_PHI], c[SIN_PHI] = math.cos(r.phi), math.sin(r.phi)
+    c[COS_W], c[SIN_W], c[TAN_W] = math.cos(w), math.sin(w), math.tan(w)
+    c[COS_MAX_RETURN], c[SIN_MAX_RETURN] = math.cos(_MAX_RETURN_ANGLE), math.sin(_MAX_RETURN_ANGLE)
     return tuple(float(v) for v in c)
 
 
@@ -175,8 +184,10 @@ def _gain_cdfs(rd, i, p, mu, sigma, p_min):
     sig = max(sigma, 1e-9)
     q = 1.0 - p
     n_lo = _ndtr((mu - rd[i, LO]) / sig)
-    n_hi = _ndtr((mu - rd[i, HI]) / sig)
     ge = p * n_lo + q
+    if rd[i, HI] == np.inf:  # censored: B = 0, P(X > r) = 0 for the feature
+        return math.log(max(rd[i, A] * ge, p_min)) - rd[i, BASE], n_lo, 0.0
+    n_hi = _ndtr((mu - rd[i, HI]) / sig)
     gt = p * n_hi + q
     val = rd[i, A] * ge - rd[i, B] * gt
     return math.log(max(val, p_min)) - rd[i, BASE], n_lo, n_hi
@@ -202,47 +213,48 @@ def _gain_support(rd, i, p, mu, sigma, p_min):
 
 @numba.njit(cache=True)
 def _edge_geometry(rd, i, px, py):
-    """Distance (m) and signed off-axis angle (rad) of ``(px, py)`` from reading ``i``."""
+    """Distance (m) of ``(px, py)`` from reading ``i`` and the cosine and sine of its
+    signed off-axis angle ``theta = heading - bearing`` (from the heading's cosine and sine
+    by the angle-difference identities; ``theta = heading`` for a point at the sensor, as
+    ``atan2(0, 0) = 0``)."""
     vx = px - rd[i, X]
     vy = py - rd[i, Y]
-    return math.hypot(vx, vy), _wrap(rd[i, HEAD] - math.atan2(vy, vx))
+    d = math.sqrt(vx * vx + vy * vy)
+    if not d > 0.0:
+        return d, rd[i, COS], rd[i, SIN]
+    return d, (rd[i, COS] * vx + rd[i, SIN] * vy) / d, (rd[i, SIN] * vx - rd[i, COS] * vy) / d
 
 
 @numba.njit(cache=True)
-def _edge_gain_at(rd, i, d, theta, c):
-    """:func:`_edge_gain` from the point's :func:`_edge_geometry`."""
-    lp = math.log(c[E_WAVE] / max(d, 1e-6)) + _log_power(theta, c)
+def _edge_gain_at(rd, i, d, cos_th, sin_th, c):
+    """:func:`_edge_gain` from the point's :func:`_edge_geometry`: the 8.4 model with
+    ``log P_r = log(lambda / d) + log P(theta)`` taken as one logarithm."""
+    x = c[KA] * sin_th
+    g = 1.0 if abs(x) < 1e-8 else 2.0 * bessel_j1(x) / x
+    lp = math.log(c[E_WAVE] * max(g * g, c[FLOOR]) / max(d, 1e-6))
     p = 1.0 / (1.0 + math.exp(-(c[E_ALPHA] + c[E_BETA] * lp)))
     mu = d + c[E_ETA] + c[E_ZETA] * lp * lp
-    if not (abs(theta) < _HALF_PI and d <= c[REACH]):
+    if not (cos_th > 1e-12 and d <= c[REACH]):  # |theta| < pi/2, within range
         p = 0.0
     return _gain(rd, i, p, mu, c[E_SIGMA], c[P_MIN])
 
 
 @numba.njit(cache=True)
-def _edge_relevant_at(rd, i, d, theta, c, table):
-    """:func:`_edge_relevant` from the point's :func:`_edge_geometry`."""
-    theta = abs(theta)
+def _edge_relevant_at(rd, i, d, cos_th, c, cos_table):
+    """:func:`_edge_relevant` from the point's :func:`_edge_geometry` (``cos_table``: the
+    cosines of the reach table's angles)."""
     dtop = rd[i, TOP] - c[E_MU_OFFSET] + c[N_SIGMA] * c[E_SIGMA]
     dd = max(d, 0.0)
-    k = min(int(dd / c[TABLE_STEP]), len(table) - 1)
-    ang_ok = dd < c[NEAR] or theta <= table[k]
-    return dd <= min(dtop, c[REACH]) and ang_ok and theta < _HALF_PI
+    k = min(int(dd / c[TABLE_STEP]), len(cos_table) - 1)
+    ang_ok = dd < c[NEAR] or cos_th >= cos_table[k]
+    return dd <= min(dtop, c[REACH]) and ang_ok and cos_th > 1e-12
 
 
 @numba.njit(cache=True)
 def _edge_gain(rd, i, px, py, c):
     """Gain of an edge at ``(px, py)`` for reading ``i`` (8.4 model; _edge_gain_pairs)."""
-    d, theta = _edge_geometry(rd, i, px, py)
-    return _edge_gain_at(rd, i, d, theta, c)
-
-
-@numba.njit(cache=True)
-def _edge_relevant(rd, i, px, py, c, table):
-    """Whether an edge at ``(px, py)`` is within reach of reading ``i``
-    (bayes_search._edge_pairs_relevant with no slack)."""
-    d, theta = _edge_geometry(rd, i, px, py)
-    return _edge_relevant_at(rd, i, d, theta, c, table)
+    d, cos_th, sin_th = _edge_geometry(rd, i, px, py)
+    return _edge_gain_at(rd, i, d, cos_th, sin_th, c)
 
 
 # ---- edges ------------------------------------------------------------------------------------
@@ -253,6 +265,7 @@ def edge_grid(rd, c, table, ilo, ihi, gmin, nx, ny, radius, g):
     (N,) and the exact reach test, adds its gain to the (ny * nx) grid of points
     ``(gmin + (j, i)) * g``, readings in order."""
     out = np.zeros(ny * nx)
+    cos_table = np.cos(table)
     for r in range(rd.shape[0]):
         cx = ihi[r, 0] - ilo[r, 0] + 1
         cy = ihi[r, 1] - ilo[r, 1] + 1
@@ -267,10 +280,11 @@ def edge_grid(rd, c, table, ilo, ihi, gmin, nx, ny, radius, g):
             if not (vx * vx + vy * vy <= rad * rad
                     and vx * rd[r, COS] + vy * rd[r, SIN] > -1e-9):
                 continue
-            d, theta = _edge_geometry(rd, r, px, py)
-            if not _edge_relevant_at(rd, r, d, theta, c, table):
+            d, cos_th, sin_th = _edge_geometry(rd, r, px, py)
+            if not _edge_relevant_at(rd, r, d, cos_th, c, cos_table):
                 continue
-            out[(iy - gmin[1]) * nx + (ix - gmin[0])] += _edge_gain_at(rd, r, d, theta, c)
+            out[(iy - gmin[1]) * nx + (ix - gmin[0])] += _edge_gain_at(rd, r, d, cos_th,
+                                                                       sin_th, c)
     return out
 
 
@@ -280,185 +294,165 @@ def edge_point_gains(rd, c, table, px, py, offsets, counts, ridx, within_reach):
     summed over the readings ``ridx[offsets[k]:offsets[k] + counts[k]]`` of point k, in
     order; with ``within_reach`` only over those the reach test keeps (``edge_gains``)."""
     out = np.zeros(len(px))
+    cos_table = np.cos(table)
     for k in range(len(px)):
         s = 0.0
         for m in range(offsets[k], offsets[k] + counts[k]):
             r = ridx[m]
-            d, theta = _edge_geometry(rd, r, px[k], py[k])
-            if within_reach and not _edge_relevant_at(rd, r, d, theta, c, table):
+            d, cos_th, sin_th = _edge_geometry(rd, r, px[k], py[k])
+            if within_reach and not _edge_relevant_at(rd, r, d, cos_th, c, cos_table):
                 continue
-            s += _edge_gain_at(rd, r, d, theta, c)
+            s += _edge_gain_at(rd, r, d, cos_th, sin_th, c)
         out[k] = s
     return out
 
 
 # ---- walls ------------------------------------------------------------------------------------
 @numba.njit(cache=True)
-def _wall_model(rd, i, normal, specular, c):
-    """The wall model's terms for reading ``i`` and a wall with this outward ``normal``
-    (bayes_search._wall_constants) but the beam-edge tangents: ``(ok, dcap, p, mu0, mu1,
-    s0, s1, centre)`` (``centre``: the return angle, for :func:`_wall_tangents`)."""
-    tb = _wrap(rd[i, HEAD] - normal)
-    if not abs(tb) < _HALF_PI:
-        return False, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
+def _wall_terms(rd, i, cos_tb, sin_tb, specular, c):
+    """The wall model's terms for reading ``i`` and a wall met at incidence ``theta_b``,
+    given as ``cos_tb, sin_tb`` (bayes_search._wall_constants): ``(ok, dcap, p, mu0, mu1,
+    s0, s1, tan_lo, tan_hi)``, all zero where not ``ok``.
+
+    The angles of the model come from ``cos_tb, sin_tb`` by the angle-sum identities, not by
+    trigonometric calls: the rough wall's return angle ``theta_r = theta_b -+ phi`` (8.5.2;
+    0 within ``phi`` of the normal), clamped to 89 degrees, and the tangents of the figure
+    9.3 beam's edge rays ``theta_r -+ w`` from the normal (``-inf``/``+inf`` where an edge ray
+    never meets the line); the specular wall's ``log P(theta_b)`` from ``sin theta_b``."""
+    # |theta_b| < pi/2: the beam faces the wall (not met exactly side-on, where the angle
+    # form's wrap(heading - normal) = +-pi/2 and the product form leaves a rounding remnant)
+    if not cos_tb > 1e-12:
+        return False, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
     k = c[N_SIGMA]
     top = rd[i, TOP]
     if specular:
-        lp = _log_power(tb, c)
+        x = c[KA] * sin_tb
+        g = 1.0 if abs(x) < 1e-8 else 2.0 * bessel_j1(x) / x
+        lp = math.log(max(g * g, c[FLOOR]))
         p = 1.0 / (1.0 + math.exp(-(c[S_ALPHA] + c[S_BETA] * lp)))
-        mu0 = 0.0 + c[S_ETA] + c[S_ZETA] * lp * lp
-        mu1 = 1.0
-        s0 = c[S_SIGMA]
-        s1 = 0.0
-        centre = 0.0
         if not p > c[P_NEGLIGIBLE]:
-            return False, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
-        dmax = top - mu0 + k * s0
+            return False, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
+        mu0 = 0.0 + c[S_ETA] + c[S_ZETA] * lp * lp
+        s0 = c[S_SIGMA]
+        dcap = min(top - mu0 + k * s0, c[REACH])
+        return dcap > 0, dcap, p, mu0, 1.0, s0, 0.0, -c[TAN_W], c[TAN_W]
+    # the return angle theta_r: |theta_r| = |theta_b| - phi, its sign that of theta_b
+    abs_s = abs(sin_tb)
+    sin_c = abs_s * c[COS_PHI] - cos_tb * c[SIN_PHI]
+    if sin_c > 0.0:
+        cos_c = cos_tb * c[COS_PHI] + abs_s * c[SIN_PHI]
     else:
-        phi = c[PHI]
-        centre = tb + phi if tb <= -phi else (tb - phi if tb >= phi else 0.0)
-        tr = min(max(centre, -_MAX_RETURN_ANGLE), _MAX_RETURN_ANGLE)
-        cr = math.cos(tr)
-        mu1 = 1.0 / cr
-        sig1 = c[DR0] + c[DTHETA_R] * 1.0 * abs(math.sin(tr)) / (cr * cr)
-        p = 1.0
-        mu0 = 0.0
-        s0 = c[DR0]
-        s1 = sig1 - c[DR0]
-        coef = mu1 - k * s1
-        dmax = (top + k * s0) / coef if coef > 0 else np.inf
+        sin_c = 0.0
+        cos_c = 1.0
+    if sin_tb < 0.0:
+        sin_c = -sin_c
+    cr, sr = cos_c, abs(sin_c)
+    if cr < c[COS_MAX_RETURN]:
+        cr, sr = c[COS_MAX_RETURN], c[SIN_MAX_RETURN]
+    mu1 = 1.0 / cr
+    s1 = c[DR0] + c[DTHETA_R] * 1.0 * sr / (cr * cr) - c[DR0]
+    s0 = c[DR0]
+    coef = mu1 - k * s1
+    dmax = (top + k * s0) / coef if coef > 0 else np.inf
     dcap = min(dmax, c[REACH])
-    return dcap > 0, dcap, p, mu0, mu1, s0, s1, centre
-
-
-@numba.njit(cache=True)
-def _wall_tangents(centre, c):
-    """``(tan_lo, tan_hi)``: the tangents of the figure 9.3 beam's edge rays from the
-    normal (``-inf``/``+inf`` where an edge ray never meets the line)."""
-    a_lo = centre - c[END_HALF_WIDTH]
-    a_hi = centre + c[END_HALF_WIDTH]
-    tan_lo = -np.inf if a_lo <= -_HALF_PI else math.tan(max(a_lo, -_HALF_PI + 1e-12))
-    tan_hi = np.inf if a_hi >= _HALF_PI else math.tan(min(a_hi, _HALF_PI - 1e-12))
-    return tan_lo, tan_hi
-
-
-@numba.njit(cache=True)
-def _wall_constants(rd, i, normal, specular, c):
-    """The wall model's terms for reading ``i`` and a wall with this outward ``normal``
-    (bayes_search._wall_constants): ``(ok, dcap, p, mu0, mu1, s0, s1, tan_lo, tan_hi)``,
-    all zero where not ``ok``."""
-    ok, dcap, p, mu0, mu1, s0, s1, centre = _wall_model(rd, i, normal, specular, c)
-    if not ok:  # the terms of a pair out of reach are never used
+    if not dcap > 0:
         return False, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
-    tan_lo, tan_hi = _wall_tangents(centre, c)
-    return ok, dcap, p, mu0, mu1, s0, s1, tan_lo, tan_hi
+    # tan(theta_r - w), tan(theta_r + w); cos <= 0 where the edge ray passes +-pi/2
+    cw, sw = c[COS_W], c[SIN_W]
+    den_lo = cos_c * cw + sin_c * sw
+    den_hi = cos_c * cw - sin_c * sw
+    tan_lo = (sin_c * cw - cos_c * sw) / den_lo if den_lo > 0.0 else -np.inf
+    tan_hi = (sin_c * cw + cos_c * sw) / den_hi if den_hi > 0.0 else np.inf
+    return True, dcap, 1.0, 0.0, mu1, s0, s1, tan_lo, tan_hi
 
 
 @numba.njit(cache=True)
-def _argsort(keys, idx, tmp):
-    """Stable argsort of ``keys`` into ``idx`` (which holds 0..k-1): bottom-up merge sort
-    (``tmp``: scratch of the same length)."""
-    k = len(idx)
-    width = 1
-    while width < k:
-        for lo in range(0, k, 2 * width):
-            mid = min(lo + width, k)
-            hi = min(lo + 2 * width, k)
-            i, j, o = lo, mid, lo
-            while i < mid and j < hi:
-                if keys[idx[j]] < keys[idx[i]]:
-                    tmp[o] = idx[j]
-                    j += 1
-                else:
-                    tmp[o] = idx[i]
-                    i += 1
-                o += 1
-            while i < mid:
-                tmp[o] = idx[i]
-                i += 1
-                o += 1
-            while j < hi:
-                tmp[o] = idx[j]
-                j += 1
-                o += 1
-        for t in range(k):
-            idx[t] = tmp[t]
-        width *= 2
+def _insertion_sort(v, n):
+    """Sort ``v[:n]`` in place (few entries: a line's candidate ends)."""
+    for i in range(1, n):
+        x = v[i]
+        j = i - 1
+        while j >= 0 and v[j] > x:
+            v[j + 1] = v[j]
+            j -= 1
+        v[j + 1] = x
+
+
+@numba.njit(cache=True)
+def _count_below(v, n, x, inclusive):
+    """How many of the sorted ``v[:n]`` are ``< x`` (``<= x`` if ``inclusive``)."""
+    lo, hi = 0, n
+    while lo < hi:
+        mid = (lo + hi) // 2
+        if v[mid] < x or (inclusive and v[mid] == x):
+            lo = mid + 1
+        else:
+            hi = mid
+    return lo
 
 
 @numba.njit(cache=True)
 def _line_best(left, right, gain, sup, m, tiny):
     """:func:`_line_best_into` with scratch of its own."""
-    n = max(m, 1)
-    return _line_best_into(left, right, gain, sup, m, tiny, np.empty(n, np.int64),
-                           np.empty(n, np.int64), np.empty(n, np.int64), np.empty(n))
+    return _line_best_into(left, right, gain, sup, m, tiny, np.empty((4, m + 1)))
 
 
 @numba.njit(cache=True)
-def _line_best_into(left, right, gain, sup, m, tiny, tmp, o_l, o_r, g_at):
+def _line_best_into(left, right, gain, sup, m, tiny, work):
     """Best sub-line gain ``max f(l2) - g(l1)`` over ``l1 < l2`` of one line's ``m``
     (reading) entries (figures 9.8, 9.9; bayes_search._grouped_best): ``f(l)`` sums the
     gains with left end ``<= l``, ``g(l)`` those with right end ``< l``; ``l1`` is a right
     end and ``l2`` a left end of supporting entries (``sup``, positive gain; ends clipped
     to +-450 m count in the sums but are no candidates). Entries with ``|gain| <= tiny``
-    are dropped first. ``-inf`` if no pair qualifies. Overwrites the buffers; ``tmp,
-    o_l, o_r`` (int64) and ``g_at`` are scratch of at least ``m`` entries."""
-    k = 0
+    are dropped. ``-inf`` if no pair qualifies. ``work``: float scratch, (4, >= m + 1).
+
+    The step functions are needed only at the candidate ends, so only those are sorted:
+    each entry's gain goes to the step of ``f`` (``g``) its end falls in, found by
+    bisection among the sorted candidates, and the steps are summed up in order."""
+    cl = work[0]  # candidate l2: supporting left ends, sorted
+    cr = work[1]  # candidate l1: supporting right ends, sorted
+    nl = 0
+    nr = 0
     for i in range(m):
-        if abs(gain[i]) > tiny:
-            left[k] = min(max(left[i], -_SPAN), _SPAN)
-            right[k] = min(max(right[i], -_SPAN), _SPAN)
-            gain[k] = gain[i]
-            sup[k] = sup[i]
-            k += 1
-    if k == 0:
+        g = gain[i]
+        if g > 0 and g > tiny and sup[i]:
+            if abs(left[i]) < _SPAN:
+                cl[nl] = left[i]
+                nl += 1
+            if abs(right[i]) < _SPAN:
+                cr[nr] = right[i]
+                nr += 1
+    if nl == 0 or nr == 0:
         return -np.inf
-    L = left[:k]
-    R = right[:k]
-    G = gain[:k]
-    S = sup[:k]
-    tmp = tmp[:k]
-    oL = o_l[:k]
-    oR = o_r[:k]
-    for t in range(k):
-        oL[t] = t
-        oR[t] = t
-    _argsort(L, oL, tmp)
-    _argsort(R, oR, tmp)
-    # g at each right end (R order): sum of the gains strictly before its tie run
-    s = 0.0
-    run_val = -np.inf
-    run_sum = 0.0
-    for j in range(k):
-        v = R[oR[j]]
-        if j == 0 or v != run_val:
-            run_val = v
-            run_sum = s
-        g_at[j] = run_sum
-        s += G[oR[j]]
+    _insertion_sort(cl, nl)
+    _insertion_sort(cr, nr)
+    fs = work[2]  # fs[b]: gains with (clipped) left end in (cl[b - 1], cl[b]]
+    gs = work[3]  # gs[b]: gains with right end in [cr[b - 1], cr[b])
+    for b in range(nl + 1):
+        fs[b] = 0.0
+    for b in range(nr + 1):
+        gs[b] = 0.0
+    for i in range(m):
+        g = gain[i]
+        if not abs(g) > tiny:
+            continue
+        fs[_count_below(cl, nl, min(max(left[i], -_SPAN), _SPAN), False)] += g
+        gs[_count_below(cr, nr, min(max(right[i], -_SPAN), _SPAN), True)] += g
+    # sweep the l2 candidates up, keeping min g(l1) over the l1 candidates below
     best = -np.inf
     gmin = np.inf
+    f = 0.0
+    gsum = 0.0
     jr = 0
-    i = 0
-    s = 0.0
-    while i < k:
-        # the tie run of left ends at L[oL[i]]: f includes all of it
-        v = L[oL[i]]
-        e = i
-        while e < k and L[oL[e]] == v:
-            s += G[oL[e]]
-            e += 1
-        if abs(v) < _SPAN:
-            while jr < k and R[oR[jr]] < v:
-                q = oR[jr]
-                if G[q] > 0 and S[q] and abs(R[q]) < _SPAN and g_at[jr] < gmin:
-                    gmin = g_at[jr]
-                jr += 1
-            if gmin < np.inf:
-                for t in range(i, e):
-                    if G[oL[t]] > 0 and S[oL[t]] and s - gmin > best:
-                        best = s - gmin
-        i = e
+    for j in range(nl):
+        f += fs[j]
+        while jr < nr and cr[jr] < cl[j]:
+            gsum += gs[jr]
+            if gsum < gmin:
+                gmin = gsum
+            jr += 1
+        if gmin < np.inf and f - gmin > best:
+            best = f - gmin
     return best
 
 
@@ -496,9 +490,10 @@ def wall_grid(rd, c, thetas, n_r, dr, specular):
             for si in range(2):
                 side = 1 if si == 0 else -1
                 q = (t * n + r) * 2 + si
-                normal = thetas[t] if side > 0 else thetas[t] + math.pi
-                ok, dcap, p, mu0, mu1, s0, s1, tlo, thi = _wall_constants(rd, r, normal,
-                                                                          specular, c)
+                cos_tb = side * (rd[r, COS] * cth + rd[r, SIN] * sth)
+                sin_tb = side * (rd[r, SIN] * cth - rd[r, COS] * sth)
+                ok, dcap, p, mu0, mu1, s0, s1, tlo, thi = _wall_terms(rd, r, cos_tb, sin_tb,
+                                                                      specular, c)
                 if not ok:
                     continue
                 if side > 0:
@@ -580,11 +575,23 @@ def _wall_gather(rd, c, ridx, specular):
 
 @numba.njit(cache=True)
 def _wall_line_gain(rd, c, r_h, theta_h, ridx, gathered, first, stop, specular, left, right,
-                    gain, sup, scratch, g_at):
+                    gain, sup, work):
     """Best sub-line gain of the line ``(r_h, theta_h)`` over the readings
     ``ridx[first:stop]`` (one line of :func:`wall_line_gains`; ``gathered``: their
-    :func:`_wall_gather`; the buffers, and the (3, .) int64 ``scratch``, hold at least
-    ``stop - first`` entries)."""
+    :func:`_wall_gather`; the buffers hold at least ``stop - first``
+    entries, ``work`` (4, ``stop - first + 1``))."""
+    m = _wall_line_entries(rd, c, r_h, theta_h, ridx, gathered, first, stop, specular, left,
+                           right, gain, sup)
+    return _line_best_into(left, right, gain, sup, m, -1.0, work)
+
+
+@numba.njit(cache=True)
+def _wall_line_entries(rd, c, r_h, theta_h, ridx, gathered, first, stop, specular, left,
+                       right, gain, sup):
+    """The (line, reading) pairs within reach of the line ``(r_h, theta_h)`` among the
+    readings ``ridx[first:stop]`` (``gathered``: their :func:`_wall_gather`): each one's
+    gain, beam interval ``[left, right]`` and support written to the buffers in order
+    (``bayes_search._line_pairs``); returns how many."""
     reach = c[REACH] + 1e-9
     cos_limit = c[COS_LIMIT] + 1e-9
     bounded = c[F_LO] > 0
@@ -610,17 +617,16 @@ def _wall_line_gain(rd, c, r_h, theta_h, ridx, gathered, first, stop, specular, 
         elif bounded and not (cos_tb < cos_limit or d <= gathered[q, 4]):
             continue
         r = ridx[q]
-        normal = theta_h if side > 0 else theta_h + math.pi
-        ok, dcap, p, mu0, mu1, s0, s1, centre = _wall_model(rd, r, normal, specular, c)
+        sin_tb = side * (rd[r, SIN] * cth - rd[r, COS] * sth)
+        ok, dcap, p, mu0, mu1, s0, s1, tlo, thi = _wall_terms(rd, r, cos_tb, sin_tb, specular,
+                                                              c)
         if not (ok and d <= dcap):
             continue
-        tlo, thi = _wall_tangents(centre, c)
         st = -x * sth + y * cth
         gain[m], sup[m] = _gain_support(rd, r, p, mu0 + mu1 * d, s0 + s1 * d, c[P_MIN])
         left[m], right[m] = _pair_ends(d, side, st, tlo, thi)
         m += 1
-    return _line_best_into(left, right, gain, sup, m, -1.0, scratch[0], scratch[1],
-                           scratch[2], g_at)
+    return m
 
 
 @numba.njit(cache=True)
@@ -637,14 +643,104 @@ def wall_line_gains(rd, c, r_h, theta_h, offsets, counts, ridx, specular):
     right = np.empty(mmax)
     gain = np.empty(mmax)
     sup = np.zeros(mmax, np.bool_)
-    scratch = np.empty((3, mmax), np.int64)
-    g_at = np.empty(mmax)
+    work = np.empty((4, mmax + 1))
     gathered = _wall_gather(rd, c, ridx, specular)
     for k in range(nb):
         out[k] = _wall_line_gain(rd, c, r_h[k], theta_h[k], ridx, gathered, offsets[k],
                                  offsets[k] + counts[k], specular, left, right, gain, sup,
-                                 scratch, g_at)
+                                 work)
     return out
+
+
+@numba.njit(cache=True)
+def _sorted_unique(v, n):
+    """Sort ``v[:n]`` in place and drop repeats; returns how many are left."""
+    _insertion_sort(v, n)
+    k = 0
+    for i in range(n):
+        if k == 0 or v[i] != v[k - 1]:
+            v[k] = v[i]
+            k += 1
+    return k
+
+
+@numba.njit(cache=True)
+def _line_ends_into(left, right, gain, sup, m, work):
+    """The best sub-line ``(gain, l1, l2)`` of one line's ``m`` entries, as
+    ``bayes_search.best_subline``: ``l1`` among the finite right ends and ``l2`` among the
+    finite left ends of supporting entries with positive gain, ``l1 < l2``, score
+    ``f(l2) - g(l1)``; of the pairs within 1e-12 of the best, the shortest wall (the first
+    in ``(l1, l2)`` order). ``(-inf, nan, nan)`` if no pair qualifies."""
+    cl = work[0]
+    cr = work[1]
+    nl = 0
+    nr = 0
+    for i in range(m):
+        if gain[i] > 0 and sup[i]:
+            if np.isfinite(left[i]):
+                cl[nl] = left[i]
+                nl += 1
+            if np.isfinite(right[i]):
+                cr[nr] = right[i]
+                nr += 1
+    nl = _sorted_unique(cl, nl)
+    nr = _sorted_unique(cr, nr)
+    if nl == 0 or nr == 0:
+        return -np.inf, np.nan, np.nan
+    f = work[2]
+    g = work[3]
+    for b in range(nl + 1):
+        f[b] = 0.0
+    for b in range(nr + 1):
+        g[b] = 0.0
+    for i in range(m):
+        f[_count_below(cl, nl, left[i], False)] += gain[i]
+        g[_count_below(cr, nr, right[i], True)] += gain[i]
+    for b in range(1, nl):
+        f[b] += f[b - 1]
+    for b in range(1, nr):
+        g[b] += g[b - 1]
+    best = -np.inf
+    for i in range(nr):
+        for j in range(nl):
+            if cr[i] < cl[j] and f[j] - g[i] > best:
+                best = f[j] - g[i]
+    if best == -np.inf:
+        return -np.inf, np.nan, np.nan
+    length = np.inf
+    l1 = np.nan
+    l2 = np.nan
+    for i in range(nr):
+        for j in range(nl):
+            if cr[i] < cl[j] and f[j] - g[i] >= best - 1e-12 and cl[j] - cr[i] < length:
+                length = cl[j] - cr[i]
+                l1 = cr[i]
+                l2 = cl[j]
+    return best, l1, l2
+
+
+@numba.njit(cache=True)
+def wall_line_ends(rd, c, r_h, theta_h, specular):
+    """Best sub-line ``(gain, l1, l2)`` (B,) of each line ``(r_h, theta_h)`` over every
+    reading (``bayes_search.wall_line_gains``): its gain and its endpoints along the line
+    (m from the foot of the origin), by :func:`_line_ends_into`."""
+    n = rd.shape[0]
+    nb = len(r_h)
+    ridx = np.arange(n)
+    gathered = _wall_gather(rd, c, ridx, specular)
+    left = np.empty(n)
+    right = np.empty(n)
+    gain = np.empty(n)
+    sup = np.zeros(n, np.bool_)
+    work = np.empty((4, n + 1))
+    out = np.empty(nb)
+    l1 = np.empty(nb)
+    l2 = np.empty(nb)
+    for k in range(nb):
+        m = _wall_line_entries(rd, c, r_h[k], theta_h[k], ridx, gathered, 0, n, specular, left,
+                               right, gain, sup)
+        out[k], l1[k], l2[k] = _line_ends_into(left, right, gain, sup, m, work)
+    return out, l1, l2
 
 
 # ---- the searches' downhill simplex -----------------------------------------------------------
@@ -653,7 +749,7 @@ EDGE, WALL = 0, 1  # the objective of :func:`nelder_mead`
 
 @numba.njit(cache=True)
 def _objective(kind, k, x0, x1, rd, c, offsets, counts, ridx, gathered, specular, left,
-               right, gain, sup, scratch, g_at):
+               right, gain, sup, work):
     """Search ``k``'s objective at ``(x0, x1)`` over its readings: minus the edge gain at
     the point ``(x0, x1)`` (``kind == EDGE``; ``bayes_search.find_edges``) or minus the best
     sub-line gain of the line ``(r_h, theta_h) = (x0, x1)``, ``1e6`` where none qualifies
@@ -666,7 +762,7 @@ def _objective(kind, k, x0, x1, rd, c, offsets, counts, ridx, gathered, specular
             s += _edge_gain(rd, ridx[m], x0, x1, c)
         return -s
     g = _wall_line_gain(rd, c, x0, x1, ridx, gathered, first, stop, specular, left, right,
-                        gain, sup, scratch, g_at)
+                        gain, sup, work)
     if not np.isfinite(g):
         g = -1e6
     return -g
@@ -700,8 +796,7 @@ def nelder_mead(kind, x0, steps, ftol, max_iter, rd, c, offsets, counts, ridx, s
     right = np.empty(mmax)
     gain = np.empty(mmax)
     sup = np.zeros(mmax, np.bool_)
-    scratch = np.empty((3, mmax), np.int64)
-    g_at = np.empty(mmax)
+    work = np.empty((4, mmax + 1))
     gathered = _wall_gather(rd, c, ridx if kind == WALL else ridx[:0], specular)
     sim = np.empty((dim + 1, dim))
     fv = np.empty(dim + 1)
@@ -716,7 +811,7 @@ def nelder_mead(kind, x0, steps, ftol, max_iter, rd, c, offsets, counts, ridx, s
             sim[j + 1, j] += steps[j]
         for v in range(dim + 1):
             fv[v] = _objective(kind, b, sim[v, 0], sim[v, 1], rd, c, offsets, counts, ridx,
-                               gathered, specular, left, right, gain, sup, scratch, g_at)
+                               gathered, specular, left, right, gain, sup, work)
         for it in range(max_iter + 1):
             # stable sort of the vertices by value
             for i in range(1, dim + 1):
@@ -741,7 +836,7 @@ def nelder_mead(kind, x0, steps, ftol, max_iter, rd, c, offsets, counts, ridx, s
             for j in range(dim):
                 xr[j] = 2.0 * cen[j] - sim[dim, j]
             fr = _objective(kind, b, xr[0], xr[1], rd, c, offsets, counts, ridx, gathered,
-                            specular, left, right, gain, sup, scratch, g_at)
+                            specular, left, right, gain, sup, work)
             fbest = fv[0]
             fsecond = fv[dim - 1]
             fworst = fv[dim]
@@ -759,7 +854,7 @@ def nelder_mead(kind, x0, steps, ftol, max_iter, rd, c, offsets, counts, ridx, s
             f2 = np.inf
             if expand or contract:
                 f2 = _objective(kind, b, x2[0], x2[1], rd, c, offsets, counts, ridx,
-                                gathered, specular, left, right, gain, sup, scratch, g_at)
+                                gathered, specular, left, right, gain, sup, work)
             e_ok = expand and f2 < fr
             take_r = (expand and not e_ok) or accept_r
             c_ok = contract and ((f2 <= fr) if outside else (f2 < fworst))
@@ -778,7 +873,7 @@ def nelder_mead(kind, x0, steps, ftol, max_iter, rd, c, offsets, counts, ridx, s
                 for v in range(1, dim + 1):
                     fv[v] = _objective(kind, b, sim[v, 0], sim[v, 1], rd, c, offsets, counts,
                                        ridx, gathered, specular, left, right, gain, sup,
-                                       scratch, g_at)
+                                       work)
         # the best vertex (np.argmin: the first minimum, or the first NaN)
         o = 0
         for v in range(dim + 1):

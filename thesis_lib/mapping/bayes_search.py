@@ -50,6 +50,11 @@ from thesis_lib.sonar.model import (
 _HALF_PI = np.pi / 2
 _MAX_RETURN_ANGLE = np.radians(89.0)  # as sonar.model.rough_wall
 
+#: m: a found wall reaches this far past the beam edges that end it, so that the readings
+#: placing its ends, counted in its score (``f(l2)`` includes a left end at ``l2``, 9.3.3),
+#: also meet it in the map score (figure 9.3's closed beam) whatever the rounding.
+END_SLACK = 1e-9
+
 #: Run the hot loops as the compiled kernels of :mod:`~thesis_lib.mapping.bayes_kernels`
 #: (the default) or as the numpy reference versions here (``False``: tests, benchmarks).
 KERNELS = True
@@ -727,9 +732,13 @@ def _wall_prefilter(readings, ridx, side, d, cth, sth, specular: bool):
 
 
 def wall_line_gains(readings, r_h, theta_h, specular: bool, ridx_of=None):
-    """Best sub-line gain and endpoints ``(gain, l1, l2)`` (B,) of arbitrary lines."""
+    """Best sub-line gain and endpoints ``(gain, l1, l2)`` (B,) of arbitrary lines (kernel
+    ``wall_line_ends``; ``ridx_of`` limits each line's readings, reference version only)."""
     r_h = np.asarray(r_h, float)
     theta_h = np.asarray(theta_h, float)
+    if KERNELS and ridx_of is None and len(readings):
+        rd, c, _ = _kernel_inputs(readings)
+        return kern.wall_line_ends(rd, c, _f64(r_h), _f64(theta_h), bool(specular))
     b = len(r_h)
     li, _, gain, left, right, sup = _line_pairs(readings, r_h, theta_h, specular, ridx_of)
     out = np.full(b, -np.inf)
@@ -775,7 +784,7 @@ def find_walls(readings):
     Exhaustive search over the Hough grid (``r_h`` every 10 cm, ``theta_h`` every 30
     degrees) of the best finite sub-line of each infinite line; every grid local maximum
     refined by Nelder-Mead over the infinite line (the objective is the best sub-line
-    gain); endpoints of the result by the f(l), g(l) method.
+    gain); endpoints of the result by the f(l), g(l) method, reaching ``END_SLACK`` past them.
     """
     params = readings.params
     out = []
@@ -827,7 +836,8 @@ def find_walls(readings):
         gain, l1, l2 = wall_line_gains(readings, xr[:, 0], xr[:, 1], specular)
         for k in range(len(xr)):
             if gain[k] > params.min_gain and np.isfinite(l1[k]):
-                a, b = line_endpoints(xr[k, 0], xr[k, 1], l1[k], l2[k])
+                a, b = line_endpoints(xr[k, 0], xr[k, 1], l1[k] - END_SLACK,
+                                      l2[k] + END_SLACK)
                 out.append((a, b, specular, float(gain[k])))
     return out
 
