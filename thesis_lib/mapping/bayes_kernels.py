@@ -180,11 +180,18 @@ def _log_power(theta, c):
 @numba.njit(cache=True)
 def _gain_cdfs(rd, i, p, mu, sigma, p_min):
     """One reading's change of mean-field term (9.6), bayes_search._gain_terms, with the
-    two normal CDFs it used: ``(gain, ndtr((mu - lo) / sigma), ndtr((mu - hi) / sigma))``."""
+    two normal CDFs it used: ``(gain, ndtr((mu - lo) / sigma), ndtr((mu - hi) / sigma))``;
+    the second is not computed, and 0 is returned, where the gain does not need it (a
+    censored reading, ``B = 0``) or the floor ``p_min`` decides the term (then the gain is
+    not positive, so the reading cannot support the feature)."""
     sig = max(sigma, 1e-9)
     q = 1.0 - p
     n_lo = _ndtr((mu - rd[i, LO]) / sig)
     ge = p * n_lo + q
+    if rd[i, A] * ge <= p_min:  # then A ge - B gt <= p_min too: the floor decides
+        g = math.log(p_min) - rd[i, BASE]
+        if not g > 0:  # (no support, so the third value is never used)
+            return g, n_lo, 0.0
     if rd[i, HI] == np.inf:  # censored: B = 0, P(X > r) = 0 for the feature
         return math.log(max(rd[i, A] * ge, p_min)) - rd[i, BASE], n_lo, 0.0
     n_hi = _ndtr((mu - rd[i, HI]) / sig)

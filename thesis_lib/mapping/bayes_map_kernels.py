@@ -46,6 +46,7 @@ import numpy as np
 
 from thesis_lib import geometry
 from thesis_lib.mapping.bayes_kernels import _ndtr, _wrap, bessel_j1
+from thesis_lib.mapping.grid import DANGEROUS, FREE
 
 # reading table columns
 X, Y, HEAD, LO, HI = range(5)
@@ -57,7 +58,7 @@ WALL, EDGE = 0, 1
 
 _HALF_PI = math.pi / 2
 _MAX_RETURN_ANGLE = float(np.radians(89.0))  # as sonar.model.rough_wall
-_FREE, _DANGEROUS = 1, 2  # mapping.grid's FREE, DANGEROUS
+_FREE, _DANGEROUS = FREE, DANGEROUS  # globals: numba compiles them in as constants
 
 _njit = numba.njit(cache=True, error_model="numpy")
 
