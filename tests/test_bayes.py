@@ -651,3 +651,23 @@ def test_wall_line_ends_kernel_equals_reference(noisy_readings, monkeypatch):
         np.testing.assert_array_equal(np.isnan(got[1]), np.isnan(want[1]))
         for g, w in zip(got, want, strict=True):
             np.testing.assert_allclose(g[ok], w[ok], rtol=0, atol=1e-9)
+
+
+def test_kernel_step_functions_ties_equal_best_subline():
+    """The compiled f(l), g(l) sweep (summed per candidate end) on ties: repeated left and
+    right ends, an l1 equal to an l2 (not allowed: l1 < l2), unsupported and negative
+    entries, gives ``best_subline``'s gain and ends."""
+    from thesis_lib.mapping import bayes_kernels as kern
+
+    rng = np.random.default_rng(21)
+    for _ in range(300):
+        m = int(rng.integers(1, 12))
+        left = rng.integers(0, 6, m).astype(float) * 0.5
+        right = left + rng.integers(0, 4, m) * 0.5
+        gain = rng.choice([-1.0, -0.25, 0.5, 1.0, 2.0], m)
+        sup = rng.random(m) < 0.7
+        want = search.best_subline(left, right, gain, sup)
+        got = kern._line_best(left.copy(), right.copy(), gain.copy(), sup.copy(), m, -1.0)
+        assert got == pytest.approx(want[0], abs=1e-12) or (got == want[0] == -np.inf)
+        ends = kern._line_ends_into(left, right, gain, sup, m, np.empty((4, m + 1)))
+        np.testing.assert_allclose(ends, want, rtol=0, atol=1e-12)
