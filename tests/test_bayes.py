@@ -365,13 +365,12 @@ def test_grouped_best_equals_reference():
         left[rng.random(m) < 0.05] = -np.inf
         gain = rng.normal(0.5, 2, m)
         sup = None if trial % 4 < 2 else rng.random(m) < 0.6
-        ref = search._grouped_best_reference(g, left, right, gain, ng, sup)
+        # the batched version against the one-line reference, line by line
+        ref = np.array([search.best_subline(left[g == k], right[g == k], gain[g == k],
+                                            None if sup is None else sup[g == k])[0]
+                        for k in range(ng)])
         np.testing.assert_allclose(search._grouped_best(g, left, right, gain, ng, sup), ref,
                                    atol=1e-9)
-        one = g == 0
-        best = search.best_subline(left[one], right[one], gain[one],
-                                   None if sup is None else sup[one])[0]
-        assert best == pytest.approx(ref[0], abs=1e-9) or best == ref[0] == -np.inf
 
 
 def _combine_dense(readings, candidates):

@@ -581,6 +581,14 @@ def _wall_gather(rd, c, ridx, specular):
 
 
 @numba.njit(cache=True)
+def _line_buffers(m):
+    """Scratch for one line's entries at a time (:func:`_wall_line_entries` and the
+    step functions): ``left, right, gain`` (m,), ``sup`` (m,) bool and ``work`` (4, m + 1)."""
+    return (np.empty(m), np.empty(m), np.empty(m), np.zeros(m, np.bool_),
+            np.empty((4, m + 1)))
+
+
+@numba.njit(cache=True)
 def _wall_line_gain(rd, c, r_h, theta_h, ridx, gathered, first, stop, specular, left, right,
                     gain, sup, work):
     """Best sub-line gain of the line ``(r_h, theta_h)`` over the readings
@@ -643,14 +651,7 @@ def wall_line_gains(rd, c, r_h, theta_h, offsets, counts, ridx, specular):
     ``-inf`` where no sub-line qualifies."""
     nb = len(r_h)
     out = np.empty(nb)
-    mmax = 1
-    for k in range(nb):
-        mmax = max(mmax, counts[k])
-    left = np.empty(mmax)
-    right = np.empty(mmax)
-    gain = np.empty(mmax)
-    sup = np.zeros(mmax, np.bool_)
-    work = np.empty((4, mmax + 1))
+    left, right, gain, sup, work = _line_buffers(max(1, counts.max()) if nb else 1)
     gathered = _wall_gather(rd, c, ridx, specular)
     for k in range(nb):
         out[k] = _wall_line_gain(rd, c, r_h[k], theta_h[k], ridx, gathered, offsets[k],
@@ -735,11 +736,7 @@ def wall_line_ends(rd, c, r_h, theta_h, specular):
     nb = len(r_h)
     ridx = np.arange(n)
     gathered = _wall_gather(rd, c, ridx, specular)
-    left = np.empty(n)
-    right = np.empty(n)
-    gain = np.empty(n)
-    sup = np.zeros(n, np.bool_)
-    work = np.empty((4, n + 1))
+    left, right, gain, sup, work = _line_buffers(n)
     out = np.empty(nb)
     l1 = np.empty(nb)
     l2 = np.empty(nb)
@@ -796,14 +793,7 @@ def nelder_mead(kind, x0, steps, ftol, max_iter, rd, c, offsets, counts, ridx, s
     xb = np.empty((nb, dim))
     fb = np.empty(nb)
     conv = np.zeros(nb, np.bool_)
-    mmax = 1
-    for k in range(nb):
-        mmax = max(mmax, counts[k])
-    left = np.empty(mmax)
-    right = np.empty(mmax)
-    gain = np.empty(mmax)
-    sup = np.zeros(mmax, np.bool_)
-    work = np.empty((4, mmax + 1))
+    left, right, gain, sup, work = _line_buffers(max(1, counts.max()) if nb else 1)
     gathered = _wall_gather(rd, c, ridx if kind == WALL else ridx[:0], specular)
     sim = np.empty((dim + 1, dim))
     fv = np.empty(dim + 1)

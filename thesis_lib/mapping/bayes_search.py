@@ -455,56 +455,6 @@ def _wall_pair_terms(readings, ridx, d, side, st, c, sel):
     return gain, left, right, support
 
 
-def _grouped_best_reference(group, left, right, gain, n_groups: int, support=None):
-    """Reference version of :func:`_grouped_best` (merges by ``lexsort``; for tests).
-
-    Best sub-line gain of each group (line) by the f(l), g(l) step functions (9.3.3):
-    ``max f(l2) - g(l1)`` over ``l1 < l2``, ``l1`` a right beam end and ``l2`` a left beam
-    end of supporting readings (``support``; default: positive gain); ``-inf`` where no
-    such pair exists."""
-    out = np.full(n_groups, -np.inf)
-    if len(gain) == 0:
-        return out
-    support = gain > 0 if support is None else np.asarray(support, bool) & (gain > 0)
-    span = 450.0
-    L = np.clip(left, -span, span)
-    R = np.clip(right, -span, span)
-    big = 2.0 * span + 10.0
-    # f at every left end: sum of gains over left ends <= it (ties included)
-    kL = group * big + L
-    oL = np.argsort(kL, kind="stable")
-    kLs, gL = kL[oL], group[oL]
-    csL = np.concatenate([[0.0], np.cumsum(gain[oL])])
-    startL = np.searchsorted(gL, gL, side="left")
-    f_at = csL[np.searchsorted(kLs, kLs, side="right")] - csL[startL]
-    # g at every right end: sum over right ends < it (ties excluded)
-    kR = group * big + R
-    oR = np.argsort(kR, kind="stable")
-    kRs, gR = kR[oR], group[oR]
-    csR = np.concatenate([[0.0], np.cumsum(gain[oR])])
-    startR = np.searchsorted(gR, gR, side="left")
-    g_at = csR[np.searchsorted(kRs, kRs, side="left")] - csR[startR]
-    posL = support[oL] & (np.abs(L[oL]) < span)
-    posR = support[oR] & (np.abs(R[oR]) < span)
-    if not posL.any() or not posR.any():
-        return out
-    # merge: candidate l1 (value g) and l2 (value f); at equal positions l2 comes first
-    eg = np.concatenate([gR[posR], gL[posL]])
-    ep = np.concatenate([R[oR][posR], L[oL][posL]])
-    is_l2 = np.concatenate([np.zeros(posR.sum(), bool), np.ones(posL.sum(), bool)])
-    ev = np.concatenate([g_at[posR], f_at[posL]])
-    o = np.lexsort((~is_l2, ep, eg))
-    eg, is_l2, ev = eg[o], is_l2[o], ev[o]
-    bound = 10.0 * (np.abs(gain).sum() + 1.0)
-    sentinel = 2.0 * bound
-    vals = np.where(is_l2, sentinel, ev) - eg * (4.0 * bound)
-    runmin = np.minimum.accumulate(vals) + eg * (4.0 * bound)
-    valid = is_l2 & (runmin < bound)
-    score = np.where(valid, ev - runmin, -np.inf)
-    np.maximum.at(out, eg[valid], score[valid])
-    return out
-
-
 def _run_starts(keys):
     """For a sorted array: the index of the first element equal to each element."""
     n = len(keys)
