@@ -6,12 +6,20 @@ stages:
     cmd: thesis env render --figures reports/figures/environments --table data/derived/environments.csv
     deps:
       - data/raw/environments
-      - thesis_lib/world.py
+      - thesis_lib/__init__.py
+      - thesis_lib/cli.py
+      - thesis_lib/commands/__init__.py
+      - thesis_lib/commands/env.py
+      - thesis_lib/errors.py
       - thesis_lib/geometry.py
       - thesis_lib/jsonio.py
+      - thesis_lib/mapping/__init__.py
       - thesis_lib/mapping/grid.py
+      - thesis_lib/outputs.py
+      - thesis_lib/paths.py
       - thesis_lib/plotting.py
-      - thesis_lib/commands/env.py
+      - thesis_lib/precision.py
+      - thesis_lib/world.py
     outs:
       - reports/figures/environments:
           cache: false
@@ -22,13 +30,24 @@ stages:
   calibration:
     cmd: thesis simulate calibration --out data/raw/calibration --seed ${calibration.seed} --quiet
     deps:
-      - thesis_lib/sonar/calibration.py
-      - thesis_lib/sonar/simulate.py
-      - thesis_lib/sonar/model.py
-      - thesis_lib/world.py
-      - thesis_lib/geometry.py
-      - thesis_lib/trace.py
+      - thesis_lib/__init__.py
+      - thesis_lib/cli.py
+      - thesis_lib/commands/__init__.py
       - thesis_lib/commands/_simulate_calibration.py
+      - thesis_lib/errors.py
+      - thesis_lib/geometry.py
+      - thesis_lib/jsonio.py
+      - thesis_lib/mapping/__init__.py
+      - thesis_lib/mapping/grid.py
+      - thesis_lib/outputs.py
+      - thesis_lib/paths.py
+      - thesis_lib/precision.py
+      - thesis_lib/sonar/__init__.py
+      - thesis_lib/sonar/calibration.py
+      - thesis_lib/sonar/model.py
+      - thesis_lib/sonar/simulate.py
+      - thesis_lib/trace.py
+      - thesis_lib/world.py
     params:
       - calibration
     outs:
@@ -38,9 +57,23 @@ stages:
     cmd: thesis fit-sensor data/raw/calibration --out data/derived/sensor_model.json --quiet
     deps:
       - data/raw/calibration
+      - thesis_lib/__init__.py
+      - thesis_lib/cli.py
+      - thesis_lib/commands/__init__.py
+      - thesis_lib/commands/fit_sensor.py
+      - thesis_lib/errors.py
+      - thesis_lib/geometry.py
+      - thesis_lib/jsonio.py
+      - thesis_lib/mapping/__init__.py
+      - thesis_lib/mapping/grid.py
+      - thesis_lib/outputs.py
+      - thesis_lib/paths.py
+      - thesis_lib/precision.py
+      - thesis_lib/sonar/__init__.py
       - thesis_lib/sonar/fit.py
       - thesis_lib/sonar/model.py
-      - thesis_lib/commands/fit_sensor.py
+      - thesis_lib/trace.py
+      - thesis_lib/world.py
     outs:
       - data/derived/sensor_model.json:
           cache: false
@@ -48,13 +81,31 @@ stages:
     cmd: thesis notebook run 01_ch8_sensor_model
     deps:
       - notebooks/01_ch8_sensor_model.ipynb
-      - thesis_lib/notebooks_run.py
-      - thesis_lib/claims.py
-      - thesis_lib/plotting.py
       - data/raw/calibration
       - data/derived/sensor_model.json
+      - thesis_lib/__init__.py
+      - thesis_lib/claims.py
+      - thesis_lib/cli.py
+      - thesis_lib/commands/__init__.py
+      - thesis_lib/commands/notebook.py
+      - thesis_lib/errors.py
+      - thesis_lib/figures/__init__.py
       - thesis_lib/figures/ch8.py
-      - thesis_lib/sonar
+      - thesis_lib/geometry.py
+      - thesis_lib/jsonio.py
+      - thesis_lib/mapping/__init__.py
+      - thesis_lib/mapping/grid.py
+      - thesis_lib/notebooks_run.py
+      - thesis_lib/outputs.py
+      - thesis_lib/paths.py
+      - thesis_lib/plotting.py
+      - thesis_lib/precision.py
+      - thesis_lib/sonar/__init__.py
+      - thesis_lib/sonar/fit.py
+      - thesis_lib/sonar/model.py
+      - thesis_lib/sonar/simulate.py
+      - thesis_lib/trace.py
+      - thesis_lib/world.py
     outs:
       - reports/figures/ch8:
           cache: false
@@ -73,12 +124,30 @@ stages:
       cmd: thesis simulate runs --env ${item} --steps ${runs.steps} --seed ${runs.seed} --out data/raw/runs --quiet
       deps:
         - data/raw/environments/${item}.json
-        - thesis_lib/robot
-        - thesis_lib/sonar/simulate.py
-        - thesis_lib/sonar/model.py
-        - thesis_lib/world.py
-        - thesis_lib/trace.py
+        - thesis_lib/__init__.py
+        - thesis_lib/cli.py
+        - thesis_lib/commands/__init__.py
+        - thesis_lib/commands/_simulate_calibration.py
         - thesis_lib/commands/simulate.py
+        - thesis_lib/errors.py
+        - thesis_lib/geometry.py
+        - thesis_lib/jsonio.py
+        - thesis_lib/mapping/__init__.py
+        - thesis_lib/mapping/grid.py
+        - thesis_lib/outputs.py
+        - thesis_lib/paths.py
+        - thesis_lib/precision.py
+        - thesis_lib/robot/__init__.py
+        - thesis_lib/robot/arne.py
+        - thesis_lib/robot/explore.py
+        - thesis_lib/robot/runs.py
+        - thesis_lib/robot/units.py
+        - thesis_lib/sonar/__init__.py
+        - thesis_lib/sonar/calibration.py
+        - thesis_lib/sonar/model.py
+        - thesis_lib/sonar/simulate.py
+        - thesis_lib/trace.py
+        - thesis_lib/world.py
       params:
         - runs.steps
         - runs.seed
@@ -89,12 +158,30 @@ stages:
     cmd: thesis simulate runs --env mixed --steps ${ch7.steps} --seed ${ch7.seed} --out data/raw/runs --quiet
     deps:
       - data/raw/environments/mixed.json
-      - thesis_lib/robot
-      - thesis_lib/sonar/simulate.py
-      - thesis_lib/sonar/model.py
-      - thesis_lib/world.py
-      - thesis_lib/trace.py
+      - thesis_lib/__init__.py
+      - thesis_lib/cli.py
+      - thesis_lib/commands/__init__.py
+      - thesis_lib/commands/_simulate_calibration.py
       - thesis_lib/commands/simulate.py
+      - thesis_lib/errors.py
+      - thesis_lib/geometry.py
+      - thesis_lib/jsonio.py
+      - thesis_lib/mapping/__init__.py
+      - thesis_lib/mapping/grid.py
+      - thesis_lib/outputs.py
+      - thesis_lib/paths.py
+      - thesis_lib/precision.py
+      - thesis_lib/robot/__init__.py
+      - thesis_lib/robot/arne.py
+      - thesis_lib/robot/explore.py
+      - thesis_lib/robot/runs.py
+      - thesis_lib/robot/units.py
+      - thesis_lib/sonar/__init__.py
+      - thesis_lib/sonar/calibration.py
+      - thesis_lib/sonar/model.py
+      - thesis_lib/sonar/simulate.py
+      - thesis_lib/trace.py
+      - thesis_lib/world.py
     params:
       - ch7.steps
       - ch7.seed
@@ -107,10 +194,22 @@ stages:
       cmd: for f in data/raw/runs/${item}/*.jsonl; do thesis localise "$f" --out data/derived/localised/${item}/$(basename "$f") --quiet || exit 1; done
       deps:
         - data/raw/runs/${item}
-        - thesis_lib/mapping/ekf.py
-        - thesis_lib/mapping/leerecce.py
-        - thesis_lib/mapping/features.py
+        - thesis_lib/__init__.py
+        - thesis_lib/cli.py
+        - thesis_lib/commands/__init__.py
         - thesis_lib/commands/localise.py
+        - thesis_lib/errors.py
+        - thesis_lib/geometry.py
+        - thesis_lib/jsonio.py
+        - thesis_lib/mapping/__init__.py
+        - thesis_lib/mapping/ekf.py
+        - thesis_lib/mapping/features.py
+        - thesis_lib/mapping/grid.py
+        - thesis_lib/mapping/leerecce.py
+        - thesis_lib/mapping/mapfile.py
+        - thesis_lib/outputs.py
+        - thesis_lib/precision.py
+        - thesis_lib/trace.py
       outs:
         - data/derived/localised/${item}:
             cache: false
@@ -122,10 +221,38 @@ stages:
       - data/raw/runs/mixed
       - data/raw/environments/mixed.json
       - data/derived/sensor_model.json
-      - thesis_lib/experiments/ch7.py
+      - thesis_lib/__init__.py
+      - thesis_lib/claims.py
+      - thesis_lib/cli.py
+      - thesis_lib/commands/__init__.py
       - thesis_lib/commands/ch7.py
-      - thesis_lib/mapping
+      - thesis_lib/errors.py
+      - thesis_lib/experiments/__init__.py
+      - thesis_lib/experiments/ch7.py
+      - thesis_lib/experiments/tables.py
+      - thesis_lib/geometry.py
+      - thesis_lib/jsonio.py
+      - thesis_lib/mapping/__init__.py
+      - thesis_lib/mapping/bayes.py
+      - thesis_lib/mapping/bayes_kernels.py
+      - thesis_lib/mapping/bayes_map_kernels.py
+      - thesis_lib/mapping/bayes_search.py
+      - thesis_lib/mapping/certainty.py
+      - thesis_lib/mapping/ekf.py
+      - thesis_lib/mapping/features.py
+      - thesis_lib/mapping/grid.py
+      - thesis_lib/mapping/leerecce.py
+      - thesis_lib/mapping/mapfile.py
+      - thesis_lib/mapping/neural.py
+      - thesis_lib/mapping/planning.py
+      - thesis_lib/mapping/quality.py
+      - thesis_lib/outputs.py
+      - thesis_lib/paths.py
+      - thesis_lib/precision.py
+      - thesis_lib/sonar/__init__.py
       - thesis_lib/sonar/model.py
+      - thesis_lib/trace.py
+      - thesis_lib/world.py
     params:
       - ch7.steps_every
       - ch7.rebuild_every
@@ -136,13 +263,43 @@ stages:
     cmd: thesis notebook run 02_ch7_grid_mapping
     deps:
       - notebooks/02_ch7_grid_mapping.ipynb
-      - thesis_lib/notebooks_run.py
-      - thesis_lib/claims.py
-      - thesis_lib/plotting.py
       - data/derived/ch7
-      - thesis_lib/figures/ch7.py
+      - thesis_lib/__init__.py
+      - thesis_lib/claims.py
+      - thesis_lib/cli.py
+      - thesis_lib/commands/__init__.py
+      - thesis_lib/commands/notebook.py
+      - thesis_lib/errors.py
+      - thesis_lib/experiments/__init__.py
       - thesis_lib/experiments/ch7.py
+      - thesis_lib/experiments/tables.py
+      - thesis_lib/figures/__init__.py
+      - thesis_lib/figures/ch7.py
+      - thesis_lib/geometry.py
+      - thesis_lib/jsonio.py
+      - thesis_lib/mapping/__init__.py
+      - thesis_lib/mapping/bayes.py
+      - thesis_lib/mapping/bayes_kernels.py
+      - thesis_lib/mapping/bayes_map_kernels.py
+      - thesis_lib/mapping/bayes_search.py
+      - thesis_lib/mapping/certainty.py
+      - thesis_lib/mapping/ekf.py
+      - thesis_lib/mapping/features.py
+      - thesis_lib/mapping/grid.py
+      - thesis_lib/mapping/leerecce.py
+      - thesis_lib/mapping/mapfile.py
       - thesis_lib/mapping/neural.py
+      - thesis_lib/mapping/planning.py
+      - thesis_lib/mapping/quality.py
+      - thesis_lib/notebooks_run.py
+      - thesis_lib/outputs.py
+      - thesis_lib/paths.py
+      - thesis_lib/plotting.py
+      - thesis_lib/precision.py
+      - thesis_lib/sonar/__init__.py
+      - thesis_lib/sonar/model.py
+      - thesis_lib/trace.py
+      - thesis_lib/world.py
     outs:
       - reports/figures/ch7:
           cache: false
@@ -161,10 +318,35 @@ stages:
       - data/derived/localised
       - data/derived/sensor_model.json
       - data/raw/environments
-      - thesis_lib/experiments/ch9.py
+      - thesis_lib/__init__.py
+      - thesis_lib/claims.py
+      - thesis_lib/cli.py
+      - thesis_lib/commands/__init__.py
       - thesis_lib/commands/ch9.py
-      - thesis_lib/mapping
+      - thesis_lib/errors.py
+      - thesis_lib/experiments/__init__.py
+      - thesis_lib/experiments/ch9.py
+      - thesis_lib/experiments/tables.py
+      - thesis_lib/geometry.py
+      - thesis_lib/jsonio.py
+      - thesis_lib/mapping/__init__.py
+      - thesis_lib/mapping/bayes.py
+      - thesis_lib/mapping/bayes_kernels.py
+      - thesis_lib/mapping/bayes_map_kernels.py
+      - thesis_lib/mapping/bayes_search.py
+      - thesis_lib/mapping/features.py
+      - thesis_lib/mapping/grid.py
+      - thesis_lib/mapping/leerecce.py
+      - thesis_lib/mapping/mapfile.py
+      - thesis_lib/mapping/planning.py
+      - thesis_lib/mapping/quality.py
+      - thesis_lib/outputs.py
+      - thesis_lib/paths.py
+      - thesis_lib/precision.py
+      - thesis_lib/sonar/__init__.py
       - thesis_lib/sonar/model.py
+      - thesis_lib/trace.py
+      - thesis_lib/world.py
     params:
       - ch9.counts
       - ch9.runs_per_room
@@ -175,15 +357,42 @@ stages:
     cmd: thesis notebook run 03_ch9_bayesian_mapping
     deps:
       - notebooks/03_ch9_bayesian_mapping.ipynb
-      - thesis_lib/notebooks_run.py
-      - thesis_lib/claims.py
-      - thesis_lib/plotting.py
       - data/derived/ch9
       - data/derived/localised
       - data/derived/sensor_model.json
+      - thesis_lib/__init__.py
+      - thesis_lib/claims.py
+      - thesis_lib/cli.py
+      - thesis_lib/commands/__init__.py
+      - thesis_lib/commands/notebook.py
+      - thesis_lib/errors.py
+      - thesis_lib/experiments/__init__.py
       - thesis_lib/experiments/ch9.py
+      - thesis_lib/experiments/tables.py
+      - thesis_lib/figures/__init__.py
       - thesis_lib/figures/ch9.py
-      - thesis_lib/mapping
+      - thesis_lib/geometry.py
+      - thesis_lib/jsonio.py
+      - thesis_lib/mapping/__init__.py
+      - thesis_lib/mapping/bayes.py
+      - thesis_lib/mapping/bayes_kernels.py
+      - thesis_lib/mapping/bayes_map_kernels.py
+      - thesis_lib/mapping/bayes_search.py
+      - thesis_lib/mapping/features.py
+      - thesis_lib/mapping/grid.py
+      - thesis_lib/mapping/leerecce.py
+      - thesis_lib/mapping/mapfile.py
+      - thesis_lib/mapping/planning.py
+      - thesis_lib/mapping/quality.py
+      - thesis_lib/notebooks_run.py
+      - thesis_lib/outputs.py
+      - thesis_lib/paths.py
+      - thesis_lib/plotting.py
+      - thesis_lib/precision.py
+      - thesis_lib/sonar/__init__.py
+      - thesis_lib/sonar/model.py
+      - thesis_lib/trace.py
+      - thesis_lib/world.py
     outs:
       - reports/figures/ch9:
           cache: false
@@ -198,21 +407,48 @@ stages:
   # ---- chapter 6 -------------------------------------------------------------------------
   ch6_watermaze:
     cmd: thesis watermaze --env watermaze --seed ${ch6.seed} --train-steps ${ch6.watermaze.train_steps} --max-steps ${ch6.watermaze.max_steps} --extra-starts ${ch6.watermaze.extra_starts} --out data/derived/ch6/watermaze --quiet
-    deps: &ch6deps
+    deps:
       - data/raw/environments
-      - thesis_lib/hippocampus
+      - thesis_lib/__init__.py
+      - thesis_lib/claims.py
+      - thesis_lib/cli.py
+      - thesis_lib/commands/__init__.py
+      - thesis_lib/commands/watermaze.py
+      - thesis_lib/errors.py
+      - thesis_lib/experiments/__init__.py
       - thesis_lib/experiments/ch6.py
-      - thesis_lib/mapping/leerecce.py
-      - thesis_lib/mapping/features.py
+      - thesis_lib/figures/__init__.py
+      - thesis_lib/figures/ch6.py
+      - thesis_lib/geometry.py
+      - thesis_lib/hippocampus/__init__.py
+      - thesis_lib/hippocampus/control.py
+      - thesis_lib/hippocampus/frames.py
+      - thesis_lib/hippocampus/modes.py
+      - thesis_lib/hippocampus/place.py
+      - thesis_lib/hippocampus/recall.py
+      - thesis_lib/jsonio.py
+      - thesis_lib/mapping/__init__.py
       - thesis_lib/mapping/ekf.py
+      - thesis_lib/mapping/features.py
+      - thesis_lib/mapping/grid.py
+      - thesis_lib/mapping/leerecce.py
+      - thesis_lib/mapping/mapfile.py
       - thesis_lib/mapping/planning.py
       - thesis_lib/mapping/quality.py
-      - thesis_lib/mapping/grid.py
-      - thesis_lib/robot
-      - thesis_lib/sonar/simulate.py
+      - thesis_lib/outputs.py
+      - thesis_lib/paths.py
+      - thesis_lib/plotting.py
+      - thesis_lib/precision.py
+      - thesis_lib/robot/__init__.py
+      - thesis_lib/robot/arne.py
+      - thesis_lib/robot/explore.py
+      - thesis_lib/robot/runs.py
+      - thesis_lib/robot/units.py
+      - thesis_lib/sonar/__init__.py
       - thesis_lib/sonar/model.py
-      - thesis_lib/commands/watermaze.py
-      - thesis_lib/commands/ch6.py
+      - thesis_lib/sonar/simulate.py
+      - thesis_lib/trace.py
+      - thesis_lib/world.py
     params:
       - ch6.seed
       - ch6.watermaze
@@ -221,7 +457,48 @@ stages:
           cache: false
   ch6_quality:
     cmd: thesis ch6 quality --runs ${ch6.quality.runs} --steps ${ch6.quality.steps} --out data/derived/ch6/quality --seed ${ch6.seed} --quiet
-    deps: *ch6deps
+    deps:
+      - data/raw/environments
+      - thesis_lib/__init__.py
+      - thesis_lib/claims.py
+      - thesis_lib/cli.py
+      - thesis_lib/commands/__init__.py
+      - thesis_lib/commands/ch6.py
+      - thesis_lib/errors.py
+      - thesis_lib/experiments/__init__.py
+      - thesis_lib/experiments/ch6.py
+      - thesis_lib/figures/__init__.py
+      - thesis_lib/figures/ch6.py
+      - thesis_lib/geometry.py
+      - thesis_lib/hippocampus/__init__.py
+      - thesis_lib/hippocampus/control.py
+      - thesis_lib/hippocampus/frames.py
+      - thesis_lib/hippocampus/modes.py
+      - thesis_lib/hippocampus/place.py
+      - thesis_lib/hippocampus/recall.py
+      - thesis_lib/jsonio.py
+      - thesis_lib/mapping/__init__.py
+      - thesis_lib/mapping/ekf.py
+      - thesis_lib/mapping/features.py
+      - thesis_lib/mapping/grid.py
+      - thesis_lib/mapping/leerecce.py
+      - thesis_lib/mapping/mapfile.py
+      - thesis_lib/mapping/planning.py
+      - thesis_lib/mapping/quality.py
+      - thesis_lib/outputs.py
+      - thesis_lib/paths.py
+      - thesis_lib/plotting.py
+      - thesis_lib/precision.py
+      - thesis_lib/robot/__init__.py
+      - thesis_lib/robot/arne.py
+      - thesis_lib/robot/explore.py
+      - thesis_lib/robot/runs.py
+      - thesis_lib/robot/units.py
+      - thesis_lib/sonar/__init__.py
+      - thesis_lib/sonar/model.py
+      - thesis_lib/sonar/simulate.py
+      - thesis_lib/trace.py
+      - thesis_lib/world.py
     params:
       - ch6.seed
       - ch6.quality
@@ -230,7 +507,48 @@ stages:
           cache: false
   ch6_placeunits:
     cmd: thesis ch6 placeunits --out data/derived/ch6/placeunits --seed ${ch6.seed} --quiet
-    deps: *ch6deps
+    deps:
+      - data/raw/environments
+      - thesis_lib/__init__.py
+      - thesis_lib/claims.py
+      - thesis_lib/cli.py
+      - thesis_lib/commands/__init__.py
+      - thesis_lib/commands/ch6.py
+      - thesis_lib/errors.py
+      - thesis_lib/experiments/__init__.py
+      - thesis_lib/experiments/ch6.py
+      - thesis_lib/figures/__init__.py
+      - thesis_lib/figures/ch6.py
+      - thesis_lib/geometry.py
+      - thesis_lib/hippocampus/__init__.py
+      - thesis_lib/hippocampus/control.py
+      - thesis_lib/hippocampus/frames.py
+      - thesis_lib/hippocampus/modes.py
+      - thesis_lib/hippocampus/place.py
+      - thesis_lib/hippocampus/recall.py
+      - thesis_lib/jsonio.py
+      - thesis_lib/mapping/__init__.py
+      - thesis_lib/mapping/ekf.py
+      - thesis_lib/mapping/features.py
+      - thesis_lib/mapping/grid.py
+      - thesis_lib/mapping/leerecce.py
+      - thesis_lib/mapping/mapfile.py
+      - thesis_lib/mapping/planning.py
+      - thesis_lib/mapping/quality.py
+      - thesis_lib/outputs.py
+      - thesis_lib/paths.py
+      - thesis_lib/plotting.py
+      - thesis_lib/precision.py
+      - thesis_lib/robot/__init__.py
+      - thesis_lib/robot/arne.py
+      - thesis_lib/robot/explore.py
+      - thesis_lib/robot/runs.py
+      - thesis_lib/robot/units.py
+      - thesis_lib/sonar/__init__.py
+      - thesis_lib/sonar/model.py
+      - thesis_lib/sonar/simulate.py
+      - thesis_lib/trace.py
+      - thesis_lib/world.py
     params:
       - ch6.seed
     outs:
@@ -240,15 +558,50 @@ stages:
     cmd: thesis notebook run 04_ch6_hippocampus
     deps:
       - notebooks/04_ch6_hippocampus.ipynb
-      - thesis_lib/notebooks_run.py
-      - thesis_lib/claims.py
-      - thesis_lib/plotting.py
       - data/derived/ch6/watermaze
       - data/derived/ch6/quality
       - data/derived/ch6/placeunits
-      - thesis_lib/figures/ch6.py
+      - thesis_lib/__init__.py
+      - thesis_lib/claims.py
+      - thesis_lib/cli.py
+      - thesis_lib/commands/__init__.py
+      - thesis_lib/commands/notebook.py
+      - thesis_lib/errors.py
+      - thesis_lib/experiments/__init__.py
       - thesis_lib/experiments/ch6.py
-      - thesis_lib/hippocampus
+      - thesis_lib/figures/__init__.py
+      - thesis_lib/figures/ch6.py
+      - thesis_lib/geometry.py
+      - thesis_lib/hippocampus/__init__.py
+      - thesis_lib/hippocampus/control.py
+      - thesis_lib/hippocampus/frames.py
+      - thesis_lib/hippocampus/modes.py
+      - thesis_lib/hippocampus/place.py
+      - thesis_lib/hippocampus/recall.py
+      - thesis_lib/jsonio.py
+      - thesis_lib/mapping/__init__.py
+      - thesis_lib/mapping/ekf.py
+      - thesis_lib/mapping/features.py
+      - thesis_lib/mapping/grid.py
+      - thesis_lib/mapping/leerecce.py
+      - thesis_lib/mapping/mapfile.py
+      - thesis_lib/mapping/planning.py
+      - thesis_lib/mapping/quality.py
+      - thesis_lib/notebooks_run.py
+      - thesis_lib/outputs.py
+      - thesis_lib/paths.py
+      - thesis_lib/plotting.py
+      - thesis_lib/precision.py
+      - thesis_lib/robot/__init__.py
+      - thesis_lib/robot/arne.py
+      - thesis_lib/robot/explore.py
+      - thesis_lib/robot/runs.py
+      - thesis_lib/robot/units.py
+      - thesis_lib/sonar/__init__.py
+      - thesis_lib/sonar/model.py
+      - thesis_lib/sonar/simulate.py
+      - thesis_lib/trace.py
+      - thesis_lib/world.py
     outs:
       - reports/figures/ch6:
           cache: false
@@ -262,26 +615,79 @@ stages:
 
   # ---- real data -------------------------------------------------------------------------
   import_real:
-    cmd: thesis import imperial-nxt ../shared/data/real/imperial-nxt --out data/raw/real/imperial-nxt
+    cmd: thesis import imperial-nxt data/external/imperial-nxt --out data/raw/real/imperial-nxt
     deps:
-      - ../shared/data/real/imperial-nxt
-      - thesis_lib/importers
+      - data/external/imperial-nxt
+      - thesis_lib/__init__.py
+      - thesis_lib/cli.py
+      - thesis_lib/commands/__init__.py
       - thesis_lib/commands/import_data.py
+      - thesis_lib/errors.py
+      - thesis_lib/geometry.py
+      - thesis_lib/importers/__init__.py
+      - thesis_lib/importers/imperial_nxt.py
+      - thesis_lib/jsonio.py
+      - thesis_lib/mapping/__init__.py
+      - thesis_lib/mapping/grid.py
+      - thesis_lib/outputs.py
+      - thesis_lib/paths.py
+      - thesis_lib/precision.py
+      - thesis_lib/trace.py
+      - thesis_lib/world.py
     outs:
+      # persist: DVC must not delete the committed import before the command runs; the
+      # importer checks its whole source first and replaces the files atomically
       - data/raw/real/imperial-nxt:
           cache: false
+          persist: true
   real_notebook:
     cmd: thesis notebook run 05_real_data
     deps:
       - notebooks/05_real_data.ipynb
-      - thesis_lib/notebooks_run.py
-      - thesis_lib/claims.py
-      - thesis_lib/plotting.py
       - data/raw/real/imperial-nxt
+      - thesis_lib/__init__.py
+      - thesis_lib/claims.py
+      - thesis_lib/cli.py
+      - thesis_lib/commands/__init__.py
+      - thesis_lib/commands/map.py
+      - thesis_lib/commands/notebook.py
+      - thesis_lib/errors.py
+      - thesis_lib/geometry.py
+      - thesis_lib/importers/__init__.py
+      - thesis_lib/importers/imperial_nxt.py
+      - thesis_lib/jsonio.py
+      - thesis_lib/mapping/__init__.py
+      - thesis_lib/mapping/bayes.py
+      - thesis_lib/mapping/bayes_kernels.py
+      - thesis_lib/mapping/bayes_map_kernels.py
+      - thesis_lib/mapping/bayes_search.py
+      - thesis_lib/mapping/certainty.py
+      - thesis_lib/mapping/ekf.py
+      - thesis_lib/mapping/features.py
+      - thesis_lib/mapping/grid.py
+      - thesis_lib/mapping/leerecce.py
+      - thesis_lib/mapping/mapfile.py
+      - thesis_lib/mapping/neural.py
+      - thesis_lib/mapping/planning.py
+      - thesis_lib/mapping/quality.py
+      - thesis_lib/mapping/warmup.py
+      - thesis_lib/notebooks_run.py
+      - thesis_lib/outputs.py
+      - thesis_lib/paths.py
+      - thesis_lib/plotting.py
+      - thesis_lib/precision.py
       - thesis_lib/realdata.py
-      - thesis_lib/mapping
+      - thesis_lib/robot/__init__.py
+      - thesis_lib/robot/arne.py
+      - thesis_lib/robot/explore.py
+      - thesis_lib/robot/runs.py
+      - thesis_lib/robot/units.py
+      - thesis_lib/sonar/__init__.py
       - thesis_lib/sonar/fit.py
       - thesis_lib/sonar/model.py
+      - thesis_lib/sonar/simulate.py
+      - thesis_lib/trace.py
+      - thesis_lib/world.py
     outs:
       - reports/figures/real:
           cache: false
@@ -300,8 +706,16 @@ stages:
       - reports/metrics
       - reports/figures
       - reports/notebooks
-      - thesis_lib/report.py
+      - thesis_lib/__init__.py
+      - thesis_lib/cli.py
+      - thesis_lib/commands/__init__.py
       - thesis_lib/commands/report.py
+      - thesis_lib/errors.py
+      - thesis_lib/jsonio.py
+      - thesis_lib/outputs.py
+      - thesis_lib/paths.py
+      - thesis_lib/precision.py
+      - thesis_lib/report.py
     outs:
       - reports/README.md:
           cache: false

@@ -34,7 +34,7 @@ def main() -> None:
         for faults in ("", "drop=0.05,corrupt=0.05,delay=0.2,disconnect=200"):
             with virtual_arne(listen=listen, faults=faults) as url:
                 t = time.perf_counter()
-                r = capture(url, tmp / "cap.jsonl", STEPS, params=fast,
+                r = capture(url, tmp / "cap.jsonl", STEPS, params=fast, force=True,
                             odometry=env.starts[0], environment="walls")
                 dt = time.perf_counter() - t
             print(f"capture {STEPS} steps over {listen:<17} faults [{faults or 'none'}]: "
@@ -44,13 +44,25 @@ def main() -> None:
         faults = f"drop={rate},corrupt={rate},disconnect=150"
         with virtual_arne(listen="tcp://127.0.0.1:0", faults=faults) as url:
             t = time.perf_counter()
-            r = capture(url, tmp / "f.jsonl", steps,
+            r = capture(url, tmp / "f.jsonl", steps, force=True,
                         params=LinkParams(timeout=0.2, work_allowance=0.0, attempts=30,
                                           reconnect_timeout=10.0),
                         odometry=env.starts[0], environment="walls")
             dt = time.perf_counter() - t
         print(f"{steps} steps with {faults}: {r['reason']} in {dt:.1f} s "
               f"({r['link']['retries']} retries)")
+    # power cycles: a reset during a scan is taken again; with a motion unanswered the
+    # capture stops (docs/arne-link.md, "After a BOOT"); never a silent wrong trace
+    for reset in (97, 200, 400):
+        faults = f"reset={reset}"
+        with virtual_arne(listen="tcp://127.0.0.1:0", faults=faults) as url:
+            t = time.perf_counter()
+            r = capture(url, tmp / "r.jsonl", STEPS, params=fast, force=True,
+                        odometry=env.starts[0], environment="walls")
+            dt = time.perf_counter() - t
+        print(f"{STEPS} steps with {faults}: {r['reason']} after {r['steps']} scans in "
+              f"{dt:.1f} s ({r['link']['resets']} reboots seen, {r['link']['checks']} "
+              f"checks){': ' + r['message'] if r['message'] else ''}")
 
 
 if __name__ == "__main__":

@@ -35,6 +35,14 @@ def main() -> None:
     print(f"scores of {hip.trained} units for a {len(local.cells)}-cell, {local.n_lines}-line "
           f"map: {1e3 * (t3 - t2) / n:.1f} ms")
     print(f"head-direction search (32 angles): {1e3 * (t4 - t3) / 5:.1f} ms")
+    from thesis_lib.hippocampus.control import established_lines
+
+    t5 = time.perf_counter()
+    for _ in range(n):
+        established_lines(system.mapper.features, system.params, system.x[:2])
+    t6 = time.perf_counter()
+    print(f"established lines for the hippocampus ({len(system.mapper.features)} features): "
+          f"{1e3 * (t6 - t5) / n:.2f} ms")
     print(f"stored maps: {hip._stack[:hip.trained].nbytes / 1e6:.1f} MB of lattice, "
           f"{len(hip._lines)} lines; nonzero cells {int(np.count_nonzero(hip._stack))}")
 

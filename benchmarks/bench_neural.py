@@ -60,7 +60,10 @@ def main() -> None:
     y_line, y_fs = mapper.firing()
     t = timed(lambda: neural.recurrent_input(y_line, y_fs, mapper.kernels, p))
     print(f"  recurrent step      {1e3 * t:7.2f} ms")
-    print(f"  shift after a move  {1e3 * timed(lambda: mapper.move([0.3, 0.0, 0.2])):7.2f} ms")
+    t = timed(lambda: neural.feedforward_input(sc.angles, sc.ranges, p, (0.03, -0.04), 0.7))
+    print(f"  input off-centre    {1e3 * t:7.2f} ms (robot 3/-4 cm from the centre, turned)")
+    # the lossless shift (7.3.6): whole cells, the remainder and the turn carried
+    print(f"  follow a move       {1e3 * timed(lambda: mapper.move([0.3, 0.0, 0.2])):7.2f} ms")
     t_step = timed(lambda: mapper.step(sc.angles, sc.ranges))
     print(f"  network step        {1e3 * t_step:7.2f} ms (input, fire, recurrent)")
     for name, fn in [("neural", lambda: neural.build_map(scans)),

@@ -166,3 +166,96 @@ def test_resume_refuses_a_complete_trace(tmp_path, walls, capsys):
 def test_without_port_lists_ports(capsys):
     assert main(["capture", "--json"]) == 0
     assert isinstance(json.loads(capsys.readouterr().out)["ports"], list)
+
+
+@pytest.mark.parametrize("listen", ["pty", "tcp://127.0.0.1:0"])
+def test_virtual_robot_announces_its_boot_on_every_transport(listen):
+    """Like real firmware: one '0 BOOT' after power-up, whatever the transport (a pty
+    cannot see the host open it, so the robot drops the first bytes and announces)."""
+    import serial
+
+    from thesis_lib.robot.link import decode_frame, encode_frame
+
+    with virtual_arne(listen=listen) as url:
+        port = serial.serial_for_url(url, timeout=0.3)
+        got: list[str] = []
+        try:
+            t_end = time.monotonic() + 10
+            while time.monotonic() < t_end and "1 ARNE 1 sim-0.1" not in got:
+                port.write(encode_frame("1 HELLO"))
+                got += [decode_frame(x) for x in port.readlines()]
+        finally:
+            port.close()
+    assert got[0] == "0 BOOT sim-0.1" and got.count("0 BOOT sim-0.1") == 1
+    assert "1 ARNE 1 sim-0.1" in got
+
+
+def _free_port() -> int:
+    import socket
+
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("kind", ["pty", "tcp"])
+def test_a_restarted_robot_is_never_continued_silently(kind, tmp_path, walls):
+    """Kill the virtual robot mid-run and start another behind the same name (the same
+    pty path, the same TCP port): the new one stands at the start pose and knows no seqs.
+    The capture must stop with an error saying why, every record before it intact."""
+    listen = (f"pty:{tmp_path / 'robot'}" if kind == "pty"
+              else f"tcp://127.0.0.1:{_free_port()}")
+    steps = 40
+    simulate_run(walls, 0, steps, 0, tmp_path / "sim.jsonl")
+    out = tmp_path / "cap.jsonl"
+    result: dict = {}
+    with virtual_arne(listen=listen, faults="delay=0.03") as url:
+        th = threading.Thread(target=lambda: result.update(
+            capture(url, out, steps, params=FAST, odometry=walls.starts[0],
+                    environment="walls")))
+        th.start()
+        t_end = time.monotonic() + 60
+        while time.monotonic() < t_end and (
+                not out.exists() or out.read_bytes().count(b'"record": "scan"') < 5):
+            time.sleep(0.02)
+    with virtual_arne(listen=listen):  # the same name, another power-up
+        th.join(60)
+    assert result["reason"] == "error" and result["cause"] == "reboot", result
+    tr = trace.read_trace(out)
+    assert tr.end["cause"] == "reboot" and 5 <= len(tr.scans) < steps
+    sim = trace.read_trace(tmp_path / "sim.jsonl")
+    for a, b in zip(sim.scans, tr.scans, strict=False):
+        np.testing.assert_array_equal(a.ranges, b.ranges)
+        np.testing.assert_array_equal(a.odometry, b.odometry)
+    keys = ("command", "measured", "odometry")
+    assert [[m[k] for k in keys] for m in tr.moves] == \
+        [[m[k] for k in keys] for m in sim.moves[:len(tr.moves)]]
+    assert main(["trace", "check", str(out)]) == 0
+
+
+@pytest.mark.parametrize("faults", ["reset=97", "reset=230,drop=0.03,corrupt=0.03,disconnect=150"])
+def test_power_cycles_of_the_virtual_robot_never_falsify_the_trace(faults, tmp_path, walls):
+    """Through reboots (and drops, corruption, disconnects) the capture either completes
+    with exactly the motions the robot executed, or stops saying why, with no motion
+    recorded that the robot did not execute exactly once."""
+    from thesis_lib.robot.arne import SimulatedArne
+    from thesis_lib.robot.virtual import TcpServer, VirtualArne, parse_faults
+
+    fw = VirtualArne(SimulatedArne(walls, walls.starts[0], 0), parse_faults(faults), 3)
+    srv = TcpServer(fw)
+    th = threading.Thread(target=srv.serve_forever, daemon=True)
+    th.start()
+    try:
+        s = capture(srv.url, tmp_path / "t.jsonl", 30, params=FAST, environment="walls")
+    finally:
+        srv.running = False
+        th.join(5)
+        srv.close()
+    tr = trace.read_trace(tmp_path / "t.jsonl")
+    assert s["link"]["resets"] >= 1  # the fault happened
+    if s["reason"] == "completed":
+        assert fw.robot.moves == len(tr.moves) and len(tr.scans) == 30
+    else:
+        assert s["cause"] == "reboot" and tr.end["cause"] == "reboot"
+        assert fw.robot.moves - len(tr.moves) in (0, 1, 2)  # an unprovable one: not recorded

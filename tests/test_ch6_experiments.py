@@ -136,3 +136,30 @@ def test_ch6_command_quality_rejects_one_run(run_cli, tmp_path):
     code, _out, err = run_cli(["ch6", "quality", "--out", tmp_path, "--seed", "1",
                                "--runs", "1"])
     assert code == 2 and "--runs" in err
+
+
+# ---- behaviour (issue 17) -------------------------------------------------------------------
+@pytest.mark.slow
+def test_a_unit_refires_on_a_revisit_and_not_in_the_wrong_room_or_angle(tmp_path):
+    """Two perfect-pose runs in one room (different starts and seeds): on the second, the
+    unit trained nearest fires at the correct angle; wrong rooms and angles stay silent."""
+    p = ch6.ConsistencyParams()  # 120 steps each, as the training of 6.4
+    s = ch6.map_consistency(1, tmp_path, p)
+    assert s["scored_steps"] > 30
+    assert s["median_nearest_score"] >= 0.6
+    assert s["share_nearest_firing"] >= 0.5
+    assert s["share_nearest_wrong_angle_below"] >= 0.95
+    assert s["share_wrong_room_below"] >= 0.9
+    assert (tmp_path / "consistency.csv").exists()
+
+
+@pytest.mark.slow
+def test_water_maze_trial_reaches_the_goal_by_a_goal_directed_move(tmp_path):
+    p = ch6.WaterMazeParams(max_steps=25, extra_starts=0)
+    s = ch6.water_maze("watermaze", 1, tmp_path, p, extra=False)
+    assert s["reached"] >= 1
+    # every success ended with a move planned to the recalled goal, never a chance pass
+    assert s["checks"]["reached_by_goal_directed_move"] == s["reached"]
+    details = [t for t in s["trial_details"] if t["reached"]]
+    assert all(t["locked_angle_error"] is not None and t["locked_angle_error"] <=
+               np.radians(11.25) for t in details)

@@ -8,7 +8,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from thesis_lib import trace
+from thesis_lib import geometry, trace
 from thesis_lib.experiments import ch7
 from thesis_lib.mapping import certainty, leerecce, neural
 from thesis_lib.mapping.grid import FREE, OCCUPIED, Grid
@@ -175,11 +175,90 @@ def test_true_poses_replace_odometry(short_run):
     assert ch7.place_scans(short_run, "best")[3] is short_run[3]
 
 
+def test_every_mapper_gets_the_ekf_poses_of_chapter_9(short_run):
+    from dataclasses import replace
+
+    from thesis_lib.mapping import ekf
+
+    placed = ch7.place_scans(short_run, "ekf")
+    want = ekf.localise(short_run).poses
+    np.testing.assert_array_equal(np.array([s.best_pose for s in placed]), want)
+    # from odometry and sonar only: hiding the truth changes nothing
+    blind = [replace(s, true_pose=None) for s in short_run]
+    np.testing.assert_array_equal(np.array([s.best_pose for s in ch7.place_scans(blind)]),
+                                  want)
+    # and every method of the comparison maps at those poses
+    res = ch7.compare_run("r", short_run, load_environment("mixed"),
+                          params=ch7.CompareParams(methods=("neural", "leerecce"),
+                                                   snapshots=(12,)))
+    direct = ch7.compare_run("r", placed, load_environment("mixed"),
+                             params=ch7.CompareParams(methods=("neural", "leerecce"),
+                                                      snapshots=(12,)), placed=True)
+    pd.testing.assert_frame_equal(pd.DataFrame(res.rows), pd.DataFrame(direct.rows))
+
+
+# ---- the box: found only by a line along a side ---------------------------------------------
+def test_a_box_side_is_found_only_by_an_overlapping_parallel_line(mixed):
+    side = next(w for w in mixed.walls if w.id == "box-n")
+    a, b = np.asarray(side.a, float), np.asarray(side.b, float)
+    u = (b - a) / np.hypot(*(b - a))
+    n = np.array([-u[1], u[0]])
+    mid = 0.5 * (a + b)
+
+    def found(p, q):
+        return ch7.sides_found(np.array([p]), np.array([q]), mixed)["box-n"]
+
+    assert found(a + 0.03 * n, b + 0.03 * n)  # along it, 3 cm off
+    assert found(mid - 0.05 * u, mid + 0.05 * u)  # a short piece of it
+    rot = geometry.rotation(np.radians(20.0))
+    assert not found(mid - rot @ u * 0.2, mid + rot @ u * 0.2)  # 20 degrees off
+    assert found(mid - geometry.rotation(np.radians(12.0)) @ u * 0.2,
+                 mid + geometry.rotation(np.radians(12.0)) @ u * 0.2)  # 12 degrees: found
+    assert not found(a + 0.2 * n, b + 0.2 * n)  # parallel, 20 cm away
+    assert not found(b + 0.05 * u, b + 0.6 * u)  # on its line, beyond its end
+    assert not ch7.sides_found(np.zeros((0, 2)), np.zeros((0, 2)), mixed)["box-n"]
+    # a map with only point features at the box's corners finds no side
+    corners = SonarMap("points", 1, [{"kind": "edge", "position": list(map(float, side.a))}])
+    m = ch7.measure(corners, mixed, make_journeys(mixed))
+    assert not any(v for k, v in m["found"].items() if k.startswith("box"))
+
+
+# ---- the shift replay ---------------------------------------------------------------------
+def test_retained_fraction_counts_neurons_where_the_move_takes_them():
+    p = np.array([[1.0, 0.0], [1.0, 0.1], [-0.5, 0.7]])
+    t = np.array([0.1, 0.1, 1.5])
+    assert ch7.retained_fraction((p, t), (p, t), [0.0, 0.0, 0.0]) == 1.0
+    # after a move 0.3 m forward the pattern must be 0.3 m nearer
+    assert ch7.retained_fraction((p, t), (p - [0.3, 0.0], t), [0.3, 0.0, 0.0]) == 1.0
+    assert ch7.retained_fraction((p, t), (p, t), [0.3, 0.0, 0.0]) == 0.0
+    # a quarter turn left: ahead is now on the right, orientations a quarter less
+    turned = p @ geometry.rotation(np.pi / 2)
+    assert ch7.retained_fraction((p, t), (turned, (t - np.pi / 2) % np.pi),
+                                 [0.0, 0.0, np.pi / 2]) == 1.0
+    # two channels off in orientation, or two of the three neurons gone
+    assert ch7.retained_fraction((p, t), (p, t + 2 * np.pi / 16), [0, 0, 0]) == 0.0
+    assert ch7.retained_fraction((p, t), (p[2:], t[2:]), [0, 0, 0]) == pytest.approx(1 / 3)
+    # a neighbour one cell away stands in for a neuron (within one cell)
+    assert ch7.retained_fraction((p, t), (p[:1], t[:1]), [0, 0, 0]) == pytest.approx(2 / 3)
+
+
+def test_shift_replay_keeps_the_pattern_of_a_real_run(short_run):
+    r = ch7.shift_replay(ch7.place_scans(short_run),
+                         ch7.CompareParams(replay_step=8, replay_chain=3))
+    assert r["pattern_step"] == 8 and r["moves"] == 11 and r["chain"] == 3
+    assert r["firing"] > 20
+    assert r["single_min"] == 1.0 and r["chained"] == 1.0 and r["round_trip"] == 1.0
+
+
 def test_bad_settings_are_input_errors():
     from thesis_lib.errors import InputError
 
     with pytest.raises(InputError, match="unknown method"):
         ch7.CompareParams(methods=("neural", "sonar"))
+    with pytest.raises(InputError, match="expected one of"):
+        ch7.CompareParams(poses="odometry")
+    with pytest.raises(InputError, match="expected one of"):
+        ch7.CompareParams(sensitivity="exact")
     with pytest.raises(InputError):
         ch7.CompareParams(steps_every=0)
     with pytest.raises(InputError, match="no such folder"):
@@ -196,13 +275,18 @@ def test_a_pool_of_two_writes_the_same_bytes_as_one_process(tmp_path):
     one = ch7.compare(runs, "mixed", tmp_path / "one", params, jobs=1, timing=True)
     two = ch7.compare(runs, "mixed", tmp_path / "two", params, jobs=2)
     assert one["runs"] == two["runs"] == ["run-00", "run-01", "run-02"]
-    for name in ("quality.csv", "walls.csv", "summary.json", "maps/run-00/leerecce-03.json"):
+    for name in ("quality.csv", "walls.csv", "summary.json", "maps/run-00/leerecce-03.json",
+                 "sensitivity/quality.csv"):
         assert (tmp_path / "one" / name).read_bytes() == (tmp_path / "two" / name).read_bytes()
     assert (tmp_path / "one" / "timing.csv").exists()
     assert not (tmp_path / "two" / "timing.csv").exists()
     rows = (tmp_path / "one" / "quality.csv").read_text().splitlines()
     assert rows[0].split(",") == list(ch7.QUALITY_COLUMNS)
     assert len(rows) == 1 + 3 * 2 * 5
+    # the true-pose sensitivity run: the figure 7.5 methods asked for (here Lee and Recce)
+    sens = (tmp_path / "one" / "sensitivity" / "quality.csv").read_text().splitlines()
+    assert len(sens) == 1 + 3 * 5 and all(",leerecce," in r for r in sens[1:])
+    assert one["sensitivity"]["poses"] == "true" and one["poses"] == "ekf"
 
 
 # ---- the claims' statistics -------------------------------------------------------------------
@@ -237,7 +321,7 @@ def synthetic_results(neural_better: bool, runs: int = 10) -> ch7.Results:
                            rough_wall_coverage=0.9)
                 rows.append(row)
                 walls.append({"run": f"run-{r:02d}", "method": m, "steps": k, "wall": "box-n",
-                              "surface": "rough", "coverage": 0.0})
+                              "surface": "rough", "coverage": 0.5, "line_found": 0})
     maps = {(m, k): SonarMap(m, k) for m in ch7.METHODS for k in (10, 30)}
     return ch7.Results({"simulated": True, "environment": "mixed"}, pd.DataFrame(rows),
                        pd.DataFrame(walls), None, maps)
@@ -252,11 +336,25 @@ def test_claim_verdicts_follow_the_numbers():
     assert bad["ch7.fictitious-obstacles"].verdict == "fails"
     assert good["ch7.complete-maps"].verdict == "holds"  # 0.2 -> 0.8 for everyone
     assert good["ch7.elfes-specular"].verdict == "holds"
-    assert good["ch7.feature-misses-box"].verdict == "holds"
-    assert good["ch7.grids-faster"].verdict == "fails"  # every method's quality the same
+    assert good["ch7.feature-misses-box"].verdict == "holds"  # occupied cells, no lines
+    assert good["ch7.grids-faster"].verdict == "fails"  # every method's coverage the same
     assert sum(c.headline for c in good.values()) in (1, 2)
     assert all(c.simulated for c in good.values())
     json.dumps([c.__dict__ for c in good.values()])  # plain data
+
+
+def test_faster_is_scored_on_wall_coverage_and_the_box_on_lines():
+    res = synthetic_results(True)
+    q = res.quality
+    grid = q["method"].isin(["neural", "limcho"])
+    q.loc[grid, "wall_coverage"] += 0.2  # grids mark walls sooner ...
+    q.loc[q["method"] == "leerecce", "quality"] += 0.3  # ... the feature map has more journeys
+    got = {c.id: c for c in ch7.claims(res)}
+    assert got["ch7.grids-faster"].verdict == "holds"
+    assert "map quality" in got["ch7.grids-faster"].our_value  # reported beside
+    w = res.walls
+    w.loc[(w["method"] == "leerecce") & (w["run"] < "run-06"), "line_found"] = 1
+    assert {c.id: c for c in ch7.claims(res)}["ch7.feature-misses-box"].verdict == "fails"
 
 
 def test_ch7_help_and_bad_runs_folder(run_cli, tmp_path):

@@ -150,3 +150,51 @@ def test_localise_bad_trace_is_exit_2(tmp_path, capsys):
     bad.write_text('{"record": "scan"}\n')
     assert main(["localise", str(bad), "--out", str(tmp_path / "x.jsonl")]) == 2
     assert capsys.readouterr().err.count("\n") == 1
+
+
+def test_point_features_correct_the_pose_only_if_asked():
+    pt = Feature("point", [np.array([0.0, 1.0])])
+    pt.refit()
+    r = np.full(20, np.nan)
+    r[5] = 1.0
+    rcds = extract_rcds(ANGLES, r)
+    p = np.diag([0.05 ** 2, 0.05 ** 2, 0.01 ** 2])
+    x, _, note = update([0.0, 0.06, 0.0], p, rcds, [pt], EkfParams(use_points=False))
+    assert note.used == 0 and x[1] == pytest.approx(0.06)
+    x, _, note = update([0.0, 0.06, 0.0], p, rcds, [pt])  # Lee and Recce's default
+    assert note.used == 1 and abs(x[1]) < 0.06
+
+
+@pytest.mark.slow
+def test_ekf_with_chapter_6s_neocortex_improves_noisy_odometry(tmp_path):
+    """120-step runs in the water-maze room (issue 17): better than odometry on each run,
+    mean pose error below 0.1 m; with ideal odometry the error stays at a few cm."""
+    import dataclasses
+
+    from thesis_lib.hippocampus.control import NEOCORTEX_EKF
+    from thesis_lib.robot.runs import simulate_run
+
+    env = load_environment("watermaze")
+    prm = NEOCORTEX_EKF
+    means = []
+    for seed in (1, 2):
+        path = tmp_path / f"run-{seed}.jsonl"
+        simulate_run(env, 0, 120, seed, path)
+        scans = trace.read_trace(path).scans
+        s0, o0 = scans[0].true_pose, scans[0].odometry
+
+        def rel(a, b):
+            xy = geometry.to_robot(a, np.asarray(b)[None, :2])[0]
+            return np.array([xy[0], xy[1], float(geometry.wrap_angle(b[2] - a[2]))])
+
+        truth = np.array([rel(s0, s.true_pose) for s in scans])
+        odo = np.array([rel(o0, s.odometry) for s in scans])
+        noisy = [dataclasses.replace(s, odometry=odo[k]) for k, s in enumerate(scans)]
+        pe, _ = pose_errors(localise(noisy, prm).poses, truth)
+        po, _ = pose_errors(odo, truth)
+        assert pe.mean() < po.mean()
+        means.append(pe.mean())
+        ideal = [dataclasses.replace(s, odometry=truth[k]) for k, s in enumerate(scans)]
+        pi, _ = pose_errors(localise(ideal, prm).poses, truth)
+        assert pi.mean() < 0.06
+    assert np.mean(means) < 0.1

@@ -160,7 +160,7 @@ def test_missing_reflector_type_is_an_error_unless_partial(thesis_dir, tmp_path)
     result = F.fit_sensor(d, partial=True)
     fit = result.model.fit
     assert set(fit["not_fitted"]) >= {"rough", "specular"}
-    assert result.model.rough == THESIS_MODEL.rough  # kept, and said so
+    assert result.model.rough == THESIS_MODEL.rounded().rough  # kept (at file precision)
     assert {k for k in result.model.ci95} == {f"edge.{k}" for k in
                                               ("alpha", "beta", "eta", "zeta", "sigma")}
     assert any("not fitted" in w for w in result.warnings)

@@ -261,3 +261,69 @@ def test_goal_commands_head_straight_for_a_goal_in_free_space():
     assert cmds[0].value == pytest.approx(np.pi / 2, abs=0.02)
     assert cmds[1].value == pytest.approx(0.3, abs=0.011)
     assert UNKNOWN == 0  # unknown cells are not free space: the planner avoids them
+
+
+# ---- orientation that settles (6.3, issue 17) ---------------------------------------------
+def _system_with_units(n_units=3):
+    env, lines, grid = room_map_of("room-a")
+    hip = Hippocampus()
+    for _ in range(n_units):
+        hip.train(egocentric_map(lines, grid, None, np.array(env.starts[0][:2]), 0.0))
+    system = control.ControlSystem(hip)
+    system.x = np.array([0.0, 0.0, 0.0])
+    return system, lines, grid
+
+
+def test_orientation_keeps_the_angle_with_the_best_running_average():
+    system, lines, grid = _system_with_units(3)
+    n = system.hippocampus.params.head_directions
+    steps = []
+
+    def fake_scores(ln, g, xy, phis):
+        s = np.zeros((n, 3))
+        s[steps[-1]] = 0.9  # every unit fires at this step's angles only
+        return s
+
+    system.hippocampus.scores_at = fake_scores
+    for _ in range(2):
+        steps.append([5])  # 3 units fire at angle 5
+        system._orient(lines, grid)
+    assert system.phi == pytest.approx(5 * STEP)
+    steps.append([9])  # one step where another angle fires (a chance match)
+    system._orient(lines, grid)
+    # angle 5's average (0.7 * 1.53) still beats angle 9's (0.3 * 3): it is kept
+    assert system.angle_avg[5] == pytest.approx(1.071) and system.angle_avg[9] == \
+        pytest.approx(0.9)
+    assert system.phi == pytest.approx(5 * STEP)
+    steps.append([9])
+    system._orient(lines, grid)  # angle 9 now fires steadily: it takes over
+    assert system.phi == pytest.approx(9 * STEP)
+
+
+def test_no_firing_is_counted_before_the_map_has_two_lines():
+    system, _lines, _grid = _system_with_units(1)
+    system.x = None  # a fresh visit
+    called = []
+    system.hippocampus.scores_at = lambda *a: called.append(1) or np.ones((32, 1))
+    for k in range(4):
+        info = system.process_scan([0.3 * k, 0.0, 0.0], np.radians(np.arange(0, 360, 18)),
+                                   np.full(20, np.nan))
+        assert info.mode == ORIENTATION and info.recall_quality == 0.0
+    assert not called and not system.angle_avg.any()
+
+
+def test_a_disproved_goal_may_be_recalled_again_later():
+    ov = Overlay()
+    ov.merge(np.zeros((0, 2, 2)), np.zeros((0, 2)), np.zeros(0), np.array([[1.0, 1.0]]),
+             np.zeros((0, 2, 2)), None)
+    ov.disprove_goal()
+    assert ov.goal is None
+    for now in (1, 2):
+        ov.now = now
+        ov.merge(np.zeros((0, 2, 2)), np.zeros((0, 2)), np.zeros(0), np.array([[1.05, 1.0]]),
+                 np.zeros((0, 2, 2)), None)
+        assert ov.goal is None  # just disproved: ignored for a few steps
+    ov.now = ov.params.exclusion_steps
+    ov.merge(np.zeros((0, 2, 2)), np.zeros((0, 2)), np.zeros(0), np.array([[1.05, 1.0]]),
+             np.zeros((0, 2, 2)), None)
+    assert ov.goal is not None and ov.goal[0] == pytest.approx(1.05)

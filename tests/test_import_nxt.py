@@ -7,7 +7,7 @@ from thesis_lib import cli, paths, trace, world
 from thesis_lib.errors import InputError
 from thesis_lib.importers import IMPORTERS, imperial_nxt
 
-SRC = paths.SHARED_REAL / "imperial-nxt"
+SRC = paths.IMPERIAL_NXT
 
 
 @pytest.fixture(scope="module")

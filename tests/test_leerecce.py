@@ -8,6 +8,7 @@ from thesis_lib.mapping.features import Feature, fit_line, merge_lines, overlap
 from thesis_lib.mapping.grid import DANGEROUS, FREE, OCCUPIED
 from thesis_lib.mapping.leerecce import (
     LeeRecceMapper,
+    LeeRecceParams,
     Viewpoint,
     beam_interval,
     build_map,
@@ -190,3 +191,85 @@ def test_nothing_found_from_an_empty_room():
     mp = build_map(scans)
     assert mp.features == []
     assert (mp.grid.marks == FREE).sum() > 0  # the path only
+
+
+# ---- chapter 6's consistent neocortex (options, off by default) ----------------------------
+CONSISTENT = LeeRecceParams(rough_lines=True, point_chains=True, merge_fragments=True)
+
+
+PHI = np.radians(3.4)  # equation 8.1's dead zone
+
+
+def rough_scan(position, heading, wall_y, phi=PHI):
+    """A rough wall y = wall_y answering every beam that points at it, by equation 8.1."""
+    s = np.asarray(position, float)
+    d = wall_y - s[1]
+    r = np.full(20, np.nan)
+    for k, a in enumerate(ANGLES):
+        tb = float(geometry.wrap_angle(heading + a - np.pi / 2))
+        if abs(tb) < np.radians(70):
+            tr = np.sign(tb) * max(abs(tb) - phi, 0.0)
+            r[k] = round(d / np.cos(tr), 2)
+    return r
+
+
+def test_oblique_rough_returns_join_the_line_only_with_the_option():
+    out = {}
+    for name, prm in (("faithful", LeeRecceParams()), ("consistent", CONSISTENT)):
+        m = LeeRecceMapper(prm)
+        for x in (0.0, 0.3, 0.6, 0.9, 1.2):
+            m.add_scan([x, 0.0, 0.0], ANGLES, rough_scan([x, 0.0], 0.0, 0.8))
+        out[name] = m
+    lines = [f for f in out["consistent"].features if f.kind == "line"]
+    more = out["consistent"].totals.ascribed - out["faithful"].totals.ascribed
+    assert len(lines) == 1 and more >= 4
+    # an oblique reading put its contact on the wall behind the first viewpoint, where
+    # the robot never was: the line reaches there, on the wall
+    assert min(lines[0].a[0], lines[0].b[0]) < -0.05
+    pts = np.array(lines[0].points)
+    assert np.abs(pts[:, 1] - 0.8).max() < 0.02 and pts[:, 0].min() < -0.05
+    faithful = [f for f in out["faithful"].features if f.kind == "line"]
+    assert len(faithful) == 1  # only the head-on part
+    assert min(faithful[0].a[0], faithful[0].b[0]) > -0.01
+
+
+def test_collinear_point_features_become_one_line():
+    from thesis_lib.mapping.leerecce import chain_points
+
+    def point(x, y):
+        f = Feature("point", [np.array([x, y]) + d for d in ([0.01, 0], [-0.01, 0])])
+        f.refit()
+        return f
+
+    feats = [point(0.0, 2.0), point(0.5, 2.01), point(1.0, 1.99), point(3.0, 0.0)]
+    assert chain_points(feats, CONSISTENT) == 3
+    assert [f.kind for f in feats] == ["line", "point"]
+    assert feats[0].length == pytest.approx(1.02, abs=0.02)
+    # points too far apart, or off the line, stay points
+    far = [point(0.0, 2.0), point(1.0, 2.0), point(2.0, 2.0)]
+    assert chain_points(far, CONSISTENT) == 0 and len(far) == 3
+    bent = [point(0.0, 2.0), point(0.5, 2.2), point(1.0, 2.0)]
+    assert chain_points(bent, CONSISTENT) == 0
+
+
+def test_fragments_and_near_doubles_of_one_wall_merge():
+    from thesis_lib.mapping.leerecce import merge_fragments
+
+    def line(x0, x1, y):
+        f = Feature("line", [np.array([x, y]) for x in np.linspace(x0, x1, 4)],
+                    normal_angle=np.pi / 2)
+        f.refit()
+        return f
+
+    feats = [line(0.0, 1.0, 1.0), line(1.2, 2.0, 1.0), line(0.2, 0.9, 1.2),
+             line(0.0, 1.0, 0.0)]
+    # the thesis's criterion merges none of them (no overlap, or 0.2 m apart)
+    for a in feats:
+        for b in feats:
+            if a is not b:
+                assert max(overlap(a.segment, b.segment), overlap(b.segment, a.segment)) < 0.3
+    assert merge_fragments(feats, CONSISTENT) == 2
+    assert len(feats) == 2
+    wall = max(feats, key=lambda f: f.length)
+    assert wall.length == pytest.approx(2.0, abs=0.01)
+    assert min(f.a[1] for f in feats) == pytest.approx(0.0)

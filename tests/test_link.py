@@ -98,7 +98,10 @@ def test_parse_faults():
 @pytest.fixture
 def firmware():
     env = world.load_environment("empty")
-    return VirtualArne(SimulatedArne(env, env.starts[1], 0))
+    fw = VirtualArne(SimulatedArne(env, env.starts[1], 0))
+    assert [decode_frame(f) for f in fw.announce_boot()] == ["0 BOOT sim-0.1"]
+    assert fw.announce_boot() == []  # once per power-up
+    return fw
 
 
 def _bodies(out):

@@ -88,6 +88,14 @@ BAD_MAPS = {
     "ragged grid": (lambda o: o["grid"].update(rows=["??..##", "?..."]), "grid.rows[1]",
                     "row has 4 cells"),
     "grid not an object": (lambda o: o.update(grid=[1]), "grid", "object"),
+    "a wall 1e300 m away": (lambda o: o["features"][0].update(a=[1e300, 0.0]),
+                            "features[0].a[0]", "more than 10000 m from the origin"),
+    "an edge beyond 10 km": (lambda o: o["features"][1].update(position=[0.0, -1.5e4]),
+                             "features[1].position[1]", "more than 10000 m"),
+    "grid origin far away": (lambda o: o["grid"].update(origin=[0.0, 2e4]),
+                             "grid.origin[1]", "more than 10000 m"),
+    "grid cells of 1 km": (lambda o: o["grid"].update(resolution=1000.0), "grid.resolution",
+                           "outside 0.001..10 m"),
 }
 
 

@@ -117,7 +117,9 @@ def test_recurrent_weights_of_7_3_5():
     assert dl[8, c + 5 + 3, c] == pytest.approx(-0.2)  # north-south line, fs in its box
 
 
-def _wall_run(n_steps=14, step=0.15):
+def _wall_run(n_steps=14, step=0.15, turn=0.0, approach=0.0):
+    """A run beside one specular wall (y = 2 m): ``step`` m along it per scan, ``approach``
+    m towards it, and the heading turned by ``turn`` rad before each scan."""
     env = parse_environment({
         "format": "thesis-environment", "version": 1, "name": "one-wall",
         "features": [{"id": "w", "kind": "wall", "surface": "specular",
@@ -126,14 +128,16 @@ def _wall_run(n_steps=14, step=0.15):
     rng = np.random.default_rng(3)
     scans = []
     for k in range(n_steps):
-        pose = np.array([1.0 + step * k, 1.2, 0.0])
-        s = np.column_stack([np.full(20, pose[0]), np.full(20, pose[1]), ANGLES])
+        pose = np.array([1.0 + step * k, 1.0 + approach * k, turn * k])
+        s = np.column_stack([np.full(20, pose[0]), np.full(20, pose[1]), pose[2] + ANGLES])
         scans.append(Scan(k, float(k), pose, None, pose, ANGLES, sonar.ping(s, rng)))
     return scans
 
 
-def test_specular_wall_fires_line_neurons_along_it():
-    scans = _wall_run()
+@pytest.mark.parametrize("turn, approach", [(0.0, 0.0), (0.45, 0.0), (-0.8, 0.03)],
+                         ids=["along", "turning", "turning-approaching"])
+def test_specular_wall_fires_line_neurons_along_it(turn, approach):
+    scans = _wall_run(turn=turn, approach=approach)
     mapper = neural.NeuralMapper()
     last = mapper.run(scans)
     centres, theta = mapper.segments()
@@ -144,70 +148,182 @@ def test_specular_wall_fires_line_neurons_along_it():
     span_along = np.ptp(world[near, 0])
     span_across = np.ptp(world[near, 1])
     assert span_along > 1.5 and span_across <= 0.2
-    # with the wall's orientation (0 in this frame), within one channel
-    dtheta = np.abs((theta[near] + np.pi / 2) % np.pi - np.pi / 2)
+    # with the wall's orientation (0 in the world, -heading as the robot sees it)
+    dtheta = np.abs((theta[near] + last[2] + np.pi / 2) % np.pi - np.pi / 2)
     assert np.mean(dtheta <= np.pi / 16 + 1e-9) > 0.9
     # and the map: occupied cells on the wall, free space between robot and wall
-    m = mapper.to_map(last)
-    i, j, ok = m.grid.cell_of(np.array([[x, 2.05] for x in np.arange(1.5, 3.0, 0.1)]))
-    assert ok.all() and (m.grid.marks[i, j] == OCCUPIED).mean() > 0.5
-    i, j, ok = m.grid.cell_of(np.array([[x, 1.75] for x in np.arange(1.5, 2.15, 0.1)]))
-    assert ok.all() and np.isin(m.grid.marks[i, j], [FREE, DANGEROUS]).all()
+    m = mapper.to_map()
+    # the wall runs along a cell edge (y = 2 m): one of the two rows touching it
+    rows = []
+    for y in (1.95, 2.05):
+        i, j, ok = m.grid.cell_of(np.array([[x, y] for x in np.arange(1.55, 3.0, 0.1)]))
+        assert ok.all()
+        rows.append(m.grid.marks[i, j] == OCCUPIED)
+    assert (rows[0] | rows[1]).mean() > 0.5
+    if turn == 0.0:  # beams sweeping one way pass the same cells often enough to mark them
+        i, j, ok = m.grid.cell_of(np.array([[x, 1.75] for x in np.arange(1.5, 2.15, 0.1)]))
+        assert ok.all() and np.isin(m.grid.marks[i, j], [FREE, DANGEROUS]).all()
     ys = m.grid.origin[1] + (np.nonzero(m.grid.marks == OCCUPIED)[0] + 0.5) * 0.1
     assert ys.min() > 1.8  # nothing occupied more than a cell in front of the wall
 
 
-def _smooth_pattern():
-    cells = neural.cell_positions(P)
-    blob = np.exp(-np.sum((cells - [1.0, 0.5]) ** 2, axis=-1) / (2 * 0.4 ** 2))
-    k = np.arange(P.orientations)
-    prof = np.exp(np.cos(2 * (k * np.pi / P.orientations - 0.6)))
-    return prof[:, None, None] * blob[None], blob
+def test_walls_seen_early_are_kept_while_the_robot_turns_away():
+    # the first cells of the wall stay mapped after the robot has moved on and turned
+    scans = _wall_run(n_steps=20, turn=0.45)
+    mapper = neural.NeuralMapper()
+    mapper.run(scans[:10])
+    early = mapper.to_map().grid
+    mapper2 = neural.NeuralMapper()
+    mapper2.run(scans)
+    late = mapper2.to_map().grid
+    pts = early.centres()[(early.marks == OCCUPIED).ravel()]
+    i, j, ok = late.cell_of(pts)
+    assert len(pts) >= 10 and ok.all()
+    assert (late.marks[i, j] == OCCUPIED).mean() > 0.9
 
 
-@pytest.mark.parametrize("delta", [[0.23, 0.0, 0.4], [0.17, -0.08, -0.9], [0.3, 0.0, 0.0]])
-def test_move_then_inverse_move_restores_the_pattern(delta):
-    line, fs = _smooth_pattern()
-    moved = geometry.compose([0.0, 0.0, 0.0], delta)
-    l2, f2 = neural.shift_pattern(line, fs, delta)
-    l3, f3 = neural.shift_pattern(l2, f2, neural.motion(moved, [0.0, 0.0, 0.0]))
-    # a smooth pattern comes back within 5 % (bilinear and channel interpolation, twice)
-    assert np.abs(l3 - line).sum() / np.abs(line).sum() < 0.05
-    assert np.abs(f3 - fs).sum() / np.abs(fs).sum() < 0.05
+# ---- the shift after a move loses nothing (7.3.6) ---------------------------------------
+def _ridge_mapper():
+    """A mapper at the origin holding three real one-cell ridges above threshold (1.0-1.6):
+    an east-west wall 1 m ahead, a north-south one 1.2 m behind, a diagonal one to the right."""
+    mapper = neural.NeuralMapper()
+    c = P.size // 2
+    v = np.linspace(1.0, 1.6, 13)
+    for k, val in enumerate(v):
+        mapper.line[0, c + 10, c - 6 + k] = val  # 0 degrees, y = 1 m
+        mapper.line[8, c - 6 + k, c - 12] = val  # 90 degrees, x = -1.2 m
+    for k in range(8):
+        mapper.line[4, c - 14 + k, c + 4 + k] = 1.2 + 0.05 * k  # 45 degrees
+    mapper.fs[c + 3, c - 2: c + 3] = 1.1  # free space in front of the first wall
+    mapper.line[0, c + 12, c] = 0.7  # and a sub-threshold potential
+    return mapper
 
 
-def test_real_input_survives_a_round_trip():
-    # the network's own input (sub-cell sharp across walls): mass and place are kept
+def _retained(before, after, delta):
+    """Fraction of the neurons firing ``before`` a move (robot-frame centres and
+    orientations, as :meth:`NeuralMapper.segments` gives) that fire ``after`` it within one
+    cell and one orientation channel of where the move takes them."""
+    (p0, t0), (p1, t1) = before, after
+    dx, dy, dth = delta
+    want = (p0 - [dx, dy]) @ geometry.rotation(dth)  # R(-dth) (p - d)
+    want_t = (t0 - dth) % np.pi
+    hit = 0
+    for q, t in zip(want, want_t, strict=True):
+        near = np.hypot(*(p1 - q).T) <= P.resolution + 1e-9
+        dt = np.abs((t1[near] - t + np.pi / 2) % np.pi - np.pi / 2)
+        hit += bool(np.any(dt <= np.pi / P.orientations + 1e-9))
+    return hit / len(p0)
+
+
+MOVES = {"across": [0.0, 0.23, 0.0], "along": [0.23, 0.0, 0.0], "backwards": [-0.37, 0.0, 0.0],
+         "turn": [0.0, 0.0, 0.4], "quarter-turn": [0.0, 0.0, np.pi / 2],
+         "small-turn": [0.0, 0.0, -0.07], "mix": [0.17, -0.08, -0.9],
+         "mix-2": [0.31, 0.05, 2.3]}
+
+
+@pytest.mark.parametrize("delta", MOVES.values(), ids=MOVES.keys())
+def test_one_move_keeps_every_firing_neuron(delta):
+    mapper = _ridge_mapper()
+    before = mapper.segments()
+    n_fire = int(mapper.firing()[0].sum())
+    mapper.move(delta)
+    after = mapper.segments()
+    assert _retained(before, after, delta) == 1.0
+    assert int(mapper.firing()[0].sum()) == n_fire  # and none appears
+    # nothing drifts: every neuron is where the move takes it, to rounding
+    dx, dy, dth = delta
+    want = (before[0] - [dx, dy]) @ geometry.rotation(dth)
+    got = np.sort(np.round(after[0], 6), axis=0)
+    np.testing.assert_allclose(got, np.sort(np.round(want, 6), axis=0), atol=1e-5)
+
+
+def test_chained_moves_and_their_inverses_restore_the_pattern():
+    mapper = _ridge_mapper()
+    before = mapper.segments()
+    pot = np.sort(mapper.line.ravel())
+    fs = np.sort(mapper.fs.ravel())
+    rng = np.random.default_rng(7)
+    moves = [np.array([rng.uniform(-0.3, 0.3), rng.uniform(-0.1, 0.1), rng.uniform(-1, 1)])
+             for _ in range(10)]
+    poses = [np.zeros(3)]
+    for d in moves:
+        poses.append(geometry.compose(poses[-1], d))
+    for d in moves:
+        mapper.move(d)
+    # after ten chained moves every neuron is where the moves took it
+    total = neural.motion(poses[0], poses[-1])
+    assert _retained(before, mapper.segments(), total) == 1.0
+    for a, b in zip(poses[:0:-1], poses[-2::-1], strict=True):  # the inverses, last first
+        mapper.move(neural.motion(a, b))
+    assert _retained(before, mapper.segments(), [0.0, 0.0, 0.0]) == 1.0
+    np.testing.assert_array_equal(np.sort(mapper.line.ravel()), pot)  # every potential kept
+    np.testing.assert_array_equal(np.sort(mapper.fs.ravel()), fs)
+
+
+def test_shift_cells_moves_whole_cells_and_drops_only_what_leaves_the_grid():
+    a = np.arange(2 * 5 * 5, dtype=float).reshape(2, 5, 5)
+    b = neural.shift_cells(a, 1, -2)
+    np.testing.assert_array_equal(b[:, :4, 2:], a[:, 1:, :3])
+    assert (b[:, 4] == 0).all() and (b[:, :, :2] == 0).all()
+    np.testing.assert_array_equal(neural.shift_cells(a, 0, 0), a)
+    assert (neural.shift_cells(a, 5, 0) == 0).all()
+
+
+def test_the_grid_follows_the_robot_by_whole_cells():
+    mapper = neural.NeuralMapper()
+    mapper.go_to([1.234, -0.56, 0.3])
+    assert np.all(np.abs(mapper.offset) <= 0.05 + 1e-12)
+    np.testing.assert_allclose(mapper.centre_position(), [1.25, -0.55])
+    mapper.line[3, 50, 60] = 1.5
+    where = mapper._cells_world([50 * P.size + 60])[0]
+    mapper.go_to([1.934, -0.16, -2.0])
+    i, j = np.argwhere(mapper.line[3] == 1.5)[0]
+    np.testing.assert_allclose(mapper._cells_world([i * P.size + j])[0], where, atol=1e-12)
+
+
+def test_input_is_computed_from_the_pose():
+    # a quarter turn of the robot turns its input a quarter turn in the grid, and the
+    # orientation channels by 8 of 16: the input depends on the pose, not on the frame
     r = np.full(20, np.nan)
     r[:6] = [1.0, 1.05, 1.2, 1.5, 1.9, 2.3]
-    zl, zf = neural.feedforward_input(ANGLES, r)
-    l2, f2 = neural.shift_pattern(zl, zf, [0.23, 0.0, 0.4])
-    l3, f3 = neural.shift_pattern(l2, f2, neural.motion([0.23, 0.0, 0.4], [0, 0, 0]))
-    assert l3.sum() == pytest.approx(zl.sum(), rel=0.01)
-    cells = neural.cell_positions(P)
-    m0 = (zl.sum(0)[..., None] * cells).sum((0, 1)) / zl.sum()
-    m3 = (l3.sum(0)[..., None] * cells).sum((0, 1)) / l3.sum()
-    assert np.hypot(*(m3 - m0)) < 0.02
-
-
-def test_shift_direction_and_orientation_reindexing():
-    n, c = P.size, P.size // 2
-    line = np.zeros((P.orientations, n, n))
-    line[0, c, c + 10] = 1.0  # an east-west line 1 m ahead
-    fs = np.zeros((n, n))
-    l2, _ = neural.shift_pattern(line, fs, [0.3, 0.0, 0.0])
-    assert l2[0, c, c + 7] == pytest.approx(1.0)  # 0.3 m forward: now 0.7 m ahead
-    l3, _ = neural.shift_pattern(line, fs, [0.0, 0.0, np.pi / 2])
-    # a quarter turn left: the line is now on the right, oriented across the new x axis
-    assert l3[8, c - 10, c] == pytest.approx(1.0)
+    ze, fe = neural.feedforward_input(ANGLES, r)
+    za, fa = neural.feedforward_input(ANGLES, r, heading=np.pi / 2)
+    want = np.stack([np.rot90(ze[(k - 8) % P.orientations], -1) for k in range(P.orientations)])
+    np.testing.assert_allclose(za, want, atol=1e-12)
+    np.testing.assert_allclose(fa, np.rot90(fe, -1), atol=1e-12)
+    # a robot a whole cell east of the centre: the same input one column east
+    zo, fo = neural.feedforward_input(ANGLES, r, robot=(0.1, 0.0))
+    np.testing.assert_allclose(zo[:, :, 1:], ze[:, :, :-1], atol=1e-12)
+    np.testing.assert_allclose(fo[:, 1:], fe[:, :-1], atol=1e-12)
+    # a return 1 m ahead feeds most the north-south neurons 1 m ahead of the robot
+    one = np.full(20, np.nan)
+    one[0] = 1.0
+    z, _ = neural.feedforward_input(ANGLES, one, robot=(0.03, -0.02), heading=0.0)
+    k, i, j = np.unravel_index(np.argmax(z), z.shape)
+    c = P.size // 2
+    assert (k, i, j) == (8, c, c + 10)
 
 
 def test_build_map_is_deterministic_and_in_map_format():
     scans = _wall_run(4)
     a = neural.build_map(scans).to_json()
+    assert neural.build_map(scans).to_json() == neural.build_map(list(scans)).to_json()
     b = neural.build_map(scans).to_json()
     assert a == b
     assert a["method"] == "neural" and a["scans"] == 4
     assert a["grid"]["resolution"] == 0.1
     assert all(abs(v / 0.1 - round(v / 0.1)) < 1e-9 for v in a["grid"]["origin"])
     assert neural.build_map([]).grid.shape == (0, 0)
+
+
+def test_to_map_at_another_pose_moves_the_map_rigidly():
+    mapper = neural.NeuralMapper()
+    last = mapper.run(_wall_run(6, turn=0.3))
+    here = mapper.to_map()
+    moved = mapper.to_map(geometry.compose([1.0, 0.5, 0.0], last))  # 1 m east, 0.5 m north
+    wa, wb = here.wall_arrays()
+    ma, mb = moved.wall_arrays()
+    assert len(wa) > 5
+    np.testing.assert_allclose(ma, wa + [1.0, 0.5], atol=1e-9)
+    np.testing.assert_allclose(mb, wb + [1.0, 0.5], atol=1e-9)
+    assert mapper.to_map(last).to_json() == here.to_json()  # its own pose: the same map

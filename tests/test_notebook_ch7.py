@@ -44,6 +44,12 @@ def test_compare_then_notebook(runs_dir, tmp_path, run_cli):
     assert sorted(p.name for p in (out / "maps" / "run-00").iterdir()) == sorted(
         f"{m}-{k:02d}.json" for m in ch7.METHODS for k in (3, 8))
     assert not (out / "timing.csv").exists()
+    # every mapper on the EKF poses; figure 7.5's three again on the true poses, beside
+    assert summary["poses"] == "ekf" and summary["sensitivity"]["poses"] == "true"
+    res = ch7.load_results(out)
+    assert sorted(res.sensitivity_quality["method"].unique()) == sorted(ch7.FIGURE_7_5)
+    assert res.summary["replay"]["run"] == "run-00"
+    assert res.summary["replay"]["round_trip"] == 1.0  # the shift loses nothing
 
     figs, metrics = tmp_path / "figures", tmp_path / "ch7.json"
     run_notebook("02_ch7_grid_mapping", {"data_dir": str(out), "fig_dir": str(figs),

@@ -10,7 +10,7 @@ from thesis_lib.notebooks_run import run_notebook
 
 @pytest.mark.slow
 def test_notebook_runs_and_writes_claims(tmp_path):
-    run_notebook("05_real_data", {"src": str(paths.SHARED_REAL / "imperial-nxt"),
+    run_notebook("05_real_data", {"src": str(paths.IMPERIAL_NXT),
                                   "data_dir": str(tmp_path / "data"),
                                   "figures": str(tmp_path / "figures"),
                                   "metrics": str(tmp_path / "real.json"),

@@ -21,7 +21,8 @@ def test_layout_is_under_the_root():
     assert paths.ENVIRONMENTS == paths.ROOT / "data" / "raw" / "environments"
     assert paths.SENSOR_MODEL == paths.ROOT / "data" / "derived" / "sensor_model.json"
     assert paths.PARAMS.is_file() and paths.ENVIRONMENTS.is_dir()
-    assert paths.SHARED_REAL == paths.SHARED / "data" / "real"
+    assert paths.IMPERIAL_NXT == paths.ROOT / "data" / "external" / "imperial-nxt"
+    assert (paths.IMPERIAL_NXT / "SHA256SUMS").is_file()
 
 
 def test_environment_path():

@@ -20,7 +20,7 @@ TOLERANCE_DEG = 10.0
 @pytest.fixture(scope="module")
 def nxt(tmp_path_factory):
     out = tmp_path_factory.mktemp("nxt")
-    imperial_nxt.convert(paths.SHARED_REAL / "imperial-nxt", out)
+    imperial_nxt.convert(paths.IMPERIAL_NXT, out)
     tr = read_trace(out / imperial_nxt.TRACE_NAME)
     env = world.load_environment(out / imperial_nxt.ENV_FILE)
     est = realdata.estimate_headings(tr.scans)

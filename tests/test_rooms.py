@@ -120,7 +120,7 @@ def test_mixed_has_specular_and_rough_surfaces():
 # ---- the rooms of chapter 6 (6.4, figures 6.5 and 6.7) ------------------------------------
 def test_watermaze_has_a_goal_in_free_space_and_six_starts():
     env = _env("watermaze")
-    assert env.goal is not None and env.goal_radius == 0.15
+    assert env.goal is not None and env.goal_radius == 0.25  # the camera field, 6.4
     assert len(env.starts) == 6
     grid = env.ideal_grid()
     assert _cell_marks(grid, [env.goal])[0] == FREE

@@ -108,5 +108,28 @@ def test_model_file_round_trip(tmp_path):
     path = tmp_path / "m.json"
     m.save(path)
     back = load_model(path)
-    assert back == m
+    assert back == m.rounded()  # the file holds FIT_DIGITS significant digits
     assert back.ka == 17.2
+    assert back.rough.phi == 0.0593412  # radians(3.4), at 6 significant digits
+    assert load_model(path) == back  # and reading it again changes nothing
+
+
+def test_one_ulp_of_noise_in_a_model_file_is_cut_off(tmp_path):
+    """A fit repeated on another CPU differs in the last bits; the model every reader
+    gets must not (thesis_lib.precision)."""
+    m = THESIS_MODEL.with_values(specular={"sigma": 0.012646661385491599},
+                                 edge={"alpha": 20.894199312371523}).rounded()
+    noisy = m.with_values(specular={"sigma": float(np.nextafter(m.specular.sigma, 1.0)),
+                                    "ka": float(np.nextafter(m.ka, 0.0))},
+                          edge={"alpha": float(np.nextafter(m.edge.alpha, 99.0))})
+    assert noisy != m
+    from thesis_lib.jsonio import load_json, write_json
+    from thesis_lib.sonar.model import model_from_json
+
+    write_json(tmp_path / "noisy.json", noisy.to_json())
+    assert load_model(tmp_path / "noisy.json") == m
+    assert model_from_json(noisy.to_json()) == m
+    m.save(tmp_path / "a.json")
+    noisy.save(tmp_path / "b.json")
+    assert (tmp_path / "a.json").read_bytes() == (tmp_path / "b.json").read_bytes()
+    assert load_json(tmp_path / "a.json")["specular"]["sigma"] == 0.0126467

@@ -45,8 +45,8 @@ def test_writer_reader_round_trip(tmp_path):
     assert summary == {"path": str(path), "source": "simulated", "environment": "square",
                        "seed": 7, "steps": 3, "scans": 3, "moves": 3, "readings": 12,
                        "echoes": 9, "no_echo": 3, "goals": 0, "complete": True,
-                       "end_reason": "completed", "cut_off": False, "partial_line": False,
-                       "localised": False}
+                       "state": "complete", "end_reason": "completed", "cut_off": False,
+                       "partial_line": False, "localised": False}
 
 
 def test_no_echo_is_written_as_null(tmp_path):
@@ -238,7 +238,22 @@ BAD_TRACES = {
                          "expected a number"),
     "negative range": (_edit(4, ranges=[1.0, -0.5, None, 2.0]), 4, "ranges[1]",
                        "negative range"),
+    "a range of 1e300 m": (_edit(4, ranges=[1.0, 1e300, None, 2.0]), 4, "ranges[1]",
+                           "above the sensor's maximum 2.53 m (the header's"),
+    "a range just above 2.53 m": (_edit(4, ranges=[1.0, 2.0, None, 2.54]), 4, "ranges[3]",
+                                  "above the sensor's maximum 2.53 m"),
+    "a range above the header's own maximum": (
+        lambda ls: (_edit(1, sensor={"max_range": 1.5})(ls),
+                    _edit(4, ranges=[1.0, 1.6, None, 1.2])(ls)), 4, "ranges[1]",
+        "above the sensor's maximum 1.5 m"),
+    "no sensor in the header: the ARNE sonar's maximum": (
+        lambda ls: (_edit(1, sensor=None)(ls), _edit(4, ranges=[1.0, 2.6, None, 1.2])(ls)),
+        4, "ranges[1]", "the ARNE sonar's; the header gives no sensor.max_range"),
     "null angle": (_edit(4, angles=[0.0, None, 1.0, 2.0]), 4, "angles[1]", "got null"),
+    "odometry 1e300 m away": (_edit(2, odometry=[1e300, 0.0, 0.0]), 2, "odometry[0]",
+                              "more than 10000 m from the origin"),
+    "a move's odometry beyond 10 km": (_edit(3, odometry=[0.0, -2e4, 0.0]), 3,
+                                       "odometry[1]", "more than 10000 m"),
     "missing odometry": (_edit(2, odometry=None), 2, "odometry", "missing"),
     "odometry of 2 numbers": (_edit(2, odometry=[0.0, 1.0]), 2, "odometry",
                               "expected 3 numbers"),
@@ -284,6 +299,41 @@ def test_infinite_time_is_rejected(tmp_trace_file):
     with pytest.raises(InputError) as exc:
         trace.read_trace(tmp_trace_file(text=text))
     assert (exc.value.line, exc.value.field) == (2, "t")
+
+
+def test_ranges_up_to_the_headers_maximum_are_accepted(tmp_trace_file):
+    """The bound is the header's sensor (an NXT trace's 2.67 m), else the ARNE sonar's."""
+    recs = sample_records(1)
+    recs[0]["sensor"] = {"max_range": 2.67, "resolution": 0.01}
+    recs[1]["ranges"] = [2.67, 2.6, None, 0.0]
+    assert trace.read_trace(tmp_trace_file(recs)).scans[0].ranges[0] == 2.67
+    recs[0].pop("sensor")
+    recs[1]["ranges"] = [2.53, 2.5, None, 0.0]
+    assert trace.read_trace(tmp_trace_file(recs)).scans[0].ranges[0] == 2.53
+
+
+@pytest.mark.parametrize("end, state", [({"reason": "completed"}, "complete"),
+                                        ({"reason": "interrupted"}, "interrupted"),
+                                        ({"reason": "error", "message": "lost"}, "error"),
+                                        (None, "cut off")])
+def test_trace_check_tells_the_state_truthfully(end, state, tmp_trace_file, capsys):
+    from thesis_lib.cli import main
+
+    recs = sample_records(2, end=False)
+    if end is not None:
+        recs.append({"record": "end", "steps": 2, **end})
+    path = tmp_trace_file(recs)
+    tr = trace.read_trace(path)
+    assert tr.state == state and tr.summary()["complete"] == (state == "complete")
+    assert main(["trace", "check", str(path)]) == 0
+    first = capsys.readouterr().out.splitlines()[0]
+    words = {"complete": "complete", "interrupted": "interrupted",
+             "error": "ended by an error: lost", "cut off": "cut off"}
+    assert first.startswith(f"{path}: valid trace, {words[state]}")
+    if state != "complete":
+        assert "complete" not in first
+    assert main(["trace", "check", str(path), "--quiet"]) == 0
+    assert capsys.readouterr().out == ""
 
 
 def test_unknown_keys_are_ignored(tmp_trace_file):

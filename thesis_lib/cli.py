@@ -1,4 +1,4 @@
-"""The ``thesis`` command line (``shared/spec/cli.md``).
+"""The ``thesis`` command line (``docs/cli.md``).
 
 Each subcommand lives in its own module under :mod:`thesis_lib.commands` and registers
 itself with ``register(subparsers)``; this module only finds them, parses, and turns

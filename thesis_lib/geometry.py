@@ -1,6 +1,6 @@
 """Poses, frames and ray geometry, vectorised over many rays and many features.
 
-Conventions (``shared/spec/formats.md``): metres and radians; angles counter-clockwise
+Conventions (``docs/formats.md``): metres and radians; angles counter-clockwise
 positive; world frame x east, y north; robot frame x forward, y left; a pose is
 ``[x, y, theta]``. Array shapes are given as ``(N, 2)`` for N points.
 """

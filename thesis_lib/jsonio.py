@@ -9,6 +9,7 @@ from pathlib import Path
 from typing import Any
 
 from thesis_lib.errors import InputError
+from thesis_lib.precision import significant
 
 
 def load_json(path: str | Path) -> Any:
@@ -29,8 +30,13 @@ def load_json(path: str | Path) -> Any:
                          line=exc.lineno) from None
 
 
+WRITTEN_DIGITS = 10  # significant digits of every float a JSON file is given
+
+
 def dumps(obj: Any, indent: int | None = 1) -> str:
-    """Canonical JSON text: keys in insertion order, no NaN (they become ``null``)."""
+    """Canonical JSON text: keys in insertion order, no NaN (they become ``null``), floats
+    at :data:`WRITTEN_DIGITS` significant digits, so the last-digit noise of BLAS and SIMD
+    kernels (a mean summed in another order on another CPU) never reaches a file."""
     return json.dumps(_clean(obj), indent=indent, allow_nan=False, ensure_ascii=True)
 
 
@@ -50,8 +56,8 @@ def _clean(obj: Any) -> Any:
         return [_clean(v) for v in obj]
     if hasattr(obj, "tolist"):  # numpy scalars and arrays
         return _clean(obj.tolist())
-    if isinstance(obj, float) and not math.isfinite(obj):
-        return None
+    if isinstance(obj, float):
+        return significant(obj, WRITTEN_DIGITS) if math.isfinite(obj) else None
     return obj
 
 

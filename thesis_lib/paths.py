@@ -22,8 +22,8 @@ FIGURES = REPORTS / "figures"
 METRICS = REPORTS / "metrics"
 NOTEBOOKS = ROOT / "notebooks"
 PARAMS = ROOT / "params.yaml"
-SHARED = ROOT.parent / "shared"
-SHARED_REAL = SHARED / "data" / "real"
+EXTERNAL = DATA / "external"  # other robots' recordings, copied unchanged (data/external/README.md)
+IMPERIAL_NXT = EXTERNAL / "imperial-nxt"
 
 
 def environment_path(name: str) -> Path:

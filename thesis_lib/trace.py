@@ -1,4 +1,4 @@
-"""The trace format (``shared/spec/formats.md``): one robot run as JSON Lines.
+"""The trace format (``docs/formats.md``): one robot run as JSON Lines.
 
 A :class:`TraceWriter` appends and flushes record by record (optionally fsyncing), so a
 run cut off at any point is a valid trace up to its last complete line. :func:`iter_records`
@@ -29,6 +29,7 @@ RECORDS = ("header", "scan", "move", "goal", "end")
 MOVE_KINDS = ("forward", "turn")
 
 ROBOT = {"name": "ARNE", "diameter": 0.25}  # 4.5.1
+MAX_EXTENT = 1.0e4  # m: no room is 10 km from its origin (a bound on every coordinate)
 SENSOR = {"max_range": 2.53, "resolution": 0.01, "beam_half_width": 0.2618}  # 4.5.1, 8.2
 
 
@@ -101,8 +102,11 @@ class TraceWriter:
         self.path = Path(path)
         self.fsync = fsync
         self.path.parent.mkdir(parents=True, exist_ok=True)
+        self.size = 0  # bytes in the file (records are ASCII: ensure_ascii)
+        self.last_start = 0  # where the last record written begins
         if append:
             self._f = open(self.path, "a", encoding="utf-8", newline="\n")  # noqa: SIM115
+            self.size = self._f.tell()
         else:
             if header is None:
                 raise ValueError("a new trace needs a header")
@@ -113,6 +117,7 @@ class TraceWriter:
     def write(self, record: dict) -> None:
         line = json.dumps(record, allow_nan=False, ensure_ascii=True)
         self._f.write(line + "\n")
+        self.last_start, self.size = self.size, self.size + len(line) + 1
         self._f.flush()
         if self.fsync:
             os.fsync(self._f.fileno())
@@ -170,7 +175,15 @@ class Trace:
 
     @property
     def complete(self) -> bool:
+        """The trace has its ``end`` record (whatever its reason); see :attr:`state`."""
         return self.end is not None
+
+    @property
+    def state(self) -> str:
+        """``complete`` (ended ``completed``), ``interrupted``, ``error`` or ``cut off``."""
+        if self.end is None:
+            return "cut off"
+        return {"completed": "complete"}.get(self.end.get("reason"), self.end.get("reason"))
 
     @property
     def readings(self) -> int:
@@ -188,7 +201,7 @@ class Trace:
                 "seed": h.get("seed"), "steps": self.steps, "scans": len(self.scans),
                 "moves": len(self.moves), "readings": self.readings, "echoes": echoes,
                 "no_echo": self.readings - echoes, "goals": len(self.goals),
-                "complete": self.complete,
+                "complete": self.state == "complete", "state": self.state,
                 "end_reason": None if self.end is None else self.end.get("reason"),
                 "cut_off": not self.complete, "partial_line": self.partial_line,
                 "localised": bool(self.scans) and all(s.pose is not None for s in self.scans)}
@@ -210,6 +223,7 @@ def iter_records(path: str | Path) -> Iterator[tuple[int, dict]]:
         raise InputError(f"cannot read ({exc.strerror})", path=path) from None
     with f:
         seen_header = seen_end = False
+        max_range = None  # the header's sensor.max_range, else the Polaroid sensor's
         lineno = 0
         for raw in f:
             lineno += 1
@@ -246,6 +260,11 @@ def iter_records(path: str | Path) -> Iterator[tuple[int, dict]]:
                                      field="record")
                 seen_header = True
             _VALIDATORS[kind](rec, path, lineno)
+            if kind == "header":
+                sensor = rec.get("sensor") or {}
+                max_range = sensor.get("max_range")
+            elif kind == "scan":
+                _check_ranges(rec, path, lineno, max_range)
             seen_end = kind == "end"
             yield lineno, rec
         if lineno == 0:
@@ -347,6 +366,10 @@ def _pose(rec, key, path, line, *, nullable: bool):
     if v is None and nullable:
         return
     number_list(v, 3, path=path, line=line, field=key)
+    for i in (0, 1):
+        if abs(v[i]) > MAX_EXTENT:
+            raise InputError(f"{v[i]!r} m is more than {MAX_EXTENT:g} m from the origin",
+                             path=path, line=line, field=f"{key}[{i}]")
 
 
 def _v_scan(rec, path, line):
@@ -365,6 +388,17 @@ def _v_scan(rec, path, line):
         if r is not None and r < 0:
             raise InputError(f"negative range {r}", path=path, line=line,
                              field=f"ranges[{i}]")
+
+
+def _check_ranges(rec, path, line, max_range: float | None) -> None:
+    """Physical bounds: no range above the sensor's maximum (formats.md)."""
+    limit = SENSOR["max_range"] if max_range is None else float(max_range)
+    for i, r in enumerate(rec["ranges"]):
+        if r is not None and r > limit * (1.0 + 1e-9):
+            whose = ("the header's sensor.max_range" if max_range is not None else
+                     "the ARNE sonar's; the header gives no sensor.max_range")
+            raise InputError(f"range {r!r} m is above the sensor's maximum {limit:g} m "
+                             f"({whose})", path=path, line=line, field=f"ranges[{i}]")
 
 
 def _v_move(rec, path, line):

@@ -1,4 +1,4 @@
-"""The environment file (``shared/spec/formats.md``): the ground truth of a room.
+"""The environment file (``docs/formats.md``): the ground truth of a room.
 
 Load, validate and save environments; derive the edge reflectors that walls make (free
 wall ends and convex corners, section 8.2.2 and 9.3.1); build the ideal free-space map of

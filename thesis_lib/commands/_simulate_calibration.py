@@ -34,8 +34,11 @@ def register(s) -> None:
 def _run(args) -> int:
     import numpy as np
 
+    from thesis_lib.outputs import check_dir
     from thesis_lib.sonar.calibration import CalibrationDesign, experiment, simulate_calibration
     from thesis_lib.sonar.model import THESIS_MODEL, load_model
+
+    check_dir(args.out)
 
     design = CalibrationDesign()
     if args.scans is not None:

@@ -22,12 +22,16 @@ def register(sub) -> None:
     p.add_argument("--baud", type=int, default=115200, metavar="B")
     p.add_argument("--resume", action="store_true",
                    help="continue an interrupted or cut-off trace at --out")
+    p.add_argument("--force", action="store_true",
+                   help="replace an existing --out (without --resume or --force an existing "
+                        "file is refused and left untouched)")
     p.add_argument("--env", metavar="ENV",
                    help="the room (recorded in the header; with --start, odometry starts "
                         "at that start pose)")
     p.add_argument("--start", type=int, metavar="K", help="start pose K of --env")
     p.add_argument("--start-pose", metavar="X,Y,THETA",
-                   help="where the robot was put down (m, m, rad); default 0,0,0")
+                   help="where the robot was put down (m, m, rad); refused unless the robot "
+                        "has just booted there; default: unknown (dead reckoning from 0,0,0)")
     p.add_argument("--timeout", type=float, default=1.0, metavar="S",
                    help="seconds to wait for an answer before sending again (default 1)")
     p.add_argument("--work-allowance", type=float, default=1.0, metavar="F",
@@ -56,7 +60,7 @@ def _start(args):
         env = world.load_environment(args.env)
         return list(start_pose(env, args.start)), env.name
     env = world.load_environment(args.env).name if args.env else None
-    return [0.0, 0.0, 0.0], env
+    return None, env
 
 
 def _capture(args) -> int:
@@ -99,8 +103,8 @@ def _capture(args) -> int:
     old = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
     try:
         summary = cap.capture(args.port, args.out, args.steps, params=params,
-                              resume=args.resume, odometry=odometry, environment=env_name,
-                              stop=stop, on_step=on_step)
+                              resume=args.resume, force=args.force, odometry=odometry,
+                              environment=env_name, stop=stop, on_step=on_step)
     finally:
         for s, h in old.items():
             signal.signal(s, h)
@@ -116,6 +120,8 @@ def _capture(args) -> int:
         print("thesis: capture interrupted (resume with --resume)", file=sys.stderr)
         return 130
     if summary["reason"] == "error":
-        print(f"thesis: capture failed: {summary['message']}", file=sys.stderr)
+        print(f"thesis: capture failed: {summary['message']}"
+              + ("" if summary.get("cause") == "reboot" else " (resume with --resume)"),
+              file=sys.stderr)
         return 1
     return 0

@@ -52,6 +52,10 @@ def _common(p) -> None:
 
 def _quality(args) -> int:
     from thesis_lib.experiments import ch6
+    from thesis_lib.outputs import check_dir
+
+    check_dir(args.out)
+    check_dir(args.figures, "--figures")
 
     if args.runs < 2:
         raise UsageError("a paired test needs at least 2 runs", field="--runs")
@@ -71,7 +75,7 @@ def _quality(args) -> int:
                                    "late_mean_difference", "significant_steps")}
     if args.json:
         print_json(out)
-    else:
+    elif not args.quiet:
         print(f"{args.runs} runs of {args.steps} steps; units trained: "
               f"{summary['units_trained']}")
         print(f"mean quality difference (with - without): first {summary['early_steps']} "
@@ -83,6 +87,10 @@ def _quality(args) -> int:
 
 def _placeunits(args) -> int:
     from thesis_lib.experiments import ch6
+    from thesis_lib.outputs import check_dir
+
+    check_dir(args.out)
+    check_dir(args.figures, "--figures")
 
     params = ch6.PlaceUnitParams(bin_size=args.bin)
     if args.bin <= 0:
@@ -109,14 +117,20 @@ def _placeunits(args) -> int:
             "single_location", "not_single_location")
     out = {k: summary[k] for k in keys}
     out["population_vector_correlation"] = summary["population_vector_correlation"]
+    out["by_training_room"] = {k: v for k, v in summary["by_training_room"].items()
+                               if k != "rooms"}
     if args.json:
         print_json(out)
-    else:
+    elif not args.quiet:
         th = summary["thesis"]
         print(f"trained {summary['trained']} (thesis {th['trained']}); only A "
               f"{summary['only_a']} ({th['only_a']}), only B {summary['only_b']} "
               f"({th['only_b']}), both {summary['both']} ({th['both']}), silent "
               f"{summary['silent']}")
+        bt = summary["by_training_room"]
+        print(f"by training room: {bt['own_room_only']} of {bt['firing']} firing units fired "
+              f"only in their own room, {bt['other_room_only']} only in the other, "
+              f"{bt['both']} in both; {bt['silent']} silent")
         print(f"active on both visits {summary['active_both_visits']} "
               f"({th['active_both_visits']}); not a single location "
               f"{summary['not_single_location']} ({th['not_single_location']})")

@@ -1,4 +1,4 @@
-"""``thesis ch7 compare --runs DIR --env ENV --out DIR [--steps-every K] [--json]``.
+"""``thesis ch7 compare --runs DIR --env ENV --out DIR [--poses P] [--sensitivity P] [--json]``.
 
 Chapter 7's comparison (section 7.4): every mapping method over every run of a folder,
 scored after each time step; see :mod:`thesis_lib.experiments.ch7`.
@@ -26,7 +26,7 @@ def register(sub) -> None:
                    help="the room the runs were made in: bundled name or file")
     c.add_argument("--out", required=True, metavar="DIR",
                    help="output folder: quality.csv, walls.csv, timing.csv, maps/, "
-                        "summary.json")
+                        "sensitivity/, summary.json")
     c.add_argument("--steps-every", type=int, default=1, metavar="K",
                    help="score the incremental mappers after every K-th step (default 1)")
     c.add_argument("--rebuild-every", type=int, default=5, metavar="K",
@@ -37,9 +37,14 @@ def register(sub) -> None:
                         "(default 10 30)")
     c.add_argument("--methods", nargs="+", default=None, metavar="METHOD",
                    help="a subset of neural limcho elfes leerecce bayes (default all)")
-    c.add_argument("--poses", choices=("best", "true"), default="best",
-                   help="place scans at pose/odometry as `thesis map` does (best, default) "
-                        "or at the simulator's true pose")
+    c.add_argument("--poses", choices=("ekf", "best", "true"), default="ekf",
+                   help="the poses every mapper places the scans at: Lee and Recce's EKF "
+                        "localisation (4.5.5) run over each trace (ekf, default, as chapter "
+                        "9's stages), the trace's pose or else odometry as `thesis map` "
+                        "does (best), or the simulator's true pose (true)")
+    c.add_argument("--sensitivity", choices=("ekf", "best", "true", "none"), default="true",
+                   help="run figure 7.5's three methods again on these poses and write "
+                        "them beside, under sensitivity/ (default true; none to skip)")
     c.add_argument("--model", default=None, metavar="MODEL",
                    help="sensor model for chapter 9's mapper (default "
                         "data/derived/sensor_model.json if it exists, else the thesis's)")
@@ -54,6 +59,9 @@ def register(sub) -> None:
 
 def _compare(args) -> int:
     from thesis_lib.experiments import ch7
+    from thesis_lib.outputs import check_dir
+
+    check_dir(args.out)
 
     if args.jobs < 1:
         raise UsageError("must be at least 1", field="--jobs")
@@ -68,7 +76,9 @@ def _compare(args) -> int:
         kw["methods"] = tuple(dict.fromkeys(args.methods))
     params = ch7.CompareParams(steps_every=args.steps_every, rebuild_every=args.rebuild_every,
                                snapshots=tuple(sorted(set(args.snapshots))),
-                               poses=args.poses, **kw)
+                               poses=args.poses,
+                               sensitivity=None if args.sensitivity == "none"
+                               else args.sensitivity, **kw)
     summary = ch7.compare(args.runs, args.env, args.out, params, model_path=args.model,
                           jobs=args.jobs, progress=progress_enabled(args),
                           timing=args.timing)

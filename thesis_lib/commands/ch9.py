@@ -74,7 +74,10 @@ def parse_counts(values: list[str] | None, max_count: int = 100) -> tuple[int, .
 
 def _grid(args) -> int:
     from thesis_lib.experiments import ch9
+    from thesis_lib.outputs import check_dir, check_file
 
+    check_dir(args.out)
+    check_file(args.timing, "--timing")
     params = ch9.Ch9Params()
     changes = {}
     counts = parse_counts(args.counts)
@@ -99,7 +102,7 @@ def _grid(args) -> int:
     if args.json:
         print_json({"out": str(args.out), "rows": summary["rows"], "runs": len(summary["runs"]),
                     "maps": len(summary["maps"]), "seconds": summary["seconds"]})
-    else:
+    elif not args.quiet:
         print(f"ch9 grid: {len(summary['runs'])} runs, {summary['rows']['quality']} quality rows, "
               f"{summary['rows']['decimation']} decimation rows, {len(summary['maps'])} maps "
               f"in {summary['seconds']:.1f} s -> {args.out}")

@@ -11,14 +11,14 @@ def register(sub) -> None:
     s = p.add_subparsers(dest="env_command", metavar="SUBCOMMAND")
     ls = subparser(s, "list", "list the bundled environments: name and description",
                    "thesis env list")
-    add_common(ls, quiet=False)
+    add_common(ls)
     ls.set_defaults(func=_list)
     sh = subparser(s, "show", "summarise an environment; with --png, draw it",
                    "thesis env show walls --png walls.png")
     sh.add_argument("env", metavar="ENV", help="a bundled environment's name or a file")
     sh.add_argument("--png", metavar="FILE", help="write a drawing of the room")
     sh.add_argument("--ideal", action="store_true", help="draw the ideal free-space map too")
-    add_common(sh, quiet=False)
+    add_common(sh)
     sh.set_defaults(func=_show)
     register_render(s)
     p.set_defaults(func=lambda a: (p.print_help(), 2)[1])
@@ -29,7 +29,7 @@ def _list(args) -> int:
     if args.json:
         print_json({"environments": [{"name": e.name, "description": e.description}
                                      for e in envs]})
-    else:
+    elif not args.quiet:
         width = max((len(e.name) for e in envs), default=0)
         for e in envs:
             print(f"{e.name:<{width}}  {e.description}")
@@ -37,6 +37,9 @@ def _list(args) -> int:
 
 
 def _show(args) -> int:
+    from thesis_lib.outputs import check_file
+
+    check_file(args.png, "--png")
     env = world.load_environment(args.env)
     summary = env.summary()
     if args.png:
@@ -48,7 +51,7 @@ def _show(args) -> int:
         summary["png"] = args.png
     if args.json:
         print_json(summary | {"description": env.description})
-    else:
+    elif not args.quiet:
         print(f"{env.name}: {env.description}")
         for k, v in summary.items():
             if k != "name":
@@ -63,7 +66,7 @@ def register_render(s) -> None:
                   "--table data/derived/environments.csv")
     r.add_argument("--figures", required=True, metavar="DIR", help="folder for the PNGs")
     r.add_argument("--table", required=True, metavar="CSV", help="the summary table")
-    add_common(r, quiet=False)
+    add_common(r)
     r.set_defaults(func=_render)
 
 
@@ -72,8 +75,11 @@ def _render(args) -> int:
 
     import pandas as pd
 
+    from thesis_lib.outputs import check_dir, check_file
     from thesis_lib.plotting import draw_environment, save_figure
 
+    check_dir(args.figures, "--figures")
+    check_file(args.table, "--table")
     rows = []
     for name in world.bundled_names():
         env = world.load_environment(name)
@@ -86,6 +92,6 @@ def _render(args) -> int:
     table.to_csv(args.table, index=False, lineterminator="\n")
     if args.json:
         print_json({"environments": len(rows), "table": args.table})
-    else:
+    elif not args.quiet:
         print(table.to_string(index=False))
     return 0

@@ -14,7 +14,7 @@ def register(sub) -> None:
                   "sensor model file with 95 percent intervals",
                   "thesis fit-sensor data/raw/calibration --out data/derived/sensor_model.json")
     p.add_argument("dir", metavar="DIR", help="a calibration directory (environment files "
-                   "and traces with true_pose, shared/spec/cli.md)")
+                   "and traces with true_pose, docs/cli.md)")
     p.add_argument("--out", required=True, metavar="MODEL", help="the sensor model file")
     p.add_argument("--partial", action="store_true",
                    help="keep the thesis's values for a reflector type with no usable data "
@@ -24,7 +24,10 @@ def register(sub) -> None:
 
 
 def _run(args) -> int:
+    from thesis_lib.outputs import check_file
     from thesis_lib.sonar.fit import fit_sensor
+
+    check_file(args.out)
 
     result = fit_sensor(args.dir, partial=args.partial)
     model = result.model

@@ -12,20 +12,25 @@ from thesis_lib.importers import IMPORTERS, importer
 def register(sub) -> None:
     p = subparser(sub, "import", "convert another robot's recordings (FORMAT) into traces "
                   "and an environment file",
-                  "thesis import imperial-nxt ../shared/data/real/imperial-nxt "
+                  "thesis import imperial-nxt data/external/imperial-nxt "
                   "--out data/raw/real/imperial-nxt")
     p.add_argument("format", choices=sorted(IMPORTERS), metavar="FORMAT",
                    help=f"one of {', '.join(sorted(IMPORTERS))}")
     p.add_argument("src", metavar="SRC", help="the folder of the recordings")
     p.add_argument("--out", required=True, metavar="DIR", help="folder to write into")
-    add_common(p, quiet=False)
+    add_common(p)
     p.set_defaults(func=_run)
 
 
 def _run(args) -> int:
+    from thesis_lib.outputs import check_dir
+
+    check_dir(args.out)
     summary = importer(args.format).convert(args.src, args.out)
     if args.json:
         print_json(summary)
+        return 0
+    if args.quiet:
         return 0
     print(f"{args.format}: {len(summary['scans'])} scans -> {summary['trace']}, "
           f"room -> {summary['environment']}")

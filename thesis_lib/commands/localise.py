@@ -74,7 +74,10 @@ def localise_trace(src: str | Path, out: str | Path) -> dict:
 
 
 def _run(args) -> int:
+    from thesis_lib.outputs import check_dir, check_file
+
     src = Path(args.trace)
+    (check_dir if src.is_dir() else check_file)(args.out)
     if src.is_dir():
         files = sorted(src.glob("*/*.jsonl"))
         if not files:
@@ -98,7 +101,7 @@ def _run(args) -> int:
     if args.json:
         print_json(summaries[0] if len(summaries) == 1 and not src.is_dir()
                    else {"traces": summaries})
-    else:
+    elif not args.quiet:
         for s in summaries:
             line = f"{s['trace']}: {s['scans']} scans, {s['features']} features"
             if "position_rms_ekf" in s:

@@ -62,8 +62,10 @@ def _run(args) -> int:
         raise UsageError("must not be negative", field="--scans")
     if args.every < 1:
         raise UsageError("must be at least 1", field="--every")
+    from thesis_lib.outputs import check_file
     from thesis_lib.sonar.model import load_default_model
 
+    check_file(args.out)
     tr = trace.read_trace(args.trace)
     scans = select_scans(tr.scans, args.scans, args.every)
     model = load_default_model(args.model)
@@ -71,7 +73,7 @@ def _run(args) -> int:
     result.save(args.out)
     if args.json:
         print_json({"features": len(result.features), "seconds": round(seconds, 6)})
-    else:
+    elif not args.quiet:
         print(f"{args.method}: {len(result.features)} features from {len(scans)} scans "
               f"in {seconds:.3f} s -> {args.out}")
     return 0

@@ -20,7 +20,7 @@ def register(sub) -> None:
                    metavar=("KEY", "VALUE"), help="a papermill parameter (JSON value)")
     r.add_argument("--out-dir", default=None, help="default reports/notebooks")
     r.add_argument("--no-html", action="store_true")
-    add_common(r, quiet=False)
+    add_common(r)
     r.set_defaults(func=_run)
     p.set_defaults(func=lambda a: (p.print_help(), 2)[1])
 
@@ -28,9 +28,11 @@ def register(sub) -> None:
 def _run(args) -> int:
     from thesis_lib import paths
     from thesis_lib.notebooks_run import run_notebook
+    from thesis_lib.outputs import check_dir
 
     if not (paths.NOTEBOOKS / f"{args.name}.ipynb").exists():
         raise UsageError(f"no notebook notebooks/{args.name}.ipynb", field="NAME")
+    check_dir(args.out_dir, "--out-dir")
     params = {}
     for key, value in args.parameter:
         try:
@@ -40,6 +42,6 @@ def _run(args) -> int:
     out = run_notebook(args.name, params, out_dir=args.out_dir, html=not args.no_html)
     if args.json:
         print_json({"executed": str(out)})
-    else:
+    elif not args.quiet:
         print(f"executed {args.name} -> {out}")
     return 0

@@ -16,7 +16,7 @@ def register(sub) -> None:
     p.add_argument("map", metavar="MAP", help="a map file (thesis map ... --out MAP)")
     p.add_argument("--env", required=True, metavar="ENV",
                    help="a bundled environment's name or an environment file")
-    add_common(p, quiet=False)
+    add_common(p)
     p.set_defaults(func=_run)
 
 
@@ -25,6 +25,8 @@ def _run(args) -> int:
     result = quality.assess(load_map(args.map), env)
     if args.json:
         print_json(result)
+        return 0
+    if args.quiet:
         return 0
 
     def metres(v):

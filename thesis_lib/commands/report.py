@@ -14,18 +14,20 @@ def register(sub) -> None:
                    help="a figure (path relative to reports/) to show at the top; repeatable")
     p.add_argument("--update-readme", action="store_true",
                    help="also rewrite the results block of the project README")
-    add_common(p, quiet=False)
+    add_common(p)
     p.set_defaults(func=_run)
 
 
 def _run(args) -> int:
     from thesis_lib import report
+    from thesis_lib.outputs import check_dir
 
+    check_dir(args.out_dir, "--out-dir")
     summary = report.build(args.out_dir, headline=args.headline)
     if args.update_readme:
         summary["readme_changed"] = report.update_readme()
     if args.json:
         print_json(summary)
-    else:
+    elif not args.quiet:
         print(", ".join(f"{k}: {v}" for k, v in summary.items()))
     return 0

@@ -64,8 +64,10 @@ def _model(args):
 
 
 def _run(args) -> int:
+    from thesis_lib.outputs import check_file
     from thesis_lib.robot.runs import simulate_run
 
+    check_file(args.out)
     env = world.load_environment(args.env)
     bar = _bar(args, args.steps, f"{env.name} start {args.start}")
     try:
@@ -83,8 +85,10 @@ def _run(args) -> int:
 
 
 def _runs(args) -> int:
+    from thesis_lib.outputs import check_dir
     from thesis_lib.robot.runs import simulate_run
 
+    check_dir(args.out)
     model = _model(args)
     done = []
     for name in args.env:

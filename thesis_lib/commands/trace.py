@@ -12,7 +12,7 @@ def register(sub) -> None:
     ck = subparser(s, "check", "validate a trace and summarise it",
                    "thesis trace check data/raw/runs/walls/run-00.jsonl --json")
     ck.add_argument("trace", metavar="TRACE")
-    add_common(ck, quiet=False)
+    add_common(ck)
     ck.set_defaults(func=_check)
     p.set_defaults(func=lambda a: (p.print_help(), 2)[1])
 
@@ -23,7 +23,15 @@ def _check(args) -> int:
     if args.json:
         print_json(s)
         return 0
-    state = "complete" if tr.complete else "cut off (no end record)"
+    if args.quiet:
+        return 0
+    end = tr.end or {}
+    state = {"complete": "complete",
+             "interrupted": "interrupted (the run was stopped; its end record says "
+                            "'interrupted')",
+             "error": "ended by an error" + (f": {end['message']}" if end.get("message")
+                                             else ""),
+             "cut off": "cut off (no end record)"}[tr.state]
     if tr.partial_line:
         state += f"; a partial last line {tr.lines} was dropped"
     print(f"{args.trace}: valid trace, {state}")
@@ -31,6 +39,4 @@ def _check(args) -> int:
                                         if s["environment"] else ""))
     print(f"  steps: {s['steps']}  scans: {s['scans']}  moves: {s['moves']}  "
           f"readings: {s['readings']} ({s['echoes']} echoes, {s['no_echo']} no echo)")
-    if tr.end is not None:
-        print(f"  end: {tr.end['reason']}")
     return 0

@@ -40,6 +40,10 @@ def register(sub) -> None:
 
 def _run(args) -> int:
     from thesis_lib.experiments import ch6
+    from thesis_lib.outputs import check_dir
+
+    check_dir(args.out)
+    check_dir(args.figures, "--figures")
 
     if args.train_steps < 1:
         raise UsageError("must be at least 1", field="--train-steps")
@@ -73,10 +77,10 @@ def _run(args) -> int:
     out = {k: summary[k] for k in keys}
     out.update({"extra_reached": summary["extra"]["reached"],
                 "extra_trials": summary["extra"]["trials"],
-                "units_trained": summary["units_trained"]})
+                "units_trained": summary["units_trained"], "checks": summary["checks"]})
     if args.json:
         print_json(out)
-    else:
+    elif not args.quiet:
         for t in summary["trials"]:
             print(f"start {t['start']}: {'reached' if t['reached'] else 'not reached'} "
                   f"after {t['steps']} steps")
@@ -85,4 +89,9 @@ def _run(args) -> int:
               + ("" if ms is None else f", {ms:.1f} +- {summary['sd_steps']:.1f} steps")
               + f" (thesis: 6 of 6, 14.7 +- 7.0); extra starts: "
                 f"{summary['extra']['reached']} of {summary['extra']['trials']}")
+        ck = summary["checks"]
+        print(f"reached by a goal-directed move: {ck['reached_by_goal_directed_move']}; "
+              f"first recalled goal within 0.2 m: {ck['recalled_goal_within_0_2m']} of "
+              f"{ck['trials_recalling_a_goal']}; locked angle within 11.25 deg: "
+              f"{ck['locked_angle_within_11_25deg']} of {ck['trials_locking_an_angle']}")
     return 0

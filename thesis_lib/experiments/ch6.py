@@ -125,7 +125,15 @@ def extra_starts(env, n: int, seed: int, clearance=(0.35, 0.55),
                                                                          strict=True)]
 
 
-def trial_measures(res, goal, start) -> dict:
+def angle_error(phi: float, start, train_phi: float, train_start) -> float:
+    """Error (rad, wrapped) of a trial's rotational angle ``phi``: the stored maps have the
+    orientation ``train_phi - theta_train``, so the correct angle is
+    ``train_phi + theta_start - theta_train`` (6.3, 6.1.3)."""
+    return float(geometry.wrap_angle(phi - (train_phi + start[2] - train_start[2])))
+
+
+def trial_measures(res, goal, start, train_phi: float | None = None,
+                   train_start=None) -> dict:
     """Steps, path length, Gallagher proximity and heading errors of one test trial.
 
     Gallagher proximity: the mean distance (m) from the goal of the robot's true
@@ -156,8 +164,27 @@ def trial_measures(res, goal, start) -> dict:
                 recall_err = abs(float(geometry.wrap_angle(np.arctan2(v[1], v[0])
                                                            - np.arctan2(g[1], g[0]))))
                 break
+    # the first recalled goal, in room coordinates through the true start (for judging)
+    goal_error = None
+    recalled_goals = 0
+    for info in res.infos:
+        if info.goal_estimate is not None:
+            g = to_world(info.goal_estimate[None], start)[0]
+            if goal_error is None:
+                goal_error = float(np.hypot(*(g - goal)))
+            recalled_goals += 1
+    locked = None
+    if train_phi is not None and recall_step is not None:
+        locked = abs(angle_error(res.infos[recall_step].phi, start, train_phi, train_start))
+    directed = [k for k, i in enumerate(res.infos) if i.goal_directed]
+    # the goal was reached by a goal-directed move: the last move made was one
+    by_goal_move = bool(res.goal_step is not None and directed
+                        and directed[-1] == res.goal_step - 1)
     return {"reached": res.goal_step is not None,
             "steps": res.goal_step if res.goal_step is not None else len(res.infos),
+            "goal_directed_arrival": by_goal_move, "goal_directed_steps": len(directed),
+            "recalled_goal_error": goal_error, "steps_with_recalled_goal": recalled_goals,
+            "locked_angle_error": locked,
             "path_length": res.path_length, "proximity": proximity,
             "initial_heading_error": init_err, "recall_step": recall_step,
             "recall_heading_error": recall_err,
@@ -216,13 +243,17 @@ def water_maze(env_name, seed: int, out_dir, params: WaterMazeParams | None = No
                           params=params.control, stop_at_goal=True, trace_path=path,
                           header_extra={"experiment": "watermaze", "phase": "test",
                                         "set": kind, "start": k}, on_step=grab)
-        m = trial_measures(res, env.goal, st)
+        m = trial_measures(res, env.goal, st, train.system.phi, train_start)
         row = {"set": kind, "start": k, "x": st[0], "y": st[1], "theta": st[2], **m}
         rows.append(row)
         if kind == "thesis":
             trials.append({"start": k, "reached": m["reached"], "steps": m["steps"],
                            "path_length": m["path_length"], "proximity": m["proximity"],
                            "initial_heading_error": m["initial_heading_error"],
+                           "recall_heading_error": m["recall_heading_error"],
+                           "goal_directed_arrival": m["goal_directed_arrival"],
+                           "recalled_goal_error": m["recalled_goal_error"],
+                           "locked_angle_error": m["locked_angle_error"],
                            "path": res.path.round(4).tolist()})
             if (snapshot is None or snapshot.get("set") == "extra") and snap:
                 snapshot = dict(snap, set="thesis", start_index=k)
@@ -256,8 +287,25 @@ def summarise_water_maze(rows, trials, train, hip, params, env) -> dict:
         v = [r[key] for r in rs if r[key] is not None]
         return _mean_sd(v)
 
+    def honest(rs) -> dict:
+        """Every success by a goal-directed move? Recalled goals and locked angles."""
+        reached = [r for r in rs if r["reached"]]
+        ge = [r["recalled_goal_error"] for r in rs if r["recalled_goal_error"] is not None]
+        la = [r["locked_angle_error"] for r in rs if r["locked_angle_error"] is not None]
+        return {"reached_by_goal_directed_move": sum(r["goal_directed_arrival"]
+                                                     for r in reached),
+                "trials_recalling_a_goal": len(ge),
+                "recalled_goal_within_0_2m": sum(e <= 0.2 for e in ge),
+                "recalled_goal_error": dict(zip(("mean", "sd"), _mean_sd(ge), strict=True)),
+                "trials_locking_an_angle": len(la),
+                "locked_angle_within_11_25deg": sum(e <= np.radians(11.25) + 1e-9
+                                                    for e in la)}
+
     summary.update({
         "environment": env.name, "train_steps": params.train_steps,
+        "checks": honest(th), "extra_checks": honest(ex),
+        "camera_radius": params.control.camera.radius if params.control.camera.radius
+        is not None else env.goal_radius,
         "max_steps": params.max_steps, "units_trained": hip.trained,
         "units_with_goal": int(np.isfinite(hip.goals).all(axis=1).sum()) if hip.trained
         else 0,
@@ -544,6 +592,14 @@ def place_unit_experiment(seed: int, out_dir, params: PlaceUnitParams | None = N
     unit_rows = []
     counts = {"only_a": 0, "only_b": 0, "both": 0, "silent": 0, "active_both_visits": 0,
               "single_location": 0, "not_single_location": 0}
+    counts_trained = {"own_room_only": 0, "other_room_only": 0, "both": 0, "silent": 0,
+                      "fired_in_training_visit": 0}
+    counts_by_room: dict = {}
+    trained_session = {}
+    for _room, _env, res in sessions:
+        for info in res.infos:
+            if info.trained >= 0:
+                trained_session[info.trained] = res
     room_a, room_b = (rooms + rooms)[:2]
     for k in range(u):
         per = [int(f[:, k].sum()) for f in fired]
@@ -552,7 +608,23 @@ def place_unit_experiment(seed: int, out_dir, params: PlaceUnitParams | None = N
         fa, fb = in_room.get(room_a, 0) > 0, in_room.get(room_b, 0) > 0
         kind = "both" if fa and fb else ("only_a" if fa else ("only_b" if fb else "silent"))
         counts[kind] += 1
-        pref = max(rooms, key=lambda rm: (in_room[rm], rm == trained_in.get(k)))
+        # by the room that trained the unit (issue 17): its own room, the other, both
+        own = trained_in.get(k)
+        f_own = in_room.get(own, 0) > 0
+        f_other = sum(c for rm, c in in_room.items() if rm != own) > 0
+        by_training = ("both" if f_own and f_other else "own_room_only" if f_own else
+                       "other_room_only" if f_other else "silent")
+        counts_trained[by_training] += 1
+        per_room = counts_by_room.setdefault(own, {"trained": 0, "own_room_only": 0,
+                                                   "other_room_only": 0, "both": 0,
+                                                   "silent": 0})
+        per_room["trained"] += 1
+        per_room[by_training] += 1
+        fired_training_visit = any(c > 0 for (rm, _, res), c in zip(sessions, per,
+                                                                   strict=True)
+                                   if rm == own and res is trained_session.get(k))
+        counts_trained["fired_in_training_visit"] += int(fired_training_visit)
+        pref = own if own is not None else max(rooms, key=lambda rm: in_room[rm])
         visits = [c for (rm, _, _), c in zip(sessions, per, strict=True) if rm == pref]
         both_visits = len(visits) >= 2 and all(c > 0 for c in visits)
         counts["active_both_visits"] += int(both_visits)
@@ -577,6 +649,8 @@ def place_unit_experiment(seed: int, out_dir, params: PlaceUnitParams | None = N
             info[room] = (skaggs_information(rr, occ), sparsity(rr, occ))
         unit_rows.append({"unit": k, "trained_in": trained_in.get(k, ""),
                           "trained_step": hip.units[k].trained_at.get("step", -1),
+                          "by_training_room": by_training,
+                          "fired_in_training_visit": fired_training_visit,
                           **{f"fired_visit{n + 1}": c for n, c in enumerate(per)},
                           "kind": kind, "preferred": pref, "active_both_visits": both_visits,
                           "fields": nclu,
@@ -622,7 +696,16 @@ def place_unit_experiment(seed: int, out_dir, params: PlaceUnitParams | None = N
             "units": {str(k): [rates[n][k].round(4).tolist() for n in range(len(sessions))]
                       for k in examples},
             "paths": [res.true_poses[:, :2].round(4).tolist() for _, _, res in sessions]}
+    firing_units = u - counts_trained["silent"]
     summary = {"trained": u, **counts, "rooms": [room_a, room_b],
+               "by_training_room": {**counts_trained, "firing": firing_units,
+                                    "share_own_room_only": counts_trained["own_room_only"]
+                                    / firing_units if firing_units else None,
+                                    "share_silent": counts_trained["silent"] / u if u
+                                    else None,
+                                    "share_active_both_visits": counts["active_both_visits"]
+                                    / u if u else None,
+                                    "rooms": counts_by_room},
                "visits": [{"room": rm, "start": k, "steps": st, "modes": {
                    m: res.modes.count(m) for m in ("orientation", "exploration", "recall")},
                    "firing_steps": int(f.any(axis=1).sum()),
@@ -663,6 +746,19 @@ def claims(wm: dict | None, q: dict | None, pu: dict | None) -> list:
             f"{wm['extra']['reached']} of {wm['extra']['trials']} further starts) within "
             f"{wm['max_steps']} steps", "count of trials in which the camera saw ARNE",
             verdict(wm["reached"] == n), headline=True))
+        ck = wm.get("checks", {})
+        out.append(Claim(
+            "ch6.watermaze-goal-directed", "ARNE heads directly to the recalled goal",
+            "6.3, 6.4", "every test trial reached the goal",
+            f"{ck.get('reached_by_goal_directed_move', 0)} of {wm['reached']} successes "
+            "ended with a goal-directed move; "
+            f"{ck.get('recalled_goal_within_0_2m', 0)} of {ck.get('trials_recalling_a_goal', 0)}"
+            " first recalled goals within 0.2 m; locked angle within 11.25 deg in "
+            f"{ck.get('locked_angle_within_11_25deg', 0)} of "
+            f"{ck.get('trials_locking_an_angle', 0)}",
+            "holds if every success ended with a goal-directed move (chance passes do not "
+            "count)", verdict(wm["reached"] > 0 and
+                              ck.get("reached_by_goal_directed_move", 0) == wm["reached"])))
         ok = wm["reached"] == n and wm["mean_steps"] is not None and \
             abs(wm["mean_steps"] - 14.7) <= 7.0
         out.append(Claim(
@@ -703,12 +799,23 @@ def claims(wm: dict | None, q: dict | None, pu: dict | None) -> list:
             "ch6.placeunits-trained", "place units trained over the four visits", "6.4",
             f"{th['trained']}", f"{pu['trained']}", "count; holds within 20 %",
             verdict(abs(pu["trained"] - th["trained"]) <= 0.2 * th["trained"])))
+        bt = pu.get("by_training_room", {})
+        own, firing = bt.get("own_room_only", 0), bt.get("firing", active)
         out.append(Claim(
             "ch6.placeunits-specific", "place units are environment-specific", "6.4, 6.5",
             "94 only in A, 90 only in B, 2 in both", f"{pu['only_a']} only in A, "
-            f"{pu['only_b']} only in B, {pu['both']} in both, {pu['silent']} never fired",
-            "holds if at most 5 % of the units that fired fired in both rooms",
-            verdict(active > 0 and pu["both"] <= 0.05 * active), headline=True))
+            f"{pu['only_b']} only in B, {pu['both']} in both, {pu['silent']} never fired; "
+            f"by training room: {own} of {firing} firing units fired only in the room that "
+            f"trained them, {bt.get('other_room_only', 0)} only in the other, "
+            f"{bt.get('both', 0)} in both",
+            "holds if at least 95 % of the units that fired fired only in the room that "
+            "trained them", verdict(firing > 0 and own >= 0.95 * firing), headline=True))
+        out.append(Claim(
+            "ch6.placeunits-silent", "every trained place unit fired (94 + 90 + 2 = 186)",
+            "6.4", "0 of 186 silent", f"{pu['silent']} of {pu['trained']} never fired "
+            f"({bt.get('fired_in_training_visit', 0)} fired during the visit that trained "
+            "them)", "holds if at most 10 % never fired",
+            verdict(pu["trained"] > 0 and pu["silent"] <= 0.10 * pu["trained"])))
         frac = pu["active_both_visits"] / pu["trained"] if pu["trained"] else 0.0
         out.append(Claim(
             "ch6.placeunits-both-visits", "place units active on both visits to their room",
@@ -722,3 +829,111 @@ def claims(wm: dict | None, q: dict | None, pu: dict | None) -> list:
             "holds if at most 5 % of the firing units have more than one field",
             verdict(active > 0 and pu["not_single_location"] <= 0.05 * active)))
     return out
+
+
+# ==== the neocortex's consistency: two perfect-pose runs in one room (issue 17) =============
+@dataclass(frozen=True)
+class ConsistencyParams:
+    """Settings of the map-consistency check (a diagnostic of the chapter 6 system)."""
+
+    room: str = "watermaze"
+    other_room: str = "room-a"  # the wrong room's units
+    steps: int = 120  # steps of each run
+    train_start: int = 0  # start pose of the training run
+    test_start: int = 3  # start pose of the second run
+    wrong_angle_steps: int = 2  # head-direction steps off (2 x 11.25 deg) that count as wrong
+    min_lines: int = 2  # steps are counted once the map has this many lines (6.3)
+    control: ControlParams = field(default_factory=ControlParams)
+    hippocampus: HippocampusParams = field(default_factory=HippocampusParams)
+
+
+def perfect_pose_maps(env, start: int, steps: int, seed: int, trace_path, control):
+    """A wall-following run in ``env`` mapped at the true poses (room frame): yields
+    ``(true pose, lines (L, 2, 2), grid)`` after every scan (simulated; diagnostic)."""
+    from thesis_lib.mapping.leerecce import LeeRecceMapper
+    from thesis_lib.robot.runs import simulate_run
+
+    simulate_run(env, start, steps, seed, trace_path)
+    from thesis_lib.hippocampus.control import established_lines
+
+    mapper = LeeRecceMapper(control.ekf.mapper)
+    for sc in trace.read_trace(trace_path).scans:
+        mapper.add_scan(sc.true_pose, sc.angles, sc.ranges)
+        lines = established_lines(mapper.features, control, sc.true_pose[:2])
+        yield np.asarray(sc.true_pose, float), lines, mapper.grid()
+
+
+def map_consistency(seed: int, out_dir, params: ConsistencyParams | None = None) -> dict:
+    """Do two perfect-pose runs of the map-maker in one room give maps a place unit matches?
+
+    Run 1 (``train_start``) trains a unit at every step, in the room's frame (rotational
+    angle 0). Run 2 (``test_start``, another seed) is scored against them at every step:
+    the score of the unit trained nearest (true positions) at the correct angle; the best
+    score of any unit at an angle ``wrong_angle_steps`` or more steps off; and the best
+    score at any angle of units trained the same way in ``other_room``. Simulated data.
+    """
+    params = params or ConsistencyParams()
+    hp = params.hippocampus
+    out = Path(out_dir)
+    ss = np.random.SeedSequence([int(seed), 17]).spawn(3)
+    seeds = [int(s.generate_state(1)[0]) for s in ss]
+    env = load_environment(params.room)
+    other = load_environment(params.other_room)
+    hip, hip_other = Hippocampus(hp), Hippocampus(hp)
+    from thesis_lib.hippocampus.frames import egocentric_map
+
+    where = []
+    for pose, lines, grid in perfect_pose_maps(env, params.train_start, params.steps,
+                                               seeds[0], out / "traces" / "train.jsonl",
+                                               params.control):
+        if len(lines) >= params.min_lines:
+            hip.train(egocentric_map(lines, grid, None, pose[:2], 0.0, hp.resolution,
+                                     hp.window))
+            where.append(pose[:2])
+    for pose, lines, grid in perfect_pose_maps(other, 0, params.steps, seeds[1],
+                                               out / "traces" / "other.jsonl",
+                                               params.control):
+        if len(lines) >= params.min_lines:
+            hip_other.train(egocentric_map(lines, grid, None, pose[:2], 0.0, hp.resolution,
+                                           hp.window))
+    where = np.array(where).reshape(-1, 2)
+    n = hp.head_directions
+    phis = 2.0 * np.pi * np.arange(n) / n
+    off = np.minimum(np.arange(n), n - np.arange(n))
+    wrong = off >= params.wrong_angle_steps
+    rows = []
+    for t, (pose, lines, grid) in enumerate(perfect_pose_maps(
+            env, params.test_start, params.steps, seeds[2], out / "traces" / "test.jsonl",
+            params.control)):
+        if len(lines) < params.min_lines or hip.trained == 0:
+            continue
+        sc = hip.scores_at(lines, grid, pose[:2], phis)  # (P, U)
+        d = np.hypot(*(where - pose[:2]).T)
+        k = int(np.argmin(d))
+        so = hip_other.scores_at(lines, grid, pose[:2], phis) if hip_other.trained else \
+            np.zeros((n, 1))
+        rows.append({"step": t, "lines": len(lines), "nearest_unit": k,
+                     "nearest_distance": float(d[k]), "nearest_score": float(sc[0, k]),
+                     "best_correct": float(sc[0].max()),
+                     "firing_correct": int((sc[0] > hp.fire_threshold).sum()),
+                     "best_wrong_angle": float(sc[wrong].max()),
+                     "nearest_wrong_angle": float(sc[wrong, k].max()),
+                     "best_wrong_room": float(so.max())})
+    _write_csv(out / "consistency.csv", rows)
+
+    def frac_below(key):
+        v = np.array([r[key] for r in rows])
+        return float((v <= hp.fire_threshold).mean()) if len(v) else None
+
+    ns = np.array([r["nearest_score"] for r in rows])
+    summary = {"room": params.room, "other_room": params.other_room, "steps": params.steps,
+               "units": hip.trained, "scored_steps": len(rows),
+               "median_nearest_score": float(np.median(ns)) if len(ns) else None,
+               "share_nearest_firing": float((ns > hp.fire_threshold).mean()) if len(ns)
+               else None,
+               "share_wrong_angle_below": frac_below("best_wrong_angle"),
+               "share_nearest_wrong_angle_below": frac_below("nearest_wrong_angle"),
+               "share_wrong_room_below": frac_below("best_wrong_room"),
+               "simulated": True}
+    write_json(out / "consistency.json", summary)
+    return summary

@@ -12,7 +12,16 @@ mapper too) is run over the same traces and each map, after every time step, is 
   defines; our measures are :func:`coherence`, :func:`collinearity` and
   :func:`wall_alignment` (against the true walls);
 - how much of the true specular and rough walls the map marks occupied
-  (:func:`wall_coverage`), for the claim that the Elfes grid fails on specular walls.
+  (:func:`wall_coverage`), for the claim that the Elfes grid fails on specular walls and
+  for "faster" (wall coverage over steps 1-30);
+- which true walls a mapped line finds (:func:`sides_found`), for "has not detected the
+  lines corresponding to the cardboard box".
+
+Every method maps at the same poses (:func:`place_scans`): Lee and Recce's EKF localisation
+(4.5.5) run over each trace, as chapter 9's stages use it; figure 7.5's three methods are
+run again on the simulator's true poses beside it (``CompareParams.sensitivity``). The
+first run's neural pattern is also replayed through the run's own moves with no input
+(:func:`shift_replay`), to check that the shift after a move (7.3.6) loses nothing.
 
 Each run is one pass: the neural network, the two certainty grids and Lee and Recce's
 map-maker are incremental, so the map after step n is read from the same mapper that
@@ -46,6 +55,9 @@ from thesis_lib.world import Environment, load_environment
 
 METHODS = ("neural", "limcho", "elfes", "leerecce", "bayes")
 FIGURE_7_5 = ("neural", "limcho", "leerecce")  # the three methods of figure 7.5
+POSES = ("ekf", "best", "true")  # where the mappers place the scans (CompareParams.poses)
+SHORT_NAMES = {"neural": "neural", "limcho": "Lim and Cho", "elfes": "Elfes",
+               "leerecce": "Lee and Recce", "bayes": "ch. 9"}
 NAMES = {"neural": "neural network (7.3)", "limcho": "Lim and Cho", "elfes": "Elfes / Moravec",
          "leerecce": "Lee and Recce", "bayes": "Bayesian features (ch. 9)"}
 QUALITY_COLUMNS = ("run", "method", "steps", "quality", "chamfer_true_to_map",
@@ -63,7 +75,11 @@ class CompareParams:
     steps_every: int = 1  # score the incremental mappers after every k-th step: our choice
     rebuild_every: int = 5  # chapter 9's mapper is rebuilt every k steps (no incremental form)
     snapshots: tuple[int, ...] = (10, 30)  # maps kept for figure 7.5 (7.4)
-    poses: str = "best"  # "best": pose, else odometry (as `thesis map`); "true": ground truth
+    poses: str = "ekf"  # every mapper's poses: "ekf", Lee and Recce's localisation (4.5.5)
+    #                     over the run, as chapter 9's stages; "best", the trace's pose, else
+    #                     odometry (as `thesis map`); "true", the simulator's ground truth
+    sensitivity: str | None = "true"  # the same comparison again on these poses, kept beside
+    sensitivity_methods: tuple[str, ...] = ("neural", "limcho", "leerecce")  # figure 7.5's
     piece: float = 0.1  # m, mapped walls are cut into pieces this long: one grid cell (7.3.2)
     neighbourhood: float = 0.3  # m, pieces this close are neighbours: sigma_par, the
     #                             half-length of a line neuron's connection box (7.3.5)
@@ -73,14 +89,21 @@ class CompareParams:
     coverage_tolerance: float = 0.10  # m, a true wall point is covered by an occupied cell
     #                                    centre this near (the cell it is in, or a side neighbour)
     sample_step: float = 0.01  # m, spacing of the points sampled along the true walls
+    side_angle: float = float(np.radians(15.0))  # rad, a mapped line finds a box side when
+    #                                              parallel to it within this (7.4: "lines
+    #                                              corresponding to the cardboard box") ...
+    side_distance: float = 0.10  # m, ... and overlaps it, this near it: one cell
+    replay_step: int = 40  # the step whose firing pattern the shift replay moves (issue 16)
+    replay_chain: int = 10  # chained moves (then their inverses) of the replay
     methods: tuple[str, ...] = METHODS
 
     def __post_init__(self):
         if self.steps_every < 1 or self.rebuild_every < 1:
             raise InputError("must be at least 1", field="--steps-every/--rebuild-every")
-        if self.poses not in ("best", "true"):
-            raise InputError("expected 'best' or 'true'", field="--poses")
-        bad = [m for m in self.methods if m not in METHODS]
+        for name, value in (("--poses", self.poses), ("--sensitivity", self.sensitivity)):
+            if value is not None and value not in POSES:
+                raise InputError(f"expected one of {', '.join(POSES)}", field=name)
+        bad = [m for m in (*self.methods, *self.sensitivity_methods) if m not in METHODS]
         if bad:
             raise InputError(f"unknown method {bad[0]!r} (one of {', '.join(METHODS)})",
                              field="--methods")
@@ -233,18 +256,55 @@ def wall_coverage(grid: Grid | None, env: Environment, tolerance: float = 0.10,
     return out
 
 
+def sides_found(a, b, env: Environment, angle: float = float(np.radians(15.0)),
+                distance: float = 0.10) -> dict[str, bool]:
+    """Which true walls a mapped line finds, by wall id (7.4: "has not detected the lines").
+
+    A true wall is found when some mapped wall segment ``a-b`` (``(K, 2)`` each, m) is
+    parallel to it within ``angle`` (rad) and overlaps it: the segment's projection onto
+    the wall's line shares a stretch of positive length with the wall, and the middle of
+    that stretch of the segment lies within ``distance`` (m) of the wall's line. Point
+    features and occupied cells never count.
+    """
+    a = np.asarray(a, float).reshape(-1, 2)
+    b = np.asarray(b, float).reshape(-1, 2)
+    out = {}
+    for w in env.walls:
+        wa, wb = np.asarray(w.a, float), np.asarray(w.b, float)
+        length = float(np.hypot(*(wb - wa)))
+        if len(a) == 0 or length <= 0:
+            out[w.id] = False
+            continue
+        u = (wb - wa) / length
+        nrm = np.array([-u[1], u[0]])
+        ta, tb = (a - wa) @ u, (b - wa) @ u
+        lo = np.maximum(np.minimum(ta, tb), 0.0)
+        hi = np.minimum(np.maximum(ta, tb), length)
+        span = tb - ta
+        t_mid = 0.5 * (lo + hi)
+        frac = np.divide(t_mid - ta, span, out=np.zeros_like(span), where=np.abs(span) > 1e-12)
+        mid = a + frac[:, None] * (b - a)
+        near = np.abs((mid - wa) @ nrm) <= distance + 1e-9
+        par = orientation_difference(segment_orientation(a, b),
+                                     segment_orientation(wa[None], wb[None])[0]) <= angle + 1e-9
+        out[w.id] = bool(np.any(par & near & (hi - lo > 1e-9)))
+    return out
+
+
 def measure(sonar_map: SonarMap, env: Environment, journeys,
             params: CompareParams = CompareParams()) -> dict:
     """Every measure of one map: :func:`~thesis_lib.mapping.quality.assess`'s and ours.
 
     Returns a dict with the :data:`QUALITY_COLUMNS` measures (distances in m, angles in
-    rad; ``None`` / NaN where a measure is undefined) and ``walls``, the per-wall coverage.
+    rad; ``None`` / NaN where a measure is undefined), ``walls``, the per-wall coverage,
+    and ``found``, which walls a mapped line finds (:func:`sides_found`).
     """
     a = assess(sonar_map, env, journeys)
     wa, wb = sonar_map.wall_arrays()
     pa, pb = wall_pieces(wa, wb, params.piece)
     cov = wall_coverage(sonar_map.grid, env, params.coverage_tolerance, params.sample_step)
     err, aligned = wall_alignment(pa, pb, env, params.aligned_distance, params.parallel)
+    found = sides_found(wa, wb, env, params.side_angle, params.side_distance)
     return {
         "quality": a["quality"], "chamfer_true_to_map": a["chamfer_true_to_map"],
         "chamfer_map_to_true": a["chamfer_map_to_true"],
@@ -257,6 +317,7 @@ def measure(sonar_map: SonarMap, env: Environment, journeys,
         "collinearity": collinearity(pa, pb, params.neighbourhood, params.parallel,
                                      params.collinear_offset),
         "orientation_error": err, "aligned_fraction": aligned, "walls": cov["walls"],
+        "found": found,
     }
 
 
@@ -349,18 +410,14 @@ def map_sequence(method: str, scans: list, steps: list[int], model=None):
     spent = 0.0
     if method == "neural":
         mapper = neural.NeuralMapper()
-        last = None
         for k, sc in enumerate(scans, start=1):
             t0 = time.perf_counter()
-            pose = np.asarray(sc.best_pose, float)
-            if last is not None:
-                mapper.move(neural.motion(last, pose))
+            mapper.go_to(sc.best_pose)
             mapper.step(sc.angles, sc.ranges)
-            last = pose
             t1 = time.perf_counter()
             spent += t1 - t0
             if k in want:
-                smap = mapper.to_map(pose)
+                smap = mapper.to_map()
                 yield k, smap, spent + time.perf_counter() - t1
         return
     if method in ("limcho", "elfes"):
@@ -380,10 +437,25 @@ def map_sequence(method: str, scans: list, steps: list[int], model=None):
             yield k, smap, spent + time.perf_counter() - t1
 
 
-def place_scans(scans: list, poses: str = "best") -> list:
-    """The scans as the mappers see them: at ``pose``/odometry, or (``"true"``) at ground truth."""
+def place_scans(scans: list, poses: str = "ekf") -> list:
+    """The scans as the mappers see them, each with its ``pose`` set.
+
+    ``"ekf"``: Lee and Recce's EKF localisation (4.5.5, :func:`thesis_lib.mapping.ekf.localise`)
+    run over the scans' odometry and sonar, the poses chapter 9's stages use (``thesis
+    localise``); ``"best"``: as stored (the trace's pose, else odometry); ``"true"``: the
+    simulator's ground truth.
+    """
     if poses == "best":
         return list(scans)
+    if poses == "ekf":
+        if not scans:
+            return []
+        from thesis_lib.mapping import ekf
+
+        est = ekf.localise(scans).poses
+        return [replace(sc, pose=np.asarray(x, float)) for sc, x in zip(scans, est, strict=True)]
+    if poses != "true":
+        raise ValueError(f"unknown poses {poses!r} (one of {', '.join(POSES)})")
     out = []
     for sc in scans:
         if sc.true_pose is None:
@@ -403,15 +475,96 @@ class RunResult:
     walls: list[dict] = field(default_factory=list)
     timing: list[dict] = field(default_factory=list)
     snapshots: dict[str, dict] = field(default_factory=dict)  # "method-NN" -> map JSON
+    sensitivity: RunResult | None = None  # the same run on the sensitivity poses
+    replay: dict | None = None  # the shift replay (:func:`shift_replay`), first run only
+
+
+def retained_fraction(before, after, delta, params: neural.NeuralParams | None = None
+                      ) -> float:
+    """Fraction of the line neurons firing ``before`` a move that fire ``after`` it within
+    one cell and one orientation channel of where the move ``delta`` takes them.
+
+    ``before`` and ``after`` are ``(centres, orientations)`` in the robot frame (m, rad),
+    as :meth:`~thesis_lib.mapping.neural.NeuralMapper.firing_line_neurons` gives;
+    ``delta = [dx, dy, dtheta]`` is the move in the old robot frame. NaN if nothing fired.
+    """
+    p = params or neural.NeuralParams()
+    (p0, t0), (p1, t1) = before, after
+    if len(p0) == 0:
+        return float("nan")
+    if len(p1) == 0:
+        return 0.0
+    dx, dy, dth = (float(v) for v in delta)
+    want = (np.asarray(p0, float) - [dx, dy]) @ geometry.rotation(dth)  # R(-dth) (p - d)
+    want_t = (np.asarray(t0, float) - dth) % np.pi
+    tree = cKDTree(np.asarray(p1, float))
+    hits = tree.query_ball_point(want, p.resolution + 1e-9)
+    channel = np.pi / p.orientations + 1e-9
+    t1 = np.asarray(t1, float)
+    ok = [bool(len(h)) and bool(np.any(orientation_difference(t1[h], t) <= channel))
+          for h, t in zip(hits, want_t, strict=True)]
+    return float(np.mean(ok))
+
+
+def shift_replay(scans: list, params: CompareParams = CompareParams()) -> dict:
+    """How well the neural network's pattern survives the run's own moves (7.3.6, issue 16).
+
+    The network is run over the first ``replay_step`` scans; its firing pattern is then
+    moved, with no new input, by each of the run's recorded moves in turn (each from the
+    same pattern: ``single``), and by the ``replay_chain`` moves that follow that step
+    chained (``chained``) and then their inverses, last first (``round_trip``): the moves
+    the robot made next, so the pattern stays round the room the run was made in (cells
+    leaving the grid's ``half_extent`` are dropped). Each value is the fraction of the
+    firing line neurons that still fire within one cell and one channel of where the moves
+    take them (:func:`retained_fraction`).
+    """
+    import copy
+
+    n = len(scans)
+    k0 = min(params.replay_step, n)
+    poses = [np.asarray(sc.best_pose, float) for sc in scans]
+    mapper = neural.NeuralMapper()
+    mapper.run(scans[:k0])
+    before = mapper.firing_line_neurons()
+    moves = [neural.motion(a, b) for a, b in zip(poses, poses[1:], strict=False)]
+    single = []
+    for d in moves:
+        m = copy.deepcopy(mapper)
+        m.move(d)
+        single.append(retained_fraction(before, m.firing_line_neurons(), d, mapper.params))
+    chain = (moves[k0 - 1:] + moves[:k0 - 1])[:params.replay_chain]  # the moves that follow
+    m = copy.deepcopy(mapper)
+    start = m.pose.copy()
+    for d in chain:
+        m.move(d)
+    chained = retained_fraction(before, m.firing_line_neurons(), neural.motion(start, m.pose),
+                                mapper.params)
+    path = [start]
+    for d in chain:
+        path.append(geometry.compose(path[-1], d))
+    for a, b in zip(path[:0:-1], path[-2::-1], strict=True):
+        m.move(neural.motion(a, b))
+    round_trip = retained_fraction(before, m.firing_line_neurons(),
+                                   neural.motion(start, m.pose), mapper.params)
+    single_a = np.asarray(single, float)
+    return {"pattern_step": k0, "firing": int(len(before[0])), "moves": len(moves),
+            "single_mean": float(np.mean(single_a)) if len(single) else float("nan"),
+            "single_min": float(np.min(single_a)) if len(single) else float("nan"),
+            "chain": len(chain), "chained": chained, "round_trip": round_trip,
+            "single": [round(float(v), 6) for v in single]}
 
 
 def compare_run(run: str, scans: list, env: Environment, journeys=None,
                 params: CompareParams = CompareParams(), model=None,
-                keep_snapshots: bool = False) -> RunResult:
-    """Score every method's maps over one run (pure: scans in, rows out)."""
+                keep_snapshots: bool = False, placed: bool = False) -> RunResult:
+    """Score every method's maps over one run (pure: scans in, rows out).
+
+    The scans are first placed at ``params.poses`` (:func:`place_scans`), unless ``placed``.
+    """
     if journeys is None:
         journeys = make_journeys(env)
-    scans = place_scans(scans, params.poses)
+    if not placed:
+        scans = place_scans(scans, params.poses)
     n = len(scans)
     out = RunResult(run)
     if n == 0:
@@ -422,13 +575,15 @@ def compare_run(run: str, scans: list, env: Environment, journeys=None,
         for k, smap, seconds in map_sequence(method, scans, steps, model):
             m = measure(smap, env, journeys, params)
             walls = m.pop("walls")
+            found = m.pop("found")
             out.rows.append({"run": run, "method": method, "steps": k, **m})
             out.timing.append({"run": run, "method": method, "steps": k, "seconds": seconds})
             if k in snaps or k == n:
                 for wid, f in walls.items():
                     surface = next(w.surface for w in env.walls if w.id == wid)
                     out.walls.append({"run": run, "method": method, "steps": k, "wall": wid,
-                                      "surface": surface, "coverage": f})
+                                      "surface": surface, "coverage": f,
+                                      "line_found": int(found[wid])})
             if keep_snapshots and k in snaps:
                 smap.extra = dict(smap.extra)
                 smap.extra["ch7"] = {"run": run, "steps": k,
@@ -465,11 +620,20 @@ def _init_worker(env_ref: str, params: CompareParams, model_path: str | None,
 
 def _run_one(path: str) -> RunResult:
     w = _WORKER
+    params: CompareParams = w["params"]
     tr = trace.read_trace(path)
     name = Path(path).stem
-    res = compare_run(name, tr.scans, w["env"], w["journeys"], w["params"], w["model"],
-                      keep_snapshots=path == w["first"])
+    first = path == w["first"]
+    scans = place_scans(tr.scans, params.poses)
+    res = compare_run(name, scans, w["env"], w["journeys"], params, w["model"],
+                      keep_snapshots=first, placed=True)
     res.source = str(tr.header.get("source", "unknown"))
+    alt_methods = tuple(m for m in params.sensitivity_methods if m in params.methods)
+    if params.sensitivity is not None and alt_methods:
+        alt = replace(params, poses=params.sensitivity, methods=alt_methods)
+        res.sensitivity = compare_run(name, tr.scans, w["env"], w["journeys"], alt, w["model"])
+    if first and "neural" in params.methods:
+        res.replay = {"run": name, **shift_replay(scans, params)}
     return res
 
 
@@ -534,8 +698,15 @@ def write_results(out: Path, results: list[RunResult], env: Environment,
     out.mkdir(parents=True, exist_ok=True)
     rows = [r for res in results for r in res.rows]
     write_csv(out / "quality.csv", rows, QUALITY_COLUMNS)
-    write_csv(out / "walls.csv", [r for res in results for r in res.walls],
-              ("run", "method", "steps", "wall", "surface", "coverage"))
+    wall_cols = ("run", "method", "steps", "wall", "surface", "coverage", "line_found")
+    write_csv(out / "walls.csv", [r for res in results for r in res.walls], wall_cols)
+    sens = [r.sensitivity for r in results if r.sensitivity is not None]
+    if params.sensitivity is not None and sens:
+        write_csv(out / "sensitivity" / "quality.csv", [r for s in sens for r in s.rows],
+                  QUALITY_COLUMNS)
+        write_csv(out / "sensitivity" / "walls.csv", [r for s in sens for r in s.walls],
+                  wall_cols)
+    replay = next((r.replay for r in results if r.replay is not None), None)
     if timing:
         write_csv(out / "timing.csv", [r for res in results for r in res.timing],
                   ("run", "method", "steps", "seconds"))
@@ -552,7 +723,12 @@ def write_results(out: Path, results: list[RunResult], env: Environment,
                "simulated": bool(results) and all(r.source == "simulated" for r in results),
                "steps": steps, "snapshot_run": results[0].run if results else None,
                "snapshots": maps, "params": _params_json(params),
-               "model": model_path}
+               "poses": params.poses,
+               "sensitivity": ({"poses": params.sensitivity,
+                                "methods": list(params.sensitivity_methods),
+                                "quality": "sensitivity/quality.csv",
+                                "walls": "sensitivity/walls.csv"} if sens else None),
+               "replay": replay, "model": model_path}
     write_json(out / "summary.json", summary)
     return {**summary, "seconds": round(elapsed, 3), "rows": len(rows)}
 
@@ -572,6 +748,8 @@ class Results:
     walls: object
     timing: object  # None unless the comparison ran with timing
     maps: dict[tuple[str, int], SonarMap]
+    sensitivity_quality: object = None  # the same tables on the sensitivity poses, or None
+    sensitivity_walls: object = None
 
     @property
     def snapshot_steps(self) -> list[int]:
@@ -593,8 +771,11 @@ def load_results(data_dir: str | Path) -> Results:
         method, steps = key.rsplit("-", 1)
         maps[(method, int(steps))] = load_map(d / rel)
     timing = pd.read_csv(d / "timing.csv") if (d / "timing.csv").exists() else None
+    sens = summary.get("sensitivity") or {}
+    sq = pd.read_csv(d / sens["quality"]) if sens else None
+    sw = pd.read_csv(d / sens["walls"]) if sens else None
     return Results(summary, pd.read_csv(d / "quality.csv"), pd.read_csv(d / "walls.csv"),
-                   timing, maps)
+                   timing, maps, sq, sw)
 
 
 def at_step(df, steps: int, column: str):
@@ -666,6 +847,8 @@ def claims(res: Results, alpha: float = 0.05, complete: float = 0.5) -> list:
     def col(step, name):
         return at_step(q, step, name)
 
+    last = int(q["steps"].max())
+
     coh, colin = col(late, "coherence"), col(late, "collinearity")
     t_coh = paired_greater(coh["neural"], coh["limcho"], alpha)
     t_col = paired_greater(colin["neural"], colin["limcho"], alpha)
@@ -696,7 +879,9 @@ def claims(res: Results, alpha: float = 0.05, complete: float = 0.5) -> list:
         f"threshold) and greater than at {early} (paired one-sided Wilcoxon), per method",
         _verdict([g.holds and f for g, f in zip(grow, full, strict=True)]), simulated=sim,
         headline=True,
-        notes="; ".join(f"{m}: p = {g.p:.3g}" for m, g in zip(FIGURE_7_5, grow, strict=True))))
+        notes="; ".join(f"{m}: p = {g.p:.3g}" for m, g in zip(FIGURE_7_5, grow, strict=True))
+        + f"; after {last} steps: " + ", ".join(
+            f"{m} {at_step(q, last, 'wall_coverage')[m].mean():.2f}" for m in FIGURE_7_5)))
     spur = col(late, "spurious_obstacle_cells")
     t_sp = paired_greater(spur["limcho"], spur["neural"], alpha)
     out.append(Claim(
@@ -708,50 +893,71 @@ def claims(res: Results, alpha: float = 0.05, complete: float = 0.5) -> list:
         f"occupied cells the ideal map marks free, at {late} steps; paired one-sided "
         "Wilcoxon, Lim and Cho > neural", _verdict([t_sp.holds]), simulated=sim))
     upto = late
+    ec = early_mean(q, "wall_coverage", upto)
     eq = early_mean(q, "quality", upto)
-    t_n = paired_greater(eq["neural"], eq["leerecce"], alpha)
-    t_l = paired_greater(eq["limcho"], eq["leerecce"], alpha)
+    t_n = paired_greater(ec["neural"], ec["leerecce"], alpha)
+    t_l = paired_greater(ec["limcho"], ec["leerecce"], alpha)
+    q_n = paired_greater(eq["neural"], eq["leerecce"], alpha)
+    q_l = paired_greater(eq["limcho"], eq["leerecce"], alpha)
     out.append(Claim(
         "ch7.grids-faster",
         "Both grid methods (neural, Lim and Cho) build a map faster than the feature-based "
         "method of Lee and Recce", "7.4, 7.5, figure 7.5",
         "feature method 'slightly slower' (pictures)",
-        f"mean map quality over steps 1-{upto}: neural {t_n.mean_x:.3f}, Lim and Cho "
-        f"{t_l.mean_x:.3f}, Lee and Recce {t_n.mean_y:.3f} (p = {t_n.p:.3g}, {t_l.p:.3g})",
-        f"paired one-sided Wilcoxon over runs of each grid > Lee and Recce, alpha {alpha}",
-        _verdict([t_n.holds, t_l.holds]), simulated=sim,
+        f"mean wall coverage over steps 1-{upto}: neural {t_n.mean_x:.3f}, Lim and Cho "
+        f"{t_l.mean_x:.3f}, Lee and Recce {t_n.mean_y:.3f} (p = {t_n.p:.3g}, {t_l.p:.3g}); "
+        f"beside it, mean map quality: neural {q_n.mean_x:.3f}, Lim and Cho "
+        f"{q_l.mean_x:.3f}, Lee and Recce {q_n.mean_y:.3f} (p = {q_n.p:.3g}, {q_l.p:.3g})",
+        f"paired one-sided Wilcoxon over runs of each grid's wall coverage (occupied "
+        f"recall of the true walls) > Lee and Recce's, mean over steps 1-{upto}, alpha "
+        f"{alpha}", _verdict([t_n.holds, t_l.holds]), simulated=sim,
         notes="'faster' read as accumulating a map in fewer time steps (7.4: 'slightly "
-              "slower ... at accumulating a map'), not as computing time"))
+              "slower ... at accumulating a map'), not as computing time; scored on the walls "
+              "marked, as figure 7.5 shows them. Journey quality (4.5.6) needs free cells, "
+              "which free-space neurons mark only after several beam passes while Lee and "
+              "Recce marks a whole beam sector at once; it is reported beside, not tested"))
     err = col(late, "chamfer_map_to_true")
     t_en = paired_greater(err["neural"], err["leerecce"], alpha)
     t_el = paired_greater(err["limcho"], err["leerecce"], alpha)
+    sens_note = ""
+    sq = res.sensitivity_quality
+    if sq is not None and len(sq):
+        se = at_step(sq, late, "chamfer_map_to_true")
+        poses = res.summary.get("sensitivity", {}).get("poses", "true")
+        sens_note = ("; on the " + poses + " poses (sensitivity run): " + ", ".join(
+            f"{SHORT_NAMES[m]} {se[m].mean() * 100:.1f} cm" for m in FIGURE_7_5
+            if m in se.columns))
+    shared = res.summary.get("poses", "best")
     out.append(Claim(
         "ch7.feature-accurate",
         "The feature-based method is the most accurate at placing the walls",
         "7.4", "most accurate (pictures)",
         f"wall-position error (mean distance of mapped walls to the true walls) at {late} "
-        f"steps: Lee and Recce {t_en.mean_y * 100:.1f} cm, neural {t_en.mean_x * 100:.1f} "
-        f"cm ({t_en.n} runs), Lim and Cho {t_el.mean_x * 100:.1f} cm "
-        f"(p = {t_en.p:.3g}, {t_el.p:.3g})",
+        f"steps on the shared {shared} poses: Lee and Recce {t_en.mean_y * 100:.1f} cm, "
+        f"neural {t_en.mean_x * 100:.1f} cm ({t_en.n} runs), Lim and Cho "
+        f"{t_el.mean_x * 100:.1f} cm (p = {t_en.p:.3g}, {t_el.p:.3g})",
         "paired one-sided Wilcoxon over runs of each grid's error > Lee and Recce's "
-        "(chamfer map to true)", _verdict([t_en.holds, t_el.holds]), simulated=sim,
-        notes="runs where a map has no walls are dropped from its comparison"))
+        "(chamfer map to true), every mapper on the same poses",
+        _verdict([t_en.holds, t_el.holds]), simulated=sim,
+        notes="runs where a map has no walls are dropped from its comparison" + sens_note))
     w = res.walls
     box = [wid for wid in w["wall"].unique() if str(wid).startswith("box")]
-    if box:
+    if box and "line_found" in w.columns:
         sel = w[(w["steps"] == late) & w["wall"].isin(box) & (w["method"] == "leerecce")]
-        seen = sel.groupby("run")["coverage"].mean()
-        none = int((seen == 0).sum())
+        found = sel.groupby("run")["line_found"].sum()
+        none = int((found == 0).sum())
+        cov = sel.groupby("run")["coverage"].mean()
         out.append(Claim(
             "ch7.feature-misses-box",
             "Even by 30 steps the feature-based method has not detected the cardboard box",
             "7.4, figure 7.5", "not detected at 30 steps (one run)",
-            f"box walls covered by Lee and Recce at {late} steps: mean "
-            f"{seen.mean():.2f}; no box wall marked in {none} of {len(seen)} runs",
-            "fraction of the box's outline within 10 cm of an occupied cell, per run; "
-            "holds if most runs mark none", _verdict([none > len(seen) / 2]),
-            simulated=sim))
-    last = int(q["steps"].max())
+            f"box sides found by a Lee and Recce line at {late} steps: mean "
+            f"{found.mean():.2f} of {len(box)}; no side found in {none} of {len(found)} runs "
+            f"(box outline within 10 cm of an occupied cell: mean {cov.mean():.2f}, point "
+            "features included)",
+            "a box side is found by a line feature parallel to it within 15 deg that "
+            "overlaps it (within 10 cm of it); holds if most runs find no side",
+            _verdict([none > len(found) / 2]), simulated=sim))
     spec, rough = col(last, "specular_wall_coverage"), col(last, "rough_wall_coverage")
     t_e = paired_greater(spec["limcho"], spec["elfes"], alpha)
     t_r = paired_greater(rough["elfes"], spec["elfes"], alpha)
@@ -784,10 +990,49 @@ def summary_table(res: Results, steps: int | None = None):
     return out.swaplevel(axis=1).sort_index(axis=1, level=0, sort_remaining=False)
 
 
-__all__ = ["METHODS", "FIGURE_7_5", "NAMES", "QUALITY_COLUMNS", "CompareParams",
-           "wall_pieces", "segment_orientation", "orientation_difference", "coherence",
-           "collinearity", "wall_alignment", "true_wall_samples", "covered_points",
-           "wall_coverage", "measure", "CertaintyMapper", "scored_steps", "map_sequence",
-           "place_scans", "RunResult", "compare_run", "find_runs", "compare", "write_csv",
+SENSITIVITY_COLUMNS = ("wall_coverage", "chamfer_map_to_true", "coherence", "collinearity",
+                       "spurious_obstacle_cells", "quality")
+
+
+def sensitivity_table(res: Results, steps: int | None = None, columns=SENSITIVITY_COLUMNS):
+    """Mean over runs of the main measures at ``steps`` (default the last snapshot) on the
+    shared poses and on the sensitivity run's, indexed by (method, poses). None without a
+    sensitivity run."""
+    import pandas as pd
+
+    if res.sensitivity_quality is None:
+        return None
+    steps = res.snapshot_steps[-1] if steps is None else steps
+    main_poses = res.summary.get("poses", "best")
+    alt_poses = (res.summary.get("sensitivity") or {}).get("poses", "true")
+    parts = {}
+    for poses, q in ((main_poses, res.quality), (alt_poses, res.sensitivity_quality)):
+        sel = q[(q["steps"] == steps) & q["method"].isin(res.sensitivity_quality["method"])]
+        parts[poses] = sel.groupby("method")[list(columns)].mean()
+    out = pd.concat(parts, names=["poses", "method"]).swaplevel().sort_index()
+    order = [m for m in METHODS if m in out.index.get_level_values(0)]
+    return out.loc[order]
+
+
+def replay_table(res: Results):
+    """The shift replay of the first run (:func:`shift_replay`) as a one-row DataFrame, or
+    None if the comparison did not run the neural network."""
+    import pandas as pd
+
+    r = res.summary.get("replay")
+    if not r:
+        return None
+    keep = ("run", "pattern_step", "firing", "moves", "single_mean", "single_min", "chain",
+            "chained", "round_trip")
+    return pd.DataFrame([{k: r[k] for k in keep}])
+
+
+__all__ = ["METHODS", "FIGURE_7_5", "POSES", "NAMES", "SHORT_NAMES", "QUALITY_COLUMNS",
+           "CompareParams", "wall_pieces", "segment_orientation", "orientation_difference",
+           "coherence", "collinearity", "wall_alignment", "true_wall_samples",
+           "covered_points", "wall_coverage", "sides_found", "measure", "CertaintyMapper",
+           "scored_steps", "map_sequence", "place_scans", "RunResult", "retained_fraction",
+           "shift_replay", "compare_run", "find_runs", "compare", "write_csv",
            "write_results", "Results", "load_results", "at_step", "early_mean", "Paired",
-           "paired_greater", "claims", "summary_table"]
+           "paired_greater", "claims", "summary_table", "SENSITIVITY_COLUMNS",
+           "sensitivity_table", "replay_table"]

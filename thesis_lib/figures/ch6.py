@@ -182,6 +182,7 @@ def rate_maps(maps: dict, envs: dict):
                              figsize=(2.6 * len(visits), 2.5 * max(1, len(units))),
                              squeeze=False)
     b = maps["bin_size"]
+    image = None
     for r, u in enumerate(units):
         for c, v in enumerate(visits):
             ax = axes[r, c]
@@ -191,8 +192,8 @@ def rate_maps(maps: dict, envs: dict):
             rows, cols = box["shape"]
             cmap = plt.get_cmap("viridis").copy()
             cmap.set_bad("white")
-            ax.imshow(rate, origin="lower", cmap=cmap, vmin=0, vmax=1,
-                      extent=(lo[0], lo[0] + cols * b, lo[1], lo[1] + rows * b))
+            image = ax.imshow(rate, origin="lower", cmap=cmap, vmin=0, vmax=1,
+                              extent=(lo[0], lo[0] + cols * b, lo[1], lo[1] + rows * b))
             env = envs[v["room"]]
             for w in env.walls:
                 ax.plot([w.a[0], w.b[0]], [w.a[1], w.b[1]], "k-", lw=1)
@@ -208,6 +209,9 @@ def rate_maps(maps: dict, envs: dict):
     label_simulated(axes[-1, -1])
     fig.suptitle("firing rate = firings / steps spent per bin (figure 6.7)", fontsize=9)
     fig.tight_layout()
+    if image is not None:
+        bar = fig.colorbar(image, ax=axes.ravel().tolist(), shrink=0.8, pad=0.02)
+        bar.set_label("firing rate (firings per step)", fontsize=8)
     return fig, axes
 
 

@@ -243,16 +243,37 @@ def draw_map(sonar_map, ax, env=None, robot_pose=None):
     return ax.figure, ax
 
 
+def map_legend_handles():
+    """Proxy artists for every mark :func:`draw_map` draws, in figure 7.5's words."""
+    from matplotlib.lines import Line2D
+
+    return [
+        Line2D([], [], ls="none", marker="o", ms=5, mfc="none", mec="#2ca02c",
+               label="free cell"),
+        Line2D([], [], ls="none", marker="o", ms=3, color="#ff9f40",
+               label="dangerous cell (near a wall)"),
+        Rectangle((0, 0), 1, 1, fc="#555555", ec="none", alpha=0.35, label="occupied cell"),
+        Line2D([], [], color="k", lw=1.4, label="mapped wall (line segment)"),
+        Line2D([], [], ls="none", marker="+", ms=6, color="k", label="point feature"),
+        Line2D([], [], ls="none", marker="o", ms=7, color="k", label="robot"),
+        Line2D([], [], color=SURFACE_COLOURS["specular"], alpha=0.3, lw=5,
+               label="true wall, specular"),
+        Line2D([], [], color=SURFACE_COLOURS["rough"], alpha=0.3, lw=5,
+               label="true wall, rough"),
+    ]
+
+
 def maps(snapshot_maps: dict, env, methods=FIGURE_7_5, steps=None):
     """Figure 7.5: the maps of each method (columns) after each snapshot step (rows).
 
     ``snapshot_maps`` maps ``(method, steps)`` to a :class:`SonarMap` (as
-    :func:`thesis_lib.experiments.ch7.load_results` gives).
+    :func:`thesis_lib.experiments.ch7.load_results` gives). Axes in metres (the map
+    frame); one legend below the panels explains every mark.
     """
     steps = sorted({k for (_, k) in snapshot_maps}) if steps is None else list(steps)
     methods = [m for m in methods if any((m, k) in snapshot_maps for k in steps)]
     fig, axes = plt.subplots(len(steps), len(methods), squeeze=False,
-                             figsize=(3.2 * len(methods), 2.9 * len(steps)),
+                             figsize=(3.2 * len(methods), 2.9 * len(steps) + 0.8),
                              constrained_layout=True)
     lo, hi = env.bounds()
     for i, k in enumerate(steps):
@@ -266,6 +287,10 @@ def maps(snapshot_maps: dict, env, methods=FIGURE_7_5, steps=None):
             ax.set_xlim(lo[0] - 0.3, hi[0] + 0.3)
             ax.set_ylim(lo[1] - 0.3, hi[1] + 0.3)
             ax.tick_params(labelsize=6)
+            ax.set_xlabel("x (m)", fontsize=7)
+            ax.set_ylabel("y (m)", fontsize=7)
+    fig.legend(handles=map_legend_handles(), loc="outside lower center", ncol=4, fontsize=7,
+               frameon=False)
     return fig, axes
 
 
@@ -318,5 +343,5 @@ def coverage_bars(quality, steps: int, methods=METHODS):
 
 
 __all__ = ["COLOURS", "architecture", "receptive_field_panels", "receptive_fields",
-           "connections", "environment", "draw_map", "maps", "measure_vs_steps",
-           "coverage_bars"]
+           "connections", "environment", "draw_map", "map_legend_handles", "maps",
+           "measure_vs_steps", "coverage_bars"]

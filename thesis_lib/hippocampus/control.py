@@ -34,9 +34,16 @@ from thesis_lib.hippocampus.place import Hippocampus
 from thesis_lib.hippocampus.recall import Overlay, RecallParams
 from thesis_lib.mapping import ekf
 from thesis_lib.mapping.grid import DANGEROUS, FREE, Grid
-from thesis_lib.mapping.leerecce import LeeRecceMapper, extract_rcds
+from thesis_lib.mapping.leerecce import LeeRecceMapper, LeeRecceParams, extract_rcds
 from thesis_lib.mapping.planning import plan_path
 from thesis_lib.robot.explore import Command, WallFollower, WallFollowParams, dead_reckon
+
+#: Chapter 6's neocortex: Lee and Recce's map-maker with the consistency options (rough-wall
+#: readings ascribed to lines by equation 8.1, point chains turned into lines, fragments and
+#: doubles merged; docs/decisions.md, chapter 6). Chapters 7 and 9 use the plain one.
+NEOCORTEX = LeeRecceParams(rough_lines=True, point_chains=True, merge_fragments=True)
+#: Its localisation: Lee and Recce's EKF on that map, corrected by line features only.
+NEOCORTEX_EKF = ekf.EkfParams(mapper=NEOCORTEX, use_points=False)
 
 
 @dataclass(frozen=True)
@@ -46,12 +53,17 @@ class ControlParams:
     modes: ModeParams = field(default_factory=ModeParams)  # 6.3
     recall: RecallParams = field(default_factory=RecallParams)  # 6.2.1
     follow: WallFollowParams = field(default_factory=WallFollowParams)  # Lee and Recce
-    ekf: ekf.EkfParams = field(default_factory=ekf.EkfParams)  # 4.5.5 (and the map-maker)
+    ekf: ekf.EkfParams = field(default_factory=lambda: NEOCORTEX_EKF)  # 4.5.5, issue 17
     camera: CameraParams = field(default_factory=CameraParams)  # 6.1.2
     localise: bool = True  # run Lee and Recce's incremental localisation (4.5.5)
     step: float = 0.30  # m, one goal-directed move (Lee and Recce's 30 cm step)
     safety: float = 0.10  # m kept clear in front of a goal-directed move: our choice
     min_step: float = 0.05  # m, shorter moves are not made: our choice
+    # the lines passed to the hippocampus (and counted for the modes' "2 lines", 6.3): only
+    # established ones, as point features are not passed (6.2.1): our choice
+    min_line_points: int = 6  # reflection points ascribed to the line
+    min_line_length: float = 0.5  # m
+    corner_overhang: float = 0.7  # m: a line's end this far past a corner is cut there
 
 
 @dataclass
@@ -69,6 +81,62 @@ class StepInfo:
     trained: int  # index of the unit trained this step, or -1
     pose: np.ndarray  # the robot's pose estimate (map-maker frame)
     goal_directed: bool = False
+    goal_estimate: np.ndarray | None = None  # the provisional (recalled) goal, map frame
+
+
+def established_lines(features, params: ControlParams, xy=None) -> np.ndarray:
+    """The lines the hippocampus receives ``(L, 2, 2)`` (chapter 6's neocortex, our choice).
+
+    Line features with at least ``min_line_points`` readings and ``min_line_length``; an
+    end running past a corner (where another line, at more than 30 degrees, crosses it
+    within ``corner_overhang`` of that end) is cut at the corner; and, seen from ``xy``,
+    a line hidden entirely behind another (both ends and the middle) -- a multipath image
+    behind a specular wall -- is left out.
+    """
+    segs = [f.segment.copy() for f in features if f.kind == "line"
+            and len(f.points) >= params.min_line_points and f.length >= params.min_line_length]
+    lines = np.array(segs, float).reshape(-1, 2, 2)
+    n = len(lines)
+    if n < 2:
+        return lines
+    out = lines.copy()
+    for i in range(n):
+        a, b = lines[i]
+        e = b - a
+        li = float(np.hypot(*e))
+        for j in range(n):
+            if j == i:
+                continue
+            c, d = lines[j]
+            f = d - c
+            den = e[0] * f[1] - e[1] * f[0]
+            lj = float(np.hypot(*f))
+            if abs(den) < np.sin(np.radians(30.0)) * li * lj:
+                continue
+            w = c - a
+            t = (w[0] * f[1] - w[1] * f[0]) / den  # along i, 0..1 on the segment
+            u = (w[0] * e[1] - w[1] * e[0]) / den  # along j
+            m = params.corner_overhang
+            if not (-m / lj <= u <= 1 + m / lj):
+                continue
+            corner = a + t * e
+            if 0.0 < t < 1.0 and (1.0 - t) * li <= m and t > 0.5:
+                out[i, 1] = corner  # the b end runs past the corner
+            elif 0.0 < t < 1.0 and t * li <= m and t < 0.5:
+                out[i, 0] = corner
+    lines = out
+    if xy is not None:
+        s = np.asarray(xy, float)
+        probe = np.concatenate([lines[:, 0], lines[:, 1], lines.mean(axis=1)])  # (3L, 2)
+        reach = s + (probe - s) * (1.0 - 0.05 / np.maximum(np.hypot(*(probe - s).T), 0.05)
+                                   )[:, None]
+        cross = geometry.segments_intersect(np.repeat(s[None], len(probe), 0), reach,
+                                            lines[:, 0], lines[:, 1])
+        own = np.tile(np.arange(n), 3)
+        cross[np.arange(len(probe)), own] = False
+        hidden = cross.any(axis=1).reshape(3, n).all(axis=0)
+        lines = lines[~hidden]
+    return lines
 
 
 class ControlSystem:
@@ -98,6 +166,10 @@ class ControlSystem:
         self._plan_source = "follower"
         self.steps = 0
         self._last_scan = (np.zeros(0), np.zeros(0))
+        # orientation mode: running average of the units firing at each angle (6.3)
+        self.angle_avg = np.zeros(self.hippocampus.params.head_directions)
+        self._best = 0
+        self._counted = 0  # orientation steps at which firing was counted
 
     # -- the neocortex -------------------------------------------------------------------
     def confirmed_lines(self) -> np.ndarray:
@@ -105,11 +177,15 @@ class ControlSystem:
         segs = [f.segment for f in self.mapper.features if f.kind == "line"]
         return np.array(segs, float).reshape(-1, 2, 2)
 
+    def hippocampus_lines(self) -> np.ndarray:
+        """The established confirmed lines ``(L, 2, 2)``: those the hippocampus receives."""
+        return established_lines(self.mapper.features, self.params, self.x[:2])
+
     def local_map(self, phi: float | None = None, grid: Grid | None = None):
         """The confirmed map as the hippocampus receives it (6.1.3)."""
         hp = self.hippocampus.params
         g = self.mapper.grid() if grid is None else grid
-        return egocentric_map(self.confirmed_lines(), g, self.goal, self.x[:2],
+        return egocentric_map(self.hippocampus_lines(), g, self.goal, self.x[:2],
                               self.phi if phi is None else phi, hp.resolution, hp.window)
 
     def merged_grid(self) -> Grid:
@@ -125,6 +201,7 @@ class ControlSystem:
     def process_scan(self, odometry, angles, ranges) -> StepInfo:
         """Fold one scan into the map and run the hippocampus and the modes (6.2, 6.3)."""
         prm = self.params
+        self.overlay.now = self.steps
         odo = np.asarray(odometry, float)
         mp = prm.ekf.mapper
         rcds = extract_rcds(angles, ranges, mp.rcd_tolerance, mp.max_range)
@@ -150,25 +227,58 @@ class ControlSystem:
         lines = self.confirmed_lines()
         self.overlay.contradict(grid, lines, self.x[:2], float(self.x[2]), rcds)
         hip = self.hippocampus
+        hlines = self.hippocampus_lines()
+        counting = len(hlines) >= prm.modes.min_lines
         if self.mode == ORIENTATION:
-            self.phi, scores, _ = hip.search(lines, grid, self.goal, self.x[:2])
+            scores = self._orient(hlines, grid) if counting else np.zeros(hip.trained)
         else:
             scores = hip.scores(self.local_map(grid=grid))
         firing = np.flatnonzero(scores > hip.params.fire_threshold)
         mq = self.map_avg.update(fraction)
-        rq = self.recall_avg.update(len(firing))
-        self.mode = next_mode(self.mode, mq, rq, len(lines), prm.modes)
+        if self.mode == ORIENTATION:
+            # recall quality is the running average of the firing at the best angle
+            rq = self.recall_avg.value = float(self.angle_avg[self._best])
+        else:
+            rq = self.recall_avg.update(len(firing))
+        if self.mode == ORIENTATION and counting:
+            self._counted += 1
+        if self.mode != ORIENTATION or self._counted >= prm.modes.min_counted_steps:
+            self.mode = next_mode(self.mode, mq, rq, len(hlines), prm.modes)
         if self.mode != ORIENTATION and len(firing):
             self._recall(firing, lines, grid)
         trained = -1
         if self.mode == EXPLORATION:
             unit = hip.train(self.local_map(grid=grid), step=self.steps)
             trained = -1 if unit is None else unit.index
-        info = StepInfo(self.steps, self.mode, self.phi, fraction, mq, firing, rq, len(lines),
+        info = StepInfo(self.steps, self.mode, self.phi, fraction, mq, firing, rq, len(hlines),
                         trained, self.x.copy())
+        info.goal_estimate = None if self.overlay.goal is None else self.overlay.goal.copy()
         self._decide(info)
         self.steps += 1
         return info
+
+    def _orient(self, lines, grid) -> np.ndarray:
+        """Orientation mode's head-direction search (6.3), settled by running averages.
+
+        All 32 angles are scored; the number of units firing at each angle enters that
+        angle's running average (0.7/0.3, as 6.3's other averages), and the angle with the
+        highest average is chosen (ties: the larger summed score this step, then the
+        smaller angle). The chosen angle is locked when the robot leaves orientation mode.
+        Returns the scores at the chosen angle.
+        """
+        hip = self.hippocampus
+        n = hip.params.head_directions
+        phis = 2.0 * np.pi * np.arange(n) / n
+        if hip.trained == 0:
+            return np.zeros(0)
+        sc = hip.scores_at(lines, grid, self.x[:2], phis)
+        fire = (sc > hip.params.fire_threshold).sum(axis=1)
+        keep = self.params.modes.keep
+        self.angle_avg = keep * self.angle_avg + (1.0 - keep) * fire
+        order = np.lexsort((np.arange(n), -sc.sum(axis=1), -self.angle_avg))
+        self._best = int(order[0])
+        self.phi = float(phis[self._best])
+        return sc[self._best]
 
     def _recall(self, firing, lines, grid) -> None:
         """Merge the stored maps of the firing units as provisional elements (6.2.1)."""
@@ -296,7 +406,8 @@ def run_session(env, start, hippocampus: Hippocampus, steps: int, seed: int, *,
         robot = SimulatedArne(env, start, seed)
     fp = params.follow
     odo = np.zeros(3)
-    radius = env.goal_radius or 0.15
+    radius = params.camera.radius if params.camera.radius is not None else \
+        (env.goal_radius or 0.15)
     seen = camera_sees(robot.true_pose, robot.true_pose, env.goal, radius)
     goal_step = 0 if seen else None
     if seen:

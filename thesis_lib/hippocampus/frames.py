@@ -143,6 +143,11 @@ class CameraParams:
 
     brightness: int = 255  # the maximum brightness reported when the robot is seen
     threshold: int = 128  # the "simple thresholding of the maximum brightness" (6, intro)
+    # m, the camera's field: it sees the bulb on ARNE's axis (figure 4.2) when the axis is
+    # within this radius of the spot under it. The thesis gives no figure; an overhead
+    # camera's view of a bulb 0.25 m wide or more is plausible (our choice). None: the
+    # room's ``goal_radius``
+    radius: float | None = 0.25
 
 
 def camera_sees(p, q, goal, radius: float) -> bool:

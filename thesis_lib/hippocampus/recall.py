@@ -39,7 +39,9 @@ class RecallParams:
     resolution: float = 0.1  # m, the free-space map's cells (4.5.4)
     beam_margin: float = 0.1  # m: a reading cuts a line lying this far short of its range (ours)
     goal_reached: float = 0.15  # m: at a provisional goal with no camera signal (ours)
-    goal_exclusion: float = 0.3  # m: recalled goals this near a disproved one are ignored (ours)
+    goal_exclusion: float = 0.3  # m: recalled goals this near a disproved one are ignored ...
+    exclusion_steps: int = 3  # ... for this many time steps only; then it may be recalled
+    # again (ours: the thesis deletes a contradicted element, it never forbids its recall)
 
 
 def mutual_overlap_matrix(a, b, params: OverlapParams = _OVERLAP) -> np.ndarray:
@@ -90,6 +92,8 @@ class Overlay:
         self.marks = np.zeros(0, np.uint8)
         self.goal: np.ndarray | None = None
         self.disproved: list[np.ndarray] = []
+        self.disproved_at: list[int] = []  # the time step of each deletion
+        self.now = 0  # the current time step (set by the control system)
         self.counts = OverlayCounts()
 
     # -- recall --------------------------------------------------------------------------
@@ -131,8 +135,9 @@ class Overlay:
             self.counts.cells_added += max(0, len(self.cells) - before)
         goals = np.asarray(goals, float).reshape(-1, 2)
         goals = goals[np.isfinite(goals).all(axis=1)]
-        for bad in self.disproved:
-            goals = goals[np.hypot(*(goals - bad).T) > p.goal_exclusion]
+        for bad, when in zip(self.disproved, self.disproved_at, strict=True):
+            if self.now - when < p.exclusion_steps:
+                goals = goals[np.hypot(*(goals - bad).T) > p.goal_exclusion]
         if len(goals):
             self.goal = np.median(goals, axis=0)
 
@@ -176,6 +181,7 @@ class Overlay:
         """The robot is at the provisional goal and the camera saw nothing: delete it."""
         if self.goal is not None:
             self.disproved.append(self.goal.copy())
+            self.disproved_at.append(self.now)
             self.goal = None
             self.counts.goals_disproved += 1
 

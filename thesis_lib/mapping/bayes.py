@@ -14,7 +14,7 @@ The exhaustive searches and the simplex live in :mod:`thesis_lib.mapping.bayes_s
 this module holds the formulas, the readings, the combination step and ``build_map``.
 
 Conventions: metres, radians, natural logs; a reading's range is NaN when no echo came
-back (the sensor's censored maximum, 2.53 m; ``shared/notes/errata.md``).
+back (the sensor's censored maximum, 2.53 m; ``docs/decisions.md``).
 """
 
 from __future__ import annotations

@@ -17,7 +17,11 @@ The thesis defers the models' details to Lee (1996), which we do not have. Ours:
   additive Gaussian noise ``range_sd``;
 - association: the four criteria of 4.5.3 with a wide range window, then a gate on the
   innovation (Mahalanobis distance, chi-squared with one degree of freedom); a reading
-  is used only when exactly one feature passes;
+  is used only when exactly one feature passes, and only a reading whose beam holds a line's
+  normal corrects the pose with that line (an oblique rough-wall reading, chapter 6's
+  option, is not a perpendicular range). Chapter 6 also leaves point features out
+  (``use_points=False``): with its neocortex the walls are lines, and the remaining points
+  are mostly chance intersections of oblique returns, centimetres off the wall (issue 17);
 - the start pose is the first odometry with zero uncertainty: the map's frame is the
   odometry frame at the start.
 """
@@ -50,9 +54,11 @@ class EkfParams:
     wander_bias: float = float(np.radians(0.5))  # rad per m, curve of unequal wheels (as noise)
     range_sd: float = 0.1  # m, s.d. of a range about a mapped line's distance, map error too
     point_range_sd: float = 0.1  # m, the same for a point feature
-    use_points: bool = True  # point features also correct the pose
+    use_points: bool = True  # point features also correct the pose (chapter 6: off)
     gate: float = 6.63  # innovation gate: chi-squared, 1 d.o.f., 99 %
     search_window: float = 0.3  # m, range window of criterion 3 when associating
+    min_points: int = 1  # a feature corrects the pose once it holds this many readings
+    min_length: float = 0.0  # m, and a line once it is this long
     mapper: LeeRecceParams = field(default_factory=LeeRecceParams)
 
 
@@ -119,6 +125,10 @@ def update(x, p, rcds, features, params: EkfParams = EkfParams()
         return x, p, report
     wide = dataclasses.replace(params.mapper, range_gate=params.search_window)
     m = match(features, x, rcds, wide)
+    feasible = m.feasible & ~m.rough  # normal (perpendicular) returns only
+    mature = np.array([len(f.points) >= params.min_points and
+                       (f.kind != "line" or f.length >= params.min_length) for f in features])
+    feasible = feasible & mature[None, :]
     # H = d(range)/d(pose): moving towards a feature shortens its range; no heading term
     h_rows = np.zeros((len(features), 3))
     h_rows[:, :2] = -m.direction
@@ -126,12 +136,12 @@ def update(x, p, rcds, features, params: EkfParams = EkfParams()
     r_var = np.where(is_line, params.range_sd ** 2, params.point_range_sd ** 2)
     s_var = np.einsum("fi,ij,fj->f", h_rows, p, h_rows) + r_var
     nu = rcds.range[:, None] - m.predicted[None, :]
-    inside = m.feasible & (nu ** 2 / s_var[None, :] <= params.gate)
+    inside = feasible & (nu ** 2 / s_var[None, :] <= params.gate)
     if not params.use_points:
         inside &= is_line[None, :]
     n_in = inside.sum(axis=1)
     use = np.flatnonzero(n_in == 1)
-    report.rejected = int(((m.feasible.sum(axis=1) > 0) & (n_in != 1)).sum())
+    report.rejected = int(((feasible.sum(axis=1) > 0) & (n_in != 1)).sum())
     if len(use) == 0:
         return x, p, report
     f_idx = np.argmax(inside[use], axis=1)

@@ -2,7 +2,7 @@
 
 Each cell also carries a *confirmed* flag (section 6.2): marks made from the robot's own
 sonar are confirmed; marks recalled from the hippocampus are provisional until sonar
-confirms them. The map file's ``grid`` (``shared/spec/formats.md``) stores the marks only.
+confirms them. The map file's ``grid`` (``docs/formats.md``) stores the marks only.
 
 Cell (i, j) is row i, column j: its lower-left corner is
 ``origin + (j * resolution, i * resolution)``.

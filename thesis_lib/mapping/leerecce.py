@@ -15,6 +15,13 @@ in, and as dangerous the would-be-free cells within one ARNE width of a feature.
 
 The thesis defers the constants of criteria 2-4 and of the circle test to Lee (1996),
 which we do not have; our values are in :class:`LeeRecceParams`, marked "our choice".
+
+Chapter 6's neocortex switches on three options (all off by default, so chapters 7 and 9
+use the map-maker as 4.5 describes it): ``rough_lines`` ascribes oblique rough-wall
+readings to a line by equation 8.1; ``point_chains`` turns collinear point features into a
+line (:func:`chain_points`); ``merge_fragments`` merges the fragments and near doubles of
+one wall (:func:`merge_fragments`). New features still need the circle test over three
+consecutive viewpoints.
 """
 
 from __future__ import annotations
@@ -46,6 +53,22 @@ class LeeRecceParams:
     danger: float = 0.25  # m, one ARNE width (4.5.4)
     beam_free_margin: float = 0.05  # m, a beam marks free up to this short of its range
     overlap: OverlapParams = field(default_factory=OverlapParams)  # figure 6.1, 6.1.1
+    # ---- the consistent neocortex of chapter 6 (docs/decisions.md, chapter 6): all off by
+    # default, so Lee and Recce's map-maker of chapters 7 and 9 stays as 4.5 describes it
+    rough_lines: bool = False  # also ascribe oblique RCDs to a line by equation 8.1
+    rough_phi: float = float(np.radians(3.4))  # rad, eq. 8.1's dead zone (chapter 8)
+    rough_max_incidence: float = float(np.radians(60.0))  # rad, oblique returns beyond: no
+    rough_gate: float = 0.06  # m, |range - d / cos(theta_r)| allowed (our choice)
+    rough_extension: float = 0.6  # m, a rough contact may lie this far beyond a line's end
+    point_chains: bool = False  # collinear point features become a line (and points on
+    # a line join it)
+    chain_tolerance: float = 0.05  # m, largest distance of a chained point from its line
+    chain_gap: float = 0.7  # m, largest gap between neighbouring points of a chain
+    chain_min: int = 3  # points needed for a chain
+    merge_fragments: bool = False  # collinear fragments and near doubles merge (6.1.1)
+    fragment_gap: float = 0.3  # m, largest gap between two fragments of one wall
+    double_offset: float = 0.25  # m, largest offset of two parallel lines of one wall
+    fragment_angle: float = float(np.radians(10.0))  # rad, C of figure 6.1
 
 
 # ---- regions of constant depth (4.5.2) ----------------------------------------------------
@@ -250,6 +273,11 @@ class Match:
     contact: np.ndarray  # (R, F, 2) contact points (m)
     predicted: np.ndarray  # (F,) predicted range (m) from the sensor to each feature
     direction: np.ndarray  # (F, 2) unit vector from the sensor to each feature's contact
+    rough: np.ndarray | None = None  # (R, F) bool: feasible only as an oblique rough return
+
+    def __post_init__(self):
+        if self.rough is None:
+            self.rough = np.zeros(self.feasible.shape, bool)
 
     def unique(self) -> np.ndarray:
         """For each reading, the one feature it is ascribed to, or -1 (none or several)."""
@@ -329,7 +357,200 @@ def match(features: list[Feature], pose, rcds: Rcds,
         t = (contact[:, k, :] - ft.a) @ (e / max(length, 1e-12))
         ok[:, k] &= (t >= -params.endpoint_tolerance) & (t <= length +
                                                          params.endpoint_tolerance)
-    return Match(ok, contact, pred, dirs)
+    rough = np.zeros_like(ok)
+    if params.rough_lines and lines:
+        rough = _rough_hypothesis(features, lines, s, float(pose[2]), rcds, pred, dirs,
+                                  observable, ok, contact, params)
+        ok |= rough
+    return Match(ok, contact, pred, dirs, rough)
+
+
+def _rough_hypothesis(features, lines, s, heading, rcds, pred, dirs, observable, ok,
+                      contact, params) -> np.ndarray:
+    """Oblique returns of a rough wall ascribed to a line by equation 8.1 (chapter 6 option).
+
+    A rough wall at perpendicular distance ``d`` answers a beam at incidence ``theta_b``
+    from the ray at ``theta_r = theta_b -+ phi`` with range ``d / cos(theta_r)`` (8.3.2).
+    ``theta_b`` is the incidence of the RCD's bearing nearest the line's normal. The
+    reading is feasible for the line when its range matches within ``rough_gate``, the
+    contact point (at the reading's range along the ``theta_r`` ray) lies on the line or
+    within ``rough_extension`` of its ends, and no other mapped line is in the way. Fills
+    ``contact`` in place where the hypothesis holds and the normal one does not; returns
+    the ``(R, F)`` mask.
+    """
+    nr, nf = len(rcds), len(features)
+    out = np.zeros((nr, nf), bool)
+    span = 0.5 * np.abs(geometry.wrap_angle(rcds.hi - rcds.lo))
+    centre = geometry.wrap_angle(heading + rcds.lo + span)
+    segs_a = np.array([features[k].a for k in lines])
+    segs_b = np.array([features[k].b for k in lines])
+    for c, k in enumerate(lines):
+        if pred[k] <= 1e-6:
+            continue
+        ft = features[k]
+        nb = float(np.arctan2(dirs[k, 1], dirs[k, 0]))
+        delta = geometry.wrap_angle(nb - centre)  # normal relative to the RCD's centre
+        tb = np.sign(delta) * np.maximum(np.abs(delta) - span, 0.0)  # incidence, signed
+        tr = np.sign(tb) * np.maximum(np.abs(tb) - params.rough_phi, 0.0)
+        mu = pred[k] / np.cos(tr)
+        cand = (np.abs(tb) <= params.rough_max_incidence) & \
+            (np.abs(rcds.range - mu) <= params.rough_gate) & ~ok[:, k]
+        if not cand.any():
+            continue
+        ray = nb - tr  # the theta_r ray's world bearing
+        q = s[None, :] + rcds.range[:, None] * np.column_stack([np.cos(ray), np.sin(ray)])
+        e = ft.b - ft.a
+        length = float(np.hypot(*e))
+        t = (q - ft.a) @ (e / max(length, 1e-12))
+        cand &= (t >= -params.rough_extension) & (t <= length + params.rough_extension)
+        idx = np.flatnonzero(cand)
+        if len(idx) == 0:
+            continue
+        # criterion 1 along the ray: no other mapped line crosses it short of the wall
+        reach = np.maximum(rcds.range[idx] - params.occlusion_margin, 0.0)
+        ends = s[None, :] + reach[:, None] * (q[idx] - s) / np.maximum(
+            rcds.range[idx], 1e-12)[:, None]
+        if len(lines) > 1:
+            cross = geometry.segments_intersect(np.repeat(s[None], len(idx), 0), ends,
+                                                segs_a, segs_b)
+            cross[:, c] = False
+            idx = idx[~cross.any(axis=1)]
+        out[idx, k] = True
+        contact[idx, k] = q[idx]
+    return out
+
+
+# ---- the consistent neocortex of chapter 6: chains, fragments and doubles -----------------
+def _line_from(points, prior: float, p: LeeRecceParams) -> Feature:
+    ft = Feature("line", [np.asarray(q, float).copy() for q in points], normal_angle=prior,
+                 min_spread=p.min_line_spread)
+    ft.refit()
+    return ft
+
+
+def chain_points(features: list[Feature], p: LeeRecceParams) -> int:
+    """Collinear point features become line features (chapter 6 option); in place.
+
+    A point feature within ``chain_tolerance`` of a line, and no further than
+    ``chain_gap`` beyond its ends, joins the line (its reflection points are added). Then,
+    repeatedly, the largest set of at least ``chain_min`` point features lying within
+    ``chain_tolerance`` of one straight line, neighbours no more than ``chain_gap`` apart,
+    becomes one line holding all their reflection points, which is merged as in 6.1.1.
+    Returns the number of point features absorbed.
+    """
+    absorbed = 0
+    while True:
+        pts = [f for f in features if f.kind == "point"]
+        lines = [f for f in features if f.kind == "line" and f.length > 0]
+        joined = False
+        if pts and lines:
+            pos = np.array([f.position for f in pts])
+            d = geometry.point_segment_distance(pos, np.array([f.a for f in lines]),
+                                                np.array([f.b for f in lines]))
+            for i, f in enumerate(pts):
+                k = int(np.argmin(d[i]))
+                ln = lines[k]
+                n = geometry.unit(ln.normal_angle)
+                e = (ln.b - ln.a) / ln.length
+                t = float((f.position - ln.a) @ e)
+                if abs(float((f.position - ln.a) @ n)) <= p.chain_tolerance and \
+                        -p.chain_gap <= t <= ln.length + p.chain_gap:
+                    new = _line_from(list(ln.points) + list(f.points), ln.normal_angle, p)
+                    at = features.index(ln)
+                    features[at] = new
+                    features.remove(f)
+                    merge_lines(features, new, p.overlap)
+                    absorbed += 1
+                    joined = True
+                    break
+        if joined:
+            continue
+        if len(pts) < p.chain_min:
+            return absorbed
+        pos = np.array([f.position for f in pts])
+        best = None
+        for i in range(len(pts)):
+            for j in range(i + 1, len(pts)):
+                v = pos[j] - pos[i]
+                dij = float(np.hypot(*v))
+                if dij <= 1e-9 or dij > p.chain_gap * (p.chain_min - 1):
+                    continue
+                u = v / dij
+                off = np.abs((pos - pos[i]) @ np.array([-u[1], u[0]]))
+                near = np.flatnonzero(off <= p.chain_tolerance)
+                t = (pos[near] - pos[i]) @ u
+                order = np.argsort(t, kind="stable")
+                t, near = t[order], near[order]
+                # the run of neighbours (gaps <= chain_gap) that holds point i
+                cut = np.flatnonzero(np.diff(t) > p.chain_gap)
+                bounds = np.concatenate([[0], cut + 1, [len(t)]])
+                pos_i = int(np.flatnonzero(near == i)[0])
+                seg = np.searchsorted(bounds, pos_i, side="right") - 1
+                run = near[bounds[seg]:bounds[seg + 1]]
+                if len(run) < p.chain_min:
+                    continue
+                # the members must fit one line: refit and re-check
+                q = pos[run] - pos[run].mean(axis=0)
+                nrm = np.linalg.svd(q, full_matrices=False)[2][1]
+                if np.abs(q @ nrm).max() > p.chain_tolerance:
+                    continue
+                key = (len(run), -float(np.abs(q @ nrm).max()))
+                if best is None or key > best[0]:
+                    best = (key, run, float(np.arctan2(nrm[1], nrm[0])))
+        if best is None:
+            return absorbed
+        _key, run, prior = best
+        members = [pts[k] for k in run]
+        new = _line_from([q for f in members for q in f.points], prior, p)
+        at = min(features.index(f) for f in members)
+        for f in members:
+            features.remove(f)
+        features.insert(at, new)
+        merge_lines(features, new, p.overlap)
+        absorbed += len(members)
+
+
+def merge_fragments(features: list[Feature], p: LeeRecceParams) -> int:
+    """Merge the fragments and near doubles of one wall (chapter 6 option of 6.1.1); in place.
+
+    Two lines merge when they are within ``fragment_angle`` of parallel, the shorter's ends
+    lie within ``double_offset`` of the longer's infinite line, and along it they overlap
+    or leave a gap of at most ``fragment_gap``. Returns the number of merges.
+    """
+    merges = 0
+    while True:
+        lines = [f for f in features if f.kind == "line" and f.length > 0]
+        found = None
+        for i in range(len(lines)):
+            for j in range(i + 1, len(lines)):
+                a, b = lines[i], lines[j]
+                long_, short = (a, b) if a.length >= b.length else (b, a)
+                e = (long_.b - long_.a) / long_.length
+                f = (short.b - short.a) / short.length
+                ang = float(np.arccos(min(1.0, abs(float(e @ f)))))
+                if ang > p.fragment_angle:
+                    continue
+                n = np.array([-e[1], e[0]])
+                off = np.abs((short.segment - long_.a) @ n)
+                if off.max() > p.double_offset:
+                    continue
+                t = (short.segment - long_.a) @ e
+                gap = max(float(t.min()) - long_.length, -float(t.max()), 0.0)
+                if gap > p.fragment_gap:
+                    continue
+                found = (long_, short)
+                break
+            if found:
+                break
+        if found is None:
+            return merges
+        long_, short = found
+        new = _line_from(list(long_.points) + list(short.points), long_.normal_angle, p)
+        at = min(features.index(long_), features.index(short))
+        features.remove(long_)
+        features.remove(short)
+        features.insert(at, new)
+        merges += 1
 
 
 # ---- the free-space map (4.5.4) -----------------------------------------------------------
@@ -429,6 +650,10 @@ class LeeRecceMapper:
         self.views = (self.views + [view])[-3:]
         if len(self.views) == 3:
             report.created = self._create_features()
+        if p.point_chains:
+            chain_points(self.features, p)
+        if p.merge_fragments:
+            merge_fragments(self.features, p)
         self.scans += 1
         for key in ("rcds", "ascribed", "ambiguous", "unexplained", "created"):
             setattr(self.totals, key, getattr(self.totals, key) + getattr(report, key))

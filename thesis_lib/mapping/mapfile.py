@@ -1,4 +1,4 @@
-"""The map file (``shared/spec/formats.md``): what every mapping method outputs.
+"""The map file (``docs/formats.md``): what every mapping method outputs.
 
 A :class:`SonarMap` holds line and point features (walls with a surface, edges) and the
 free-space grid. Every mapper's ``build_map(scans, ...)`` returns one; ``thesis map``
@@ -17,6 +17,8 @@ from thesis_lib.jsonio import load_json, number_list, require, write_json
 from thesis_lib.mapping.grid import Grid
 
 FORMAT, VERSION = "sonar-map", 1
+MAX_EXTENT = 1.0e4  # m: physical bound on every coordinate (as in traces)
+RESOLUTION_BOUNDS = (1.0e-3, 10.0)  # m: a grid cell from 1 mm to 10 m
 METHODS = ("bayes", "leerecce", "neural", "limcho", "elfes")
 SURFACES = ("specular", "rough", "unknown")
 
@@ -109,15 +111,33 @@ def load_map(path: str | Path) -> SonarMap:
             if surface not in SURFACES:
                 raise InputError(f"expected one of {', '.join(SURFACES)}", path=path,
                                  field=f"{fld}.surface")
+            _within(a, path, f"{fld}.a")
+            _within(b, path, f"{fld}.b")
             feats.append(wall(a, b, surface))
         elif kind == "edge":
             p = number_list(require(f, "position", list, path=path, field=fld), 2,
                             path=path, field=f"{fld}.position")
+            _within(p, path, f"{fld}.position")
             feats.append(edge(p))
         else:
             raise InputError(f"unknown kind {kind!r} (wall or edge)", path=path,
                              field=f"{fld}.kind")
-    grid = Grid.from_json(obj["grid"], path=path) if obj.get("grid") is not None else None
+    grid = None
+    if obj.get("grid") is not None:
+        grid = Grid.from_json(obj["grid"], path=path)
+        _within(list(grid.origin), path, "grid.origin")
+        lo, hi = RESOLUTION_BOUNDS
+        if not lo <= grid.resolution <= hi:
+            raise InputError(f"{grid.resolution!r} m is outside {lo:g}..{hi:g} m", path=path,
+                             field="grid.resolution")
     extra = {k: v for k, v in obj.items()
              if k not in ("format", "version", "method", "scans", "features", "grid")}
     return SonarMap(method, scans, feats, grid, extra)
+
+
+def _within(values, path, field: str) -> None:
+    """Physical bounds: a coordinate within :data:`MAX_EXTENT` of the origin."""
+    for i, v in enumerate(values):
+        if abs(v) > MAX_EXTENT:
+            raise InputError(f"{v!r} m is more than {MAX_EXTENT:g} m from the origin",
+                             path=path, field=f"{field}[{i}]")

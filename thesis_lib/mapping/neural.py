@@ -1,8 +1,7 @@
 """The neural-network grid mapper of chapter 7 (section 7.3).
 
-An egocentric 10 cm grid around the robot (7.3.1, 7.3.2) holds, per cell, one
-*free-space neuron* and 16 *line neurons* with preferred orientations 0, 11.25, ...,
-168.75 degrees (robot frame, counter-clockwise from the robot's forward axis). All are
+A 10 cm grid round the robot (7.3.1, 7.3.2) holds, per cell, one *free-space neuron* and
+16 *line neurons* with preferred orientations 0, 11.25, ..., 168.75 degrees. All are
 integrate-and-fire units without decay or bias, firing at potential 1.0 (7.3.3)::
 
     x_i(t+1) = x_i(t) + z_i(t) + sum_j w_ij y_j(t),    y_i = Theta(x_i - 1.0)
@@ -16,16 +15,29 @@ with precomputed oriented box kernels (:func:`connection_kernels`, :func:`recurr
 
 Execution cycle (7.3.6, :meth:`NeuralMapper.step`): a scan's feed-forward input is
 integrated, neurons over threshold fire, the recurrent connections act once, and the map
-is read from the firing pattern. After the robot moves, the whole pattern of membrane
-potentials (sub-threshold ones included) is shifted and rotated with it
-(:func:`shift_pattern`): bilinear resampling of every channel, and the orientation
-channels re-indexed by the turn with linear interpolation between neighbours.
+is read from the firing pattern. After the robot moves, the pattern must follow it.
+
+**The shift loses nothing** (:meth:`NeuralMapper.go_to`). The thesis says only that the
+whole pattern, sub-threshold potentials included, "is shifted through the distance the
+robot has moved". Resampling the array at every move (bilinear in space, interpolating
+between orientation channels) blurs a wall's ridge, one cell wide, below threshold within
+a few moves, so the map forgets what it has seen. We keep the grid's axes and the line
+neurons' orientation channels tied to fixed bearings (those of the pose frame) and shift
+the arrays only by whole cells, so that the robot stays within half a cell of the centre
+cell; the sub-cell remainder of the robot's position and its heading are carried as the
+robot's place in the grid (:attr:`NeuralMapper.offset`, ``pose[2]``), and the feed-forward
+input is computed from them (:func:`feedforward_input`). The egocentric pattern of the
+thesis is this one seen from the robot: a rotation by the heading and a translation by
+the offset, applied exactly at readout (:meth:`NeuralMapper.segments`,
+:meth:`NeuralMapper.firing_line_neurons`). Every neuron's potential is carried unchanged
+while its cell stays within ``half_extent`` of the robot; cells leaving the grid are
+dropped, as the thesis's egocentric grid would drop them.
 
 Our choices where the thesis is silent (see :class:`NeuralParams`):
 
-- the egocentric grid reaches 5 m from the robot in x and y (101 x 101 cells, robot at the
-  centre of the middle cell), so a room's far walls stay in the network (7.5: cells keep
-  coding for features beyond sonar range);
+- the grid reaches 5 m from the robot in x and y (101 x 101 cells), so a room's far walls
+  stay in the network (7.5: cells keep coding for features beyond sonar range); its cells
+  lie on the map's 10 cm lattice (centres at ``(k + 1/2) resolution``);
 - a no-echo reading (the sensor's maximum, NaN in a trace) gives no reflection point, so
   no line-neuron input; it does give free-space input as a return at the maximum range
   2.53 m would (the beam went out that far without echo);
@@ -78,7 +90,7 @@ class NeuralParams:
 
     @property
     def orientation_angles(self) -> np.ndarray:
-        """Preferred orientations of the line neurons (rad, robot frame), 0 to pi."""
+        """Preferred orientations of the line neurons (rad, grid axes), 0 to pi."""
         return np.arange(self.orientations) * (np.pi / self.orientations)
 
 
@@ -148,11 +160,12 @@ def free_space_receptive_field(reflection, neuron, params: NeuralParams | None =
     return np.where(inside, value, 0.0)
 
 
-# ---- the egocentric grid ------------------------------------------------------------------
+# ---- the grid -----------------------------------------------------------------------------
 def cell_positions(params: NeuralParams | None = None) -> np.ndarray:
-    """Centres of the egocentric cells, ``(size, size, 2)`` [x, y] (m, robot frame).
+    """Cell centres relative to the centre cell, ``(size, size, 2)`` [x, y] (m, grid axes).
 
-    Cell ``[i, j]`` is row i (y) and column j (x); the robot sits at the centre cell.
+    Cell ``[i, j]`` is row i (y) and column j (x); the robot is within half a cell of the
+    centre cell ``[size // 2, size // 2]``.
     """
     p = params or NeuralParams()
     c = p.size // 2
@@ -161,9 +174,15 @@ def cell_positions(params: NeuralParams | None = None) -> np.ndarray:
     return np.stack([x, y], axis=-1)
 
 
-def feedforward_input(angles, ranges, params: NeuralParams | None = None
-                      ) -> tuple[np.ndarray, np.ndarray]:
+def feedforward_input(angles, ranges, params: NeuralParams | None = None, robot=(0.0, 0.0),
+                      heading: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
     """Feed-forward input of one scan to every neuron (7.3.4).
+
+    The receptive fields depend only on where each reflection point and each neuron lie
+    relative to the robot and its beams, so the input is computed in the grid's own axes,
+    the robot being at ``robot`` (m, from the centre cell's centre) with heading
+    ``heading`` (rad, from the grid's x axis). The defaults are the thesis's egocentric
+    grid: robot at the centre, facing along x.
 
     Parameters
     ----------
@@ -171,32 +190,38 @@ def feedforward_input(angles, ranges, params: NeuralParams | None = None
         Beam bearings (rad, robot frame).
     ranges : array (R,)
         Ranges (m); NaN (or at least ``max_range``) for no echo.
+    robot : array (2,)
+        The robot's position relative to the centre cell (m, grid axes).
+    heading : float
+        The robot's heading relative to the grid's x axis (rad).
 
     Returns
     -------
     z_line : array (K, size, size)
-        Input to the line neurons of each orientation.
+        Input to the line neurons of each orientation (orientations in grid axes).
     z_fs : array (size, size)
         Input to the free-space neurons.
     """
     p = params or NeuralParams()
     n, kk, res = p.size, p.orientations, p.resolution
     c = n // 2
-    a = np.asarray(angles, dtype=float).ravel()
+    o = np.asarray(robot, dtype=float).reshape(2)
+    a = np.asarray(angles, dtype=float).ravel() + float(heading)  # beam bearings, grid axes
     r = np.asarray(ranges, dtype=float).ravel()
     echo = np.isfinite(r) & (r < p.max_range - 1e-9)
     z_line = np.zeros(kk * n * n)
     if echo.any():
         ra, rr = a[echo], r[echo]
-        q = rr[:, None] * geometry.unit(ra)  # (E, 2) reflection points
+        q = rr[:, None] * geometry.unit(ra)  # (E, 2) reflection points, from the robot
         w = int(np.ceil(p.field_cutoff * p.sigma_par / res))
         off = np.arange(-w, w + 1)
-        ci = np.rint(q[:, 1] / res).astype(int) + c  # (E,) cell nearest the point
-        cj = np.rint(q[:, 0] / res).astype(int) + c
+        qg = q + o  # from the centre cell
+        ci = np.rint(qg[:, 1] / res).astype(int) + c  # (E,) cell nearest the point
+        cj = np.rint(qg[:, 0] / res).astype(int) + c
         ii = ci[:, None, None] + off[None, :, None]  # (E, W, 1)
         jj = cj[:, None, None] + off[None, None, :]  # (E, 1, W)
         ii, jj = np.broadcast_arrays(ii, jj)
-        centre = np.stack([(jj - c) * res, (ii - c) * res], axis=-1)  # (E, W, W, 2)
+        centre = np.stack([(jj - c) * res - o[0], (ii - c) * res - o[1]], axis=-1)  # from robot
         theta = p.orientation_angles
         z = line_receptive_field(q[:, None, None, None, :], centre[:, None],
                                  theta[None, :, None, None], p)  # (E, K, W, W)
@@ -205,7 +230,6 @@ def feedforward_input(angles, ranges, params: NeuralParams | None = None
         okk = np.broadcast_to(ok[:, None], z.shape)
         z_line = np.bincount(flat[okk], weights=z[okk], minlength=kk * n * n)
     z_line = z_line.reshape(kk, n, n)
-    # free space: every cell's bearing and distance are fixed in egocentric coordinates
     fs_r = r.copy()
     fs_ok = echo.copy()
     if p.no_echo_free_space:
@@ -214,9 +238,9 @@ def feedforward_input(angles, ranges, params: NeuralParams | None = None
     z_fs = np.zeros((n, n))
     if fs_ok.any():
         q = fs_r[fs_ok, None] * geometry.unit(a[fs_ok])
-        reach = int(np.ceil(p.max_range / res)) + 1
+        reach = int(np.ceil(p.max_range / res)) + 2
         lo, hi = max(c - reach, 0), min(c + reach + 1, n)
-        cells = cell_positions(p)[lo:hi, lo:hi]
+        cells = cell_positions(p)[lo:hi, lo:hi] - o  # from the robot
         z_fs[lo:hi, lo:hi] = free_space_receptive_field(
             q[:, None, None, :], cells[None], p).sum(axis=0)
     return z_line, z_fs
@@ -284,7 +308,7 @@ def recurrent_input(y_line, y_fs, kernels, params: NeuralParams | None = None
     return line_in, fs_in
 
 
-# ---- the shift after a move (7.3.6) --------------------------------------------------------
+# ---- following the robot (7.3.6) -----------------------------------------------------------
 def motion(pose_from, pose_to) -> np.ndarray:
     """The move ``[dx, dy, dtheta]`` from ``pose_from`` to ``pose_to``, in ``pose_from``'s frame."""
     a = np.asarray(pose_from, dtype=float)
@@ -293,51 +317,34 @@ def motion(pose_from, pose_to) -> np.ndarray:
     return np.array([d[0], d[1], float(geometry.wrap_angle(b[2] - a[2]))])
 
 
-def shift_pattern(line, fs, delta, params: NeuralParams | None = None
-                  ) -> tuple[np.ndarray, np.ndarray]:
-    """Shift and rotate the activation pattern with a robot move (7.3.6).
+def shift_cells(a, di: int, dj: int) -> np.ndarray:
+    """Shift the last two axes of ``a`` by whole cells: ``out[..., i, j] = a[..., i + di, j + dj]``.
 
-    ``delta = [dx, dy, dtheta]`` is the move in the old robot frame (m, rad). The potential
-    at new-frame position ``q`` is the old one at ``R(dtheta) q + (dx, dy)`` (bilinear,
-    0 beyond the grid); a line of old orientation ``theta`` has new orientation
-    ``theta - dtheta``, so channels are re-indexed by ``dtheta / (pi / K)`` with linear
-    interpolation between the two neighbouring channels (orientations wrap at pi).
-
-    Parameters
-    ----------
-    line : array (K, n, n)
-        Line-neuron potentials.
-    fs : array (n, n)
-        Free-space potentials.
+    Cells shifted in from beyond the grid are 0. Nothing else changes: a potential is
+    carried exactly, or dropped when its cell leaves the grid.
     """
-    p = params or NeuralParams()
-    dx, dy, dth = (float(v) for v in delta)
-    n, res = p.size, p.resolution
-    c = n // 2
-    cells = cell_positions(p).reshape(-1, 2)
-    old = cells @ geometry.rotation(dth).T + np.array([dx, dy])
-    coords = np.stack([old[:, 1] / res + c, old[:, 0] / res + c])
-
-    def resample(a):
-        return ndimage.map_coordinates(a, coords, order=1, mode="constant",
-                                       cval=0.0).reshape(n, n)
-
-    spatial = np.stack([resample(ch) for ch in np.asarray(line, dtype=float)])
-    kk = len(spatial)
-    f = dth / (np.pi / kk)
-    k0 = int(np.floor(f))
-    t = f - k0
-    idx = (np.arange(kk) + k0) % kk
-    new_line = (1.0 - t) * spatial[idx] + t * spatial[(idx + 1) % kk]
-    return new_line, resample(np.asarray(fs, dtype=float))
+    a = np.asarray(a, dtype=float)
+    out = np.zeros_like(a)
+    n_i, n_j = a.shape[-2:]
+    si = slice(max(0, -di), min(n_i, n_i - di))
+    sj = slice(max(0, -dj), min(n_j, n_j - dj))
+    ti = slice(max(0, di), min(n_i, n_i + di))
+    tj = slice(max(0, dj), min(n_j, n_j + dj))
+    if si.start < si.stop and sj.start < sj.stop:
+        out[..., si, sj] = a[..., ti, tj]
+    return out
 
 
 # ---- the network ---------------------------------------------------------------------------
 class NeuralMapper:
     """The network of 7.3, fed one scan per time step (7.3.6).
 
-    Call :meth:`step` with each scan, :meth:`move` between scans (or :meth:`run` on a list
-    of scans with poses), and read the map with :meth:`to_map`.
+    Call :meth:`go_to` (or :meth:`move`) to place the robot, :meth:`step` with each scan,
+    or :meth:`run` on a list of scans with poses, and read the map with :meth:`to_map`.
+
+    The potentials live on a grid whose axes and orientation channels keep fixed bearings
+    (the pose frame's) and whose centre cell follows the robot by whole cells; see the
+    module's docstring. The robot starts at pose ``[0, 0, 0]``.
     """
 
     def __init__(self, params: NeuralParams | None = None):
@@ -347,7 +354,44 @@ class NeuralMapper:
         self.fs = np.zeros((p.size, p.size))
         self.kernels = connection_kernels(p)
         self.steps = 0
+        self.pose = np.zeros(3)  # m, m, rad: the robot in the pose frame
+        self.centre = np.zeros(2, dtype=np.int64)  # lattice index (i, j) of the centre cell
+        self._recentre()
 
+    # -- where the grid lies ----------------------------------------------------------------
+    def centre_position(self) -> np.ndarray:
+        """The centre cell's centre in the pose frame (m): on the map's lattice."""
+        res = self.params.resolution
+        return (self.centre[::-1] + 0.5) * res
+
+    @property
+    def offset(self) -> np.ndarray:
+        """The robot's position relative to the centre cell (m, at most half a cell each way)."""
+        return self.pose[:2] - self.centre_position()
+
+    def _recentre(self) -> None:
+        res = self.params.resolution
+        want = np.floor(self.pose[1::-1] / res).astype(np.int64)  # the cell holding the robot
+        di, dj = (int(v) for v in want - self.centre)
+        if di or dj:
+            self.line = shift_cells(self.line, di, dj)
+            self.fs = shift_cells(self.fs, di, dj)
+            self.centre = want
+
+    def go_to(self, pose) -> None:
+        """Follow the robot to ``pose`` (m, m, rad, pose frame) (7.3.6).
+
+        The grid is shifted by the whole cells the robot has crossed; the sub-cell
+        remainder and the turn only change where the robot is within the grid.
+        """
+        self.pose = np.array([float(v) for v in np.asarray(pose, dtype=float)[:3]])
+        self._recentre()
+
+    def move(self, delta) -> None:
+        """Follow a move ``[dx, dy, dtheta]`` (robot frame, m and rad) (7.3.6)."""
+        self.go_to(geometry.compose(self.pose, delta))
+
+    # -- the execution cycle ----------------------------------------------------------------
     def firing(self) -> tuple[np.ndarray, np.ndarray]:
         """The binary outputs ``y = Theta(x - threshold)`` of the line and free-space neurons."""
         t = self.params.threshold
@@ -355,7 +399,8 @@ class NeuralMapper:
 
     def step(self, angles, ranges) -> None:
         """One time step (7.3.6): integrate the scan's input, fire, recurrent connections once."""
-        z_line, z_fs = feedforward_input(angles, ranges, self.params)
+        z_line, z_fs = feedforward_input(angles, ranges, self.params, self.offset,
+                                         float(self.pose[2]))
         self.line += z_line
         self.fs += z_fs
         y_line, y_fs = self.firing()
@@ -364,66 +409,76 @@ class NeuralMapper:
         self.fs += df
         self.steps += 1
 
-    def move(self, delta) -> None:
-        """Shift the whole activation pattern with a move ``[dx, dy, dtheta]`` (robot frame)."""
-        self.line, self.fs = shift_pattern(self.line, self.fs, delta, self.params)
-
     def run(self, scans) -> np.ndarray | None:
         """Feed a list of :class:`~thesis_lib.trace.Scan` in order; returns the last pose used."""
         last = None
         for sc in scans:
-            pose = np.asarray(sc.best_pose, dtype=float)
-            if last is not None:
-                self.move(motion(last, pose))
+            last = np.asarray(sc.best_pose, dtype=float)
+            self.go_to(last)
             self.step(sc.angles, sc.ranges)
-            last = pose
         return last
 
+    # -- readout --------------------------------------------------------------------------
+    def _cells_world(self, flat_index) -> np.ndarray:
+        """Pose-frame centres (m) of the grid cells with flat indices ``flat_index``."""
+        cells = cell_positions(self.params).reshape(-1, 2)[flat_index]
+        return cells + self.centre_position()
+
+    def firing_line_neurons(self) -> tuple[np.ndarray, np.ndarray]:
+        """Every firing line neuron as the robot sees it: cell centres (m, robot frame) and
+        preferred orientations (rad, robot frame, in ``[0, pi)``), one row per neuron."""
+        p = self.params
+        y_line, _ = self.firing()
+        k, flat = np.divmod(np.flatnonzero(y_line.ravel()), p.size * p.size)
+        ego = geometry.to_robot(self.pose, self._cells_world(flat)).reshape(-1, 2)
+        return ego, (p.orientation_angles[k] - self.pose[2]) % np.pi
+
     def segments(self) -> tuple[np.ndarray, np.ndarray]:
-        """Firing cells' centres (robot frame, m) and their most active firing orientation (rad)."""
+        """Firing cells' centres (m, robot frame) and their most active firing orientation
+        (rad, robot frame, in ``[0, pi)``): the egocentric map of 7.3.2."""
         p = self.params
         y_line, _ = self.firing()
         cells = np.flatnonzero(y_line.any(axis=0).ravel())
         pot = np.where(y_line, self.line, -np.inf).reshape(p.orientations, -1)[:, cells]
         best = np.argmax(pot, axis=0)
-        centres = cell_positions(p).reshape(-1, 2)[cells]
-        return centres, p.orientation_angles[best]
+        ego = geometry.to_robot(self.pose, self._cells_world(cells)).reshape(-1, 2)
+        return ego, (p.orientation_angles[best] - self.pose[2]) % np.pi
 
-    def to_map(self, pose) -> SonarMap:
-        """The map in the world frame, the robot being at ``pose`` (m, rad).
+    def to_map(self, pose=None) -> SonarMap:
+        """The map in the pose frame (or, given ``pose``, placed with the robot at ``pose``).
 
         Firing line neurons become one-cell wall segments (surface unknown) and occupied
         cells; firing free-space neurons become free cells (dangerous within ``danger``
-        of an occupied cell) on a world-aligned grid of the same resolution.
+        of an occupied cell), on the map's lattice of the same resolution.
         """
         p = self.params
-        pose = np.asarray(pose, dtype=float)
-        centres, theta = self.segments()
-        half = 0.5 * p.resolution * geometry.unit(theta)
-        wa = geometry.to_world(pose, centres - half)
-        wb = geometry.to_world(pose, centres + half)
+        y_line, y_fs = self.firing()
+        cells = np.flatnonzero(y_line.any(axis=0).ravel())
+        pot = np.where(y_line, self.line, -np.inf).reshape(p.orientations, -1)[:, cells]
+        theta = p.orientation_angles[np.argmax(pot, axis=0)]
+        occ = self._cells_world(cells).reshape(-1, 2)
+        fs = self._cells_world(np.flatnonzero(y_fs.ravel())).reshape(-1, 2)
+        robot = self.pose.copy()
+        place = None
+        if pose is not None and not np.array_equal(np.asarray(pose, float)[:3], self.pose):
+            place = np.asarray(pose, dtype=float)[:3]
+        half = 0.5 * p.resolution * geometry.unit(theta).reshape(-1, 2)
+        wa, wb = occ - half, occ + half
+        if place is not None:  # the map moved rigidly so that the robot is at ``pose``
+            wa, wb, occ, fs = (geometry.to_world(place, geometry.to_robot(robot, v))
+                               .reshape(-1, 2) for v in (wa, wb, occ, fs))
+            robot = place
         features = [wall(a, b, "unknown") for a, b in zip(wa, wb, strict=True)]
-        occ_world = geometry.to_world(pose, centres)
-        _, y_fs = self.firing()
-        fs_cells = cell_positions(p).reshape(-1, 2)[y_fs.ravel()]
-        fs_world = geometry.to_world(pose, fs_cells)
-        known = np.vstack([occ_world, fs_world, pose[None, :2]])
+        known = np.vstack([occ, fs, robot[None, :2]])
         grid = Grid.covering(known.min(axis=0), known.max(axis=0), p.resolution,
                              margin=2 * p.resolution)
         occupied = np.zeros(grid.shape, dtype=bool)
-        i, j, ok = grid.cell_of(occ_world)
-        occupied[i[ok], j[ok]] = True
-        # free: look each world cell's centre up in the egocentric firing pattern
-        ego = geometry.to_robot(pose, grid.centres())
-        n, c = p.size, p.size // 2
-        ei = np.rint(ego[:, 1] / p.resolution).astype(int) + c
-        ej = np.rint(ego[:, 0] / p.resolution).astype(int) + c
-        inside = (ei >= 0) & (ei < n) & (ej >= 0) & (ej < n)
-        free = np.zeros(grid.marks.size, dtype=bool)
-        free[inside] = y_fs[ei[inside], ej[inside]]
-        free = free.reshape(grid.shape) & ~occupied
+        free = np.zeros(grid.shape, dtype=bool)
+        for pts, mark in ((occ, occupied), (fs, free)):
+            i, j, ok = grid.cell_of(pts)
+            mark[i[ok], j[ok]] = True
+        free &= ~occupied
         g = marks_grid(grid.origin, p.resolution, occupied, free, p.danger)
-        y_line, _ = self.firing()
         return SonarMap("neural", self.steps, features, g,
                         {"neural": {"line_neurons_firing": int(y_line.sum()),
                                     "free_space_neurons_firing": int(y_fs.sum())}})
@@ -432,8 +487,7 @@ class NeuralMapper:
 def build_map(scans, model=None, params: NeuralParams | None = None) -> SonarMap:
     """The neural network's map from a list of :class:`~thesis_lib.trace.Scan` (7.3).
 
-    Each scan is placed at its ``best_pose``; the pattern is shifted by the move between
-    consecutive poses, and the map is output in the world frame at the last scan's pose.
+    Each scan is taken at its ``best_pose``; the map is output in the pose frame.
     ``model`` (a chapter 8 sensor model) is accepted for the common interface and not used.
     """
     mapper = NeuralMapper(params)
@@ -441,10 +495,10 @@ def build_map(scans, model=None, params: NeuralParams | None = None) -> SonarMap
     if last is None:
         p = mapper.params
         return SonarMap("neural", 0, [], Grid.empty([0.0, 0.0], (0, 0), p.resolution))
-    return mapper.to_map(last)
+    return mapper.to_map()
 
 
 __all__ = ["NeuralParams", "range_confidence_factor", "line_receptive_field",
            "free_space_receptive_field", "cell_positions", "feedforward_input",
            "connection_box", "connection_kernels", "recurrent_input", "motion",
-           "shift_pattern", "NeuralMapper", "build_map"]
+           "shift_cells", "NeuralMapper", "build_map"]

@@ -61,6 +61,19 @@ class RobotError(RuntimeError):
     """The robot refused a command (``ERR RANGE``, ``ERR VERB``, ``ERR ARGS``)."""
 
 
+class RebootError(LinkError):
+    """The robot rebooted, or another device answers under its name, at a moment when the
+    host cannot prove what it did (docs/arne-link.md, "After a BOOT").
+
+    ``unverified`` is True when the last record written (a motion's) may be false: it must
+    be removed from the trace before the ``end`` record is written.
+    """
+
+    def __init__(self, message: str, *, unverified: bool = False):
+        super().__init__(message)
+        self.unverified = unverified
+
+
 class _Reseq(Exception):  # noqa: N818
     """The robot answered our seq with another command's stored answer: use a new seq."""
 
@@ -233,12 +246,38 @@ class LinkStats:
     errors: int = 0  # discarded frames (checksum, garbage, over-long, unknown verb, stale)
     retries: int = 0  # frames sent again (timeout, ERR CHK, reset)
     reconnects: int = 0  # ports closed and reopened after a SerialException
-    resets: int = 0  # '0 BOOT' lines seen after the first answer
+    resets: int = 0  # reboots seen ('0 BOOT' after the first answer, counters gone back)
     bumps: int = 0  # '0 BUMP' lines
+    checks: int = 0  # STATUS checks of the robot's counters (after a retried motion etc.)
 
     def as_dict(self) -> dict:
         return {"errors": self.errors, "retries": self.retries,
-                "reconnects": self.reconnects, "resets": self.resets, "bumps": self.bumps}
+                "reconnects": self.reconnects, "resets": self.resets, "bumps": self.bumps,
+                "checks": self.checks}
+
+
+@dataclass(frozen=True)
+class Status:
+    """A ``STATUS`` answer; ``executed`` and ``uptime_ms`` are the optional counters."""
+
+    battery_mv: int
+    busy: bool
+    executed: int | None = None  # commands executed since the robot booted (this one too)
+    uptime_ms: int | None = None  # milliseconds since the robot booted
+
+
+def parse_status(args: tuple[str, ...]) -> Status:
+    """``BATTERY_MV BUSY [EXECUTED UPTIME_MS]`` (FrameError if malformed)."""
+    m = Message(0, "STATUS", args)
+    mv, busy = m.ints(2)
+    if busy not in (0, 1):
+        raise FrameError("STATUS: BUSY must be 0 or 1")
+    if len(args) >= 4:
+        executed, uptime = m.ints(4)[2:]
+        if executed < 0 or uptime < 0:
+            raise FrameError("STATUS: counters must not be negative")
+        return Status(mv, bool(busy), executed, uptime)
+    return Status(mv, bool(busy))
 
 
 @dataclass
@@ -249,6 +288,13 @@ class Answer:
     verb: str
     args: tuple[str, ...] = ()
     readings: dict[int, tuple[int, int]] = field(default_factory=dict)  # I -> (CDEG, CM)
+
+
+MOTION_VERBS = ("MOVE", "TURN")
+
+
+class _Boot(Exception):  # noqa: N818 -- a signal inside the client, not a failure
+    """A ``0 BOOT`` line that is not the power-up of a freshly opened capture."""
 
 
 class ArneLink:
@@ -265,10 +311,23 @@ class ArneLink:
         a command cut off by a crash is sent again with its own seq and not repeated).
     stop : threading.Event, optional
         Set it (from a signal handler) to make any wait raise :class:`Interrupted`.
+    fresh : bool
+        True for a new capture: a ``0 BOOT`` before the first answer is the robot's
+        power-up (or its reset when the port opened). False for ``--resume``: any
+        ``BOOT`` is a reboot.
+    expected : int, optional
+        (``--resume``) the robot's ``EXECUTED`` counter after the last recorded command;
+        the first check accepts up to two more (commands cut off by the crash).
+
+    Reboots (docs/arne-link.md, "After a BOOT"): a ``BOOT`` while a motion is unanswered
+    is never answered by sending the motion again; a motion answered only after resends
+    or a reconnect, any reconnect, and a resume are checked with ``STATUS`` counters
+    (:meth:`verify`) before the capture goes on.
     """
 
     def __init__(self, url: str, params: LinkParams | None = None, *, first_seq: int = 1,
-                 stop: threading.Event | None = None, on_event=None):
+                 stop: threading.Event | None = None, on_event=None, fresh: bool = True,
+                 expected: int | None = None):
         self.url = url
         self.params = params or LinkParams()
         self.seq = (first_seq - 1) if first_seq > 1 else MAX_SEQ  # the last seq used
@@ -280,6 +339,17 @@ class ArneLink:
         self._answered = False
         self._opened_at: float | None = None
         self._on_event = on_event or (lambda kind: None)
+        self._expect_boot = fresh  # a BOOT now is the power-up, not a reboot
+        self.boot_seen = False  # the power-up BOOT came on this capture's first connect
+        self.expected = expected  # the robot's EXECUTED counter as the host expects it
+        self._slack = 2 if expected is not None else 0
+        self.verify_needed = not fresh  # a resumed capture checks the robot first
+        self._unverified_motion = False  # a motion answered after resends or a reconnect
+        self.counters: bool | None = None  # does the robot report STATUS counters?
+        # a resumed capture's first command may have been sent before the crash: its first
+        # send here counts as a second one (a reboot meanwhile could make it run twice)
+        self._sent_before = not fresh
+        self.last_status: Status | None = None
 
     # ---- the port ------------------------------------------------------------------------
     def open(self) -> None:
@@ -313,6 +383,7 @@ class ArneLink:
         self.close()
         self.stats.reconnects += 1
         self._on_event("reconnect")
+        self.verify_needed = True  # the device behind the name may be another one now
         t_end = time.monotonic() + self.params.reconnect_timeout
         k = 0
         while True:
@@ -356,6 +427,51 @@ class ArneLink:
         self.firmware = a.args[1]
         return self.firmware
 
+    def status(self) -> Status:
+        """One ``STATUS`` command."""
+        return parse_status(self.command("STATUS").args)
+
+    def verify(self) -> Status:
+        """Check with ``STATUS`` that the robot did not reboot and is the same device.
+
+        Its ``EXECUTED`` counter must equal the host's count of the commands it executed
+        (every new seq answered, ``ERR BUSY`` excepted; after a resume up to two more, the
+        commands a crash cut off), and ``UPTIME_MS`` must not go back. The first check
+        (or the first after a seen reboot) takes the counters as they are, unless a motion
+        waits to be verified: then it cannot be proved and this raises. Raises
+        :class:`RebootError` (``unverified`` when the last motion may be false). A robot
+        that reports no counters cannot be checked (``counters`` is then False).
+        """
+        self.verify_needed = False
+        motion, self._unverified_motion = self._unverified_motion, False
+        st = self.status()
+        self.stats.checks += 1
+        if st.executed is None:
+            self.counters = False
+            return st
+        self.counters = True
+        if self.expected is None:
+            if motion:
+                raise RebootError("the robot rebooted while a motion was being sent again: "
+                                  "it may have executed it twice; the trace ends before it",
+                                  unverified=True)
+        else:
+            lo, hi = self.expected, self.expected + self._slack
+            back = (self.last_status is not None and self.last_status.uptime_ms is not None
+                    and st.uptime_ms < self.last_status.uptime_ms)
+            if not lo <= st.executed <= hi or back:
+                self.stats.resets += 1
+                want = f"{lo}" if lo == hi else f"{lo}..{hi}"
+                raise RebootError(
+                    f"the robot at {self.url} reports {st.executed} commands executed and "
+                    f"{st.uptime_ms} ms up, where {want} commands"
+                    + (f" and at least {self.last_status.uptime_ms} ms" if back else "")
+                    + " were expected: it rebooted, or another device answers under its "
+                    "name" + ("; the last motion may have executed twice, so the trace ends "
+                              "before it" if motion else ""), unverified=motion)
+        self.expected, self._slack, self.last_status = st.executed, 0, st
+        return st
+
     def _allowance(self, verb: str, args: tuple) -> float:
         p = self.params
         if verb == "MOVE":
@@ -374,9 +490,12 @@ class ArneLink:
         The first command after the port opens waits up to ``boot_timeout`` for a robot
         that resets when its port opens (the frame is resent every ``timeout`` meanwhile).
         Raises :class:`RobotError` on ``ERR RANGE/VERB/ARGS``, :class:`LinkError` when
-        the robot stops answering, :class:`Interrupted` when ``stop`` is set.
+        the robot stops answering, :class:`RebootError` when it rebooted while a motion
+        was unanswered, :class:`Interrupted` when ``stop`` is set.
         """
         while True:
+            if self._drain():  # a reboot between commands: nothing was pending
+                self._note_reboot()
             self.seq = next_seq(self.seq)
             try:
                 answer = self._exchange(self.seq, verb, args)
@@ -389,16 +508,67 @@ class ArneLink:
                 # refused, not executed: wait, then send it as a new command
                 self._sleep(self.params.timeout)
                 continue
+            if self.expected is not None:
+                self.expected += 1  # the robot executed it once (checked by verify())
             if answer.verb == "ERR" and answer.args[:1] != ("BLOCKED",):
                 raise RobotError(f"robot refused '{verb} {' '.join(map(str, args))}': "
                                  f"{' '.join(answer.args)}")
             return answer
 
+    def _note_reboot(self) -> None:
+        self.stats.resets += 1
+        self.expected = None  # the counters started again: the next check re-baselines
+        self.last_status = None
+        self.verify_needed = True
+        self._on_event("reboot")
+
+    def _drain(self) -> bool:
+        """Read what has arrived unasked (between commands); True if it held a BOOT."""
+        if self._port is None:
+            return False
+        boot = False
+        try:
+            while self._port.in_waiting:
+                data = self._port.read(self._port.in_waiting)
+                if not data:
+                    break
+                for line in self._lines.feed(data):
+                    try:
+                        msg = parse_body(decode_frame(line))
+                    except FrameError:
+                        self.stats.errors += 1
+                        continue
+                    if msg.seq == 0 and msg.verb == "BOOT" and not self._expect_boot:
+                        boot = True
+                    elif msg.seq == 0 and msg.verb == "BUMP":
+                        self.stats.bumps += 1
+                    else:
+                        self.stats.errors += 1  # a late answer to an old seq
+        except _PORT_ERRORS:
+            pass  # found again by the next write, which reconnects
+        return boot
+
     def _exchange(self, seq: int, verb: str, args: tuple) -> Answer:
         frame = encode_frame(" ".join([str(seq), verb, *map(str, args)]))
+        what = f"'{verb} {' '.join(map(str, args))}'".replace(" '", "'")
         wait = self._allowance(verb, args)
         partial = Answer(seq, "")
+        motion = verb in MOTION_VERBS
         sends = 0
+        reconnected = self._sent_before  # counts as a resend, like one after a reconnect
+        self._sent_before = False
+
+        def twice() -> RebootError:
+            return RebootError(f"the robot rebooted while {what} (seq {seq}) was being sent "
+                               "again: it may have executed it twice, once or not at all; "
+                               "the trace ends before it")
+
+        def other() -> RebootError:
+            return RebootError(f"a robot announced its boot after {self.url} was reopened "
+                               f"(during {what}, seq {seq}): the robot restarted, or another "
+                               "device answers under its name, so where it stands no longer "
+                               "follows from the trace; the trace ends before it")
+
         while True:
             if self.stop.is_set():
                 raise Interrupted
@@ -410,6 +580,9 @@ class ArneLink:
             try:
                 if self._port is None:
                     self._reopen()
+                    reconnected = True
+                    if self._drain():
+                        raise _Boot
                 if sends:
                     self.stats.retries += 1
                     self._on_event("retry")
@@ -419,9 +592,34 @@ class ArneLink:
                 got = self._await(partial, verb, wait)
             except _PORT_ERRORS:  # a pulled cable: close, back off, reopen, resend
                 self._reopen()
+                reconnected = True
+                if self._drain():
+                    self._note_reboot()
+                    raise (twice() if motion else other()) from None
                 continue
+            except _Boot:
+                self._note_reboot()
+                if reconnected:  # a BOOT behind a reopened port: maybe another device
+                    raise (twice() if motion and sends else other()) from None
+                if not motion or sends == 0:
+                    partial.readings.clear()  # a rebooted robot has forgotten its answers
+                    continue  # and may have lost our frame: send it again
+                if sends > 1 or reconnected:
+                    raise twice() from None
+                # sent once: never again. If its answer still comes, it ran exactly once.
+                try:
+                    got = self._await(partial, verb, wait)
+                except (_Boot, *_PORT_ERRORS):
+                    got = None
+                if got is None:
+                    raise RebootError(f"the robot rebooted while {what} (seq {seq}) was "
+                                      "unanswered: it may or may not have moved; the trace "
+                                      "ends before it") from None
             if got is not None:
                 self._opened_at = None
+                if motion and (sends > 1 or reconnected):
+                    self._unverified_motion = True  # a silent reboot could have run it twice
+                    self.verify_needed = True
                 return got
 
     def _await(self, partial: Answer, verb: str, wait: float) -> Answer | None:
@@ -454,12 +652,16 @@ class ArneLink:
         return None
 
     def _take(self, msg: Message, partial: Answer, verb: str) -> str:
-        """Fold one message into the pending answer: 'done', 'progress', 'resend' or ''."""
+        """Fold one message into the pending answer: 'done', 'progress', 'resend' or ''.
+
+        Raises :class:`_Boot` for a ``BOOT`` that is a reboot.
+        """
         if msg.seq == 0:
             if msg.verb == "BOOT":
-                if self._answered:
-                    self.stats.resets += 1
-                partial.readings.clear()  # a rebooted robot has forgotten its answers
+                if not self._expect_boot:
+                    raise _Boot
+                self.boot_seen = True  # the power-up of a robot we just opened
+                partial.readings.clear()
                 return "resend"  # a robot that just booted may have lost our frame
             if msg.verb == "BUMP":
                 self.stats.bumps += 1
@@ -479,6 +681,7 @@ class ArneLink:
             return ""
         if ok == "done":
             self._answered = True
+            self._expect_boot = False
         return ok
 
     def _fold(self, msg: Message, partial: Answer, verb: str) -> str:
@@ -507,6 +710,8 @@ class ArneLink:
             raise FrameError(f"{msg.verb} does not answer {verb}")
         if verb in ("MOVE", "TURN"):
             msg.ints(1)
+        if verb == "STATUS":
+            parse_status(msg.args)
         if verb == "SCAN":
             (n,) = msg.ints(1)
             if set(partial.readings) != set(range(n)):
@@ -546,6 +751,8 @@ class LinkRobot:
 
     def scan(self, n: int, step: float, start: float) -> ScanResult:
         a = self.link.command("SCAN", int(n), rad_to_cdeg(step), rad_to_cdeg(start))
+        if self.link.verify_needed:  # before the scan is recorded: the same robot, no reboot
+            self.link.verify()
         cdeg = [a.readings[i][0] for i in range(n)]
         cm = [a.readings[i][1] for i in range(n)]
         return ScanResult(np.array([cdeg_to_rad(c) for c in cdeg]),

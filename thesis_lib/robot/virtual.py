@@ -92,10 +92,32 @@ class VirtualArne:
         self.replayed = 0
         self.rejected = 0  # frames answered with ERR CHK
         self._closing = False
+        self.boot_pending = True  # powered up: '0 BOOT' goes out before anything else
+        self._power_up()
+
+    def _power_up(self) -> None:
+        """Power-up (or a power cycle): the seq memory and the counters start again."""
+        self.last_seq, self.last_answer = None, []
+        self.since_boot = 0  # STATUS's EXECUTED: commands executed since power-up
+        self.booted_at = time.monotonic()
 
     # ---- the protocol --------------------------------------------------------------------
     def boot_lines(self) -> list[str]:
         return [f"0 BOOT {FIRMWARE}"]
+
+    def announce_boot(self) -> list[bytes]:
+        """The ``0 BOOT`` frame if the power-up was not announced yet (once per power-up).
+
+        A line sent before the host listens is lost (pyserial empties its input when it
+        opens a port, a socket:// one too), so on every transport :meth:`receive` answers
+        the first bytes after power-up with the boot line and drops them, as a robot that
+        is still booting would; the host sends its frame again.
+        """
+        if not self.boot_pending:
+            return []
+        self.boot_pending = False
+        self.sent += 1
+        return [encode_frame(self.boot_lines()[0])]
 
     def handle(self, body: str) -> tuple[list[str], list[str]]:
         """(answer lines, unsolicited lines) for one valid body."""
@@ -109,6 +131,7 @@ class VirtualArne:
             self.replayed += 1
             return list(self.last_answer), []
         extra: list[str] = []
+        self.since_boot += 1
         answer = self._execute(msg, extra)
         self.executed += 1
         self.last_seq, self.last_answer = msg.seq, answer
@@ -120,7 +143,8 @@ class VirtualArne:
             if msg.verb == "HELLO":
                 return [f"{s} ARNE {PROTOCOL_VERSION} {FIRMWARE}"]
             if msg.verb == "STATUS":
-                return [f"{s} STATUS 7200 0"]
+                up = int((time.monotonic() - self.booted_at) * 1000)
+                return [f"{s} STATUS 7200 0 {self.since_boot} {up}"]
             if msg.verb == "MOVE":
                 self._nargs(msg, 1)
                 (mm,) = msg.ints(1)
@@ -163,6 +187,8 @@ class VirtualArne:
         """
         out: list[tuple[float, bytes]] = []
         self._closing = False
+        if self.boot_pending:  # the first bytes after power-up: booting, not listening
+            return [(0.0, f) for f in self.announce_boot()], False
         before = self.lines.overlong
         lines = self.lines.feed(data)
         for _ in range(self.lines.overlong - before):
@@ -201,7 +227,7 @@ class VirtualArne:
             out.append((delay if i == 0 else 0.0, frame))
             if f.reset and self.sent % f.reset == 0:
                 # a power cycle: the rest of this answer is never sent, the seq forgotten
-                self.last_seq, self.last_answer = None, []
+                self._power_up()
                 out.append((0.0, encode_frame(self.boot_lines()[0])))
                 break
             if f.disconnect and self.sent % f.disconnect == 0:
@@ -315,7 +341,6 @@ class TcpServer(_Transport):
         self.sock.listen(2)
         self.host, self.port = host, self.sock.getsockname()[1]
         self.conn: socket.socket | None = None
-        self._booted = False
 
     @property
     def url(self) -> str:
@@ -355,9 +380,6 @@ class TcpServer(_Transport):
                 conn.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
                 self._drop_conn()  # one host at a time: the newest wins
                 self.conn = conn
-                if not self._booted:  # power-up: the first host sees the boot line
-                    self._booted = True
-                    self._send(encode_frame(self.fw.boot_lines()[0]))
                 continue
             if self.conn is not None and self.conn in r:
                 try:

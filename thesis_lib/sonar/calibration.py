@@ -16,7 +16,7 @@ wall makes of them) are in range -- as the thesis's kept readings were.
 
 The directory holds one environment file per room (one per reflector position for 8.1B)
 and one trace per position, laid out as ``thesis fit-sensor`` reads it
-(``shared/spec/cli.md``): header ``environment`` = the room's name, ``true_pose`` (the
+(``docs/cli.md``): header ``environment`` = the room's name, ``true_pose`` (the
 hand-measured pose) on every scan record, ``odometry`` the same.
 """
 

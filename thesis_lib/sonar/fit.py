@@ -1,6 +1,6 @@
 """Fitting chapter 8's sensor models to a calibration directory (sections 8.2-8.4).
 
-The fit sees only the directory (``shared/spec/cli.md``): environment files and traces
+The fit sees only the directory (``docs/cli.md``): environment files and traces
 whose scans carry the hand-measured ``true_pose``. It knows nothing of how the data was
 made and never uses the thesis's numbers; a real calibration session fits the same way.
 
@@ -43,6 +43,7 @@ from statsmodels.tools.sm_exceptions import (
 
 from thesis_lib import geometry, paths
 from thesis_lib.errors import InputError
+from thesis_lib.precision import significant
 from thesis_lib.sonar.model import THESIS_MODEL, SensorModel, log_power
 from thesis_lib.trace import read_trace
 from thesis_lib.world import Environment, load_environment
@@ -862,5 +863,15 @@ def fit_sensor(directory: str | Path, params: FitParams = FitParams(), *,
     from dataclasses import replace
 
     model = replace(model, ci95={k: (float(a), float(b)) for k, (a, b) in sorted(ci.items())},
-                    fit=info)
+                    fit=info).rounded()
+    rough, spec, edge = (_rounded(g) for g in (rough, spec, edge))
     return SensorFit(model, table, rough or {}, spec or {}, edge or {}, notes)
+
+
+def _rounded(group: dict | None) -> dict | None:
+    """A fit's results with every :class:`Interval` at the model file's precision
+    (:mod:`thesis_lib.precision`), so what a report quotes is what the mappers use."""
+    if group is None:
+        return None
+    return {k: Interval(significant(v.value), significant(v.low), significant(v.high))
+            if isinstance(v, Interval) else v for k, v in group.items()}

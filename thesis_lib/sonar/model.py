@@ -9,7 +9,7 @@ reflector types give ``p, mu, sigma`` as closed-form functions of distance and i
 - specular walls (equation 8.2): ``p = logistic(alpha_s + beta_s log P(theta_b))``,
   ``mu = d + eta_s + zeta_s (log P(theta_b))^2``, ``sigma = sigma_s``;
 - sharp edges (equation 8.3): the same on received power ``P(theta, d) = (lambda/d) P(theta)``,
-  used for ``mu`` too (``shared/notes/errata.md``).
+  used for ``mu`` too (``docs/decisions.md``, errata).
 
 ``P(theta)`` is the circular piston's emitted power (8.3.3). Readings are discrete (1 cm
 bins, 9.3.1): :func:`bin_probabilities` gives ``P(X = r)``, ``P(X >= r)`` and ``P(X > r)``
@@ -29,6 +29,7 @@ from scipy.special import expit, j1, ndtr
 from thesis_lib import geometry
 from thesis_lib.errors import InputError
 from thesis_lib.jsonio import load_json, write_json
+from thesis_lib.precision import FIT_DIGITS, significant
 
 FORMAT, VERSION = "sonar-model", 1
 
@@ -88,14 +89,23 @@ class SensorModel:
         return self.specular.ka
 
     def to_json(self) -> dict:
-        """The sensor model file (``shared/spec/formats.md``)."""
+        """The sensor model file (``docs/formats.md``)."""
         return {"format": FORMAT, "version": VERSION, "rough": asdict(self.rough),
                 "specular": asdict(self.specular), "edge": asdict(self.edge),
                 "ci95": {k: [float(v[0]), float(v[1])] for k, v in sorted(self.ci95.items())},
                 "fit": dict(self.fit)}
 
     def save(self, path: str | Path) -> None:
-        write_json(path, self.to_json())
+        write_json(path, self.rounded().to_json())
+
+    def rounded(self, digits: int = FIT_DIGITS) -> SensorModel:
+        """A copy with every model value and 95% limit at ``digits`` significant digits
+        (:mod:`thesis_lib.precision`): what is written, and what every reader uses."""
+        groups = {g: {k: significant(v, digits) for k, v in asdict(getattr(self, g)).items()}
+                  for g in ("rough", "specular", "edge")}
+        ci = {k: (significant(a, digits), significant(b, digits))
+              for k, (a, b) in self.ci95.items()}
+        return replace(self.with_values(**groups), ci95=ci)
 
     def with_values(self, **groups) -> SensorModel:
         """A copy with some values changed: ``with_values(specular={"ka": 17.2})``."""
@@ -141,7 +151,7 @@ def model_from_json(obj, *, path=None) -> SensorModel:
     fit = obj.get("fit", {})
     return SensorModel(groups["rough"], groups["specular"], groups["edge"],
                        {k: (float(v[0]), float(v[1])) for k, v in ci.items()},
-                       fit if isinstance(fit, dict) else {})
+                       fit if isinstance(fit, dict) else {}).rounded()
 
 
 def load_model(path: str | Path) -> SensorModel:
