@@ -131,7 +131,7 @@ def test_a_changed_source_file_fails_its_checksum(source):
 def test_an_unwritable_output_is_found_before_reading(tmp_path):
     blocker = tmp_path / "file"
     blocker.write_text("x")
-    with pytest.raises(InputError, match="a file is in the way"):
+    with pytest.raises(InputError, match="is a file, not a folder"):
         imperial_nxt.convert(SRC, blocker / "out")
 
 

@@ -115,3 +115,32 @@ def test_precision_module_rounds_in_decimal():
     assert significant(20.894199312371523) == significant(20.89419931237153) == 20.8942
     assert significant(float(np.nextafter(15.508, 0))) == 15.508
     assert Path(paths.SENSOR_MODEL).is_file()
+
+
+@pytest.mark.slow
+def test_a_bayes_map_is_the_same_with_another_cpus_vector_loops(tmp_path):
+    """numpy's AVX2/AVX-512 trigonometry differs from its baseline loops in the last bit;
+    the mapper once returned the wall on x = 0 of this run with its ends swapped there, so
+    its free-space cells (and the figure 9.13 row) changed. Found features are rounded and a
+    wall's ends ordered (``bayes.canonical_ends``), so the map file is byte-identical."""
+    trace = paths.LOCALISED / "empty" / "run-01.jsonl"
+    maps = []
+    for other_cpu in (False, True):
+        out = tmp_path / f"map-{other_cpu}.json"
+        _thesis("map", "bayes", trace, "--scans", 3, "--model", paths.SENSOR_MODEL,
+                "--out", out, other_cpu=other_cpu)
+        maps.append(json.loads(out.read_text()))
+    walls = [f for f in maps[0]["features"] if f["kind"] == "wall"]
+    assert any(f["a"][0] == f["b"][0] == 0.0 for f in walls)  # the wall that used to flip
+    assert all(tuple(f["a"]) <= tuple(f["b"]) for f in walls)
+    assert maps[0] == maps[1]
+
+
+def test_canonical_ends_order_a_wall_whichever_way_it_was_found():
+    from thesis_lib.mapping.bayes import canonical_ends
+
+    a, b = np.array([0.0, 1.11112]), np.array([-0.0, 0.9606800000001])
+    for p, q in ((a, b), (b, a)):
+        lo, hi = canonical_ends(p, q)
+        assert lo.tolist() == [0.0, 0.96068] and hi.tolist() == [0.0, 1.11112]
+        assert str(lo[0]) == "0.0"  # no signed zero reaches the file

@@ -11,7 +11,6 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
-from scipy import ndimage
 
 from thesis_lib import geometry, paths
 from thesis_lib.errors import InputError
@@ -173,6 +172,8 @@ class Environment:
             d = np.hypot(*(centres[:, None, :] - self.cylinder_centers[None]).transpose(2, 0, 1))
             blocked |= (d < self.cylinder_radii[None] + 0.75 * resolution).any(axis=1)
         blocked = blocked.reshape(g.shape)
+        from scipy import ndimage  # impl.: loaded on use, not by every command
+
         labels, _ = ndimage.label(~blocked)
         seeds = [s[:2] for s in self.starts] or [(lo + hi) / 2]
         i, j, ok = g.cell_of(np.array(seeds, float))
@@ -206,6 +207,8 @@ class Environment:
         centres = g.centres()
         dist = self.distance_to_features(centres).reshape(g.shape)
         # open space: connected to a start through cells not occupied
+        from scipy import ndimage
+
         labels, _ = ndimage.label(~occupied)
         seeds = np.array([s[:2] for s in self.starts] or [(lo + hi) / 2], float)
         i, j, ok = g.cell_of(seeds)

@@ -6,7 +6,6 @@ import signal
 import sys
 import threading
 
-from thesis_lib import world
 from thesis_lib.cli import add_common, print_json, progress_enabled, subparser
 from thesis_lib.errors import InputError
 
@@ -42,6 +41,7 @@ def register(sub) -> None:
 
 
 def _start(args):
+    from thesis_lib import world
     if args.start_pose is not None and args.start is not None:
         raise InputError("give --start or --start-pose, not both", field="--start-pose")
     if args.start_pose is not None:

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-from thesis_lib import world
 from thesis_lib.cli import add_common, print_json, subparser
 
 
@@ -25,6 +24,7 @@ def register(sub) -> None:
 
 
 def _list(args) -> int:
+    from thesis_lib import world
     envs = [world.load_environment(n) for n in world.bundled_names()]
     if args.json:
         print_json({"environments": [{"name": e.name, "description": e.description}
@@ -37,6 +37,7 @@ def _list(args) -> int:
 
 
 def _show(args) -> int:
+    from thesis_lib import world
     from thesis_lib.outputs import check_file
 
     check_file(args.png, "--png")
@@ -71,6 +72,7 @@ def register_render(s) -> None:
 
 
 def _render(args) -> int:
+    from thesis_lib import world
     from pathlib import Path
 
     import pandas as pd

@@ -23,9 +23,6 @@ def register(sub) -> None:
 
 
 def _run(args) -> int:
-    from thesis_lib.outputs import check_dir
-
-    check_dir(args.out)
     summary = importer(args.format).convert(args.src, args.out)
     if args.json:
         print_json(summary)

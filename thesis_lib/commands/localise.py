@@ -10,12 +10,8 @@ from __future__ import annotations
 
 from pathlib import Path
 
-import numpy as np
-
-from thesis_lib import SOFTWARE, trace
 from thesis_lib.cli import add_common, print_json, progress_enabled, subparser
 from thesis_lib.errors import InputError
-from thesis_lib.mapping.ekf import localise, pose_errors
 
 
 def register(sub) -> None:
@@ -34,6 +30,11 @@ def register(sub) -> None:
 
 def localise_trace(src: str | Path, out: str | Path) -> dict:
     """Localise one trace file into ``out``; returns a summary (errors vs ``true_pose``)."""
+    import numpy as np
+
+    from thesis_lib import SOFTWARE, trace
+    from thesis_lib.mapping.ekf import localise, pose_errors
+
     tr = trace.read_trace(src)
     result = localise(tr.scans)
     poses = {sc.line: pose for sc, pose in zip(tr.scans, result.poses, strict=True)}

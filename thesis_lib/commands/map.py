@@ -10,10 +10,9 @@ from __future__ import annotations
 import importlib
 import time
 
-from thesis_lib import trace
 from thesis_lib.cli import add_common, print_json, subparser
 from thesis_lib.errors import UsageError
-from thesis_lib.mapping.mapfile import METHODS
+from thesis_lib.mapping import METHODS
 
 # method name -> module under thesis_lib.mapping
 MODULES = {"bayes": "bayes", "leerecce": "leerecce", "neural": "neural",
@@ -58,6 +57,7 @@ def build(method: str, scans: list, model=None):
 
 
 def _run(args) -> int:
+    from thesis_lib import trace
     if args.scans is not None and args.scans < 0:
         raise UsageError("must not be negative", field="--scans")
     if args.every < 1:

@@ -2,10 +2,7 @@
 
 from __future__ import annotations
 
-from thesis_lib import world
 from thesis_lib.cli import add_common, print_json, subparser
-from thesis_lib.mapping import quality
-from thesis_lib.mapping.mapfile import load_map
 
 
 def register(sub) -> None:
@@ -21,6 +18,9 @@ def register(sub) -> None:
 
 
 def _run(args) -> int:
+    from thesis_lib.mapping.mapfile import load_map
+    from thesis_lib.mapping import quality
+    from thesis_lib import world
     env = world.load_environment(args.env)
     result = quality.assess(load_map(args.map), env)
     if args.json:

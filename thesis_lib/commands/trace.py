@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-from thesis_lib import trace
 from thesis_lib.cli import add_common, print_json, subparser
 
 
@@ -18,6 +17,7 @@ def register(sub) -> None:
 
 
 def _check(args) -> int:
+    from thesis_lib import trace
     tr = trace.read_trace(args.trace)
     s = tr.summary()
     if args.json:

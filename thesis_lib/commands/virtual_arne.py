@@ -5,7 +5,6 @@ from __future__ import annotations
 import signal
 import sys
 
-from thesis_lib import world
 from thesis_lib.cli import subparser
 
 
@@ -32,6 +31,7 @@ def register(sub) -> None:
 
 
 def _serve(args) -> int:
+    from thesis_lib import world
     from thesis_lib.robot.arne import SimulatedArne
     from thesis_lib.robot.runs import start_pose
     from thesis_lib.robot.virtual import VirtualArne, make_server, parse_faults

@@ -49,6 +49,7 @@ import numpy as np
 from thesis_lib import trace
 from thesis_lib.errors import InputError
 from thesis_lib.jsonio import dumps, load_json, number_list
+from thesis_lib.outputs import check_dir, check_file
 from thesis_lib.world import Environment, Wall
 
 FORMAT = "imperial-nxt"
@@ -207,18 +208,11 @@ def environment(walls: np.ndarray, positions: np.ndarray) -> Environment:
 
 
 def check_output_folder(out: Path) -> None:
-    """``out`` is (or can be made) a writable folder: checked before anything is read."""
-    probe = out
-    while not probe.exists():
-        probe = probe.parent
-    if not probe.is_dir():
-        raise InputError("not a folder (a file is in the way)", path=probe)
-    if not os.access(probe, os.W_OK | os.X_OK):
-        raise InputError("folder not writable", path=probe)
+    """``out`` is (or can be made) a writable folder and its two files can be replaced:
+    :mod:`thesis_lib.outputs`' checks, run before anything is read."""
+    check_dir(out)
     for name in (ENV_FILE, TRACE_NAME):
-        target = out / name
-        if target.exists() and not target.is_file():
-            raise InputError("not a file", path=target)
+        check_file(out / name)
 
 
 def convert(src: str | Path, out: str | Path, fmt: NxtFormat = NXT) -> dict:
@@ -230,9 +224,9 @@ def convert(src: str | Path, out: str | Path, fmt: NxtFormat = NXT) -> dict:
     ``fmt.readings``).
     """
     src, out = Path(src), Path(out)
+    check_output_folder(out)  # before anything is read (cli.md: outputs are checked first)
     if not src.is_dir():
         raise InputError("not a folder", path=src)
-    check_output_folder(out)
     sums = read_manifest(src)
     files = scan_files(src)
     verify(src, [src / "arena.json", *files], sums)

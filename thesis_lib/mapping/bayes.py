@@ -46,6 +46,8 @@ class BayesParams:
     """Every constant of the chapter 9 mapper, with the thesis's values."""
 
     lam: float = 10.0  # Poisson mean of the number of features, lambda (9.2.1, eq. 9.2)
+    feature_log_prior: float = 0.0  # log P_f(f) of each feature (eq. 9.2): 0 = the thesis's
+    #   flat reference prior; negative values charge each feature (a sensitivity run, 9.3.4)
     p_min: float = 1e-4  # probability floor limit (9.2.1)
     p_expect: float = 0.4  # echo probability of an "average" feature (appendix C; errata)
     edge_grid: float = 0.1  # m, exhaustive edge search spacing (9.3.3)
@@ -315,8 +317,11 @@ def reading_scores(readings: Readings, features) -> np.ndarray:
 
 def map_score(readings: Readings, features) -> float:
     """Equation 9.4 without its constant: the sum of the reading scores plus ``log P(N_f)``."""
-    return float(reading_scores(readings, features).sum()
-                 + log_poisson(len(features), readings.params.lam))
+    out = float(reading_scores(readings, features).sum()
+                + log_poisson(len(features), readings.params.lam))
+    if readings.params.feature_log_prior:  # prod_i P_f(f_i) of eq. 9.2 (0: flat)
+        out += len(features) * readings.params.feature_log_prior
+    return out
 
 
 def mean_field_score(readings: Readings, features) -> np.ndarray:
@@ -381,7 +386,8 @@ def combine_features(readings: Readings, candidates: list[dict]) -> Combination:
     if search.KERNELS:
         chosen, sc = mk.hill_climb(ge, gt, np.ascontiguousarray(keep_b), cur.copy(),
                                    float(params.p_min),
-                                   _log_prior_table(len(candidates), params.lam), scores[0])
+                                   _log_prior_table(len(candidates), params.lam,
+                                                    params.feature_log_prior), scores[0])
         return Combination([int(k) for k in chosen], [float(v) for v in sc], ge, gt)
     chosen: list[int] = []
     free = np.ones(len(candidates), dtype=bool)
@@ -400,6 +406,8 @@ def combine_features(readings: Readings, candidates: list[dict]) -> Combination:
         k = int(np.argmax(gain))
         n = len(chosen)
         delta = gain[k] + log_poisson(n + 1, params.lam) - log_poisson(n, params.lam)
+        if params.feature_log_prior:
+            delta += params.feature_log_prior
         if not delta > 0:
             break
         chosen.append(k)
@@ -412,10 +420,14 @@ def combine_features(readings: Readings, candidates: list[dict]) -> Combination:
     return Combination(chosen, scores, ge, gt)
 
 
-def _log_prior_table(n_max: int, lam: float) -> np.ndarray:
-    """:func:`log_poisson` of ``n = 0 .. n_max`` (equation 9.2), the same arithmetic."""
+def _log_prior_table(n_max: int, lam: float, feature_log_prior: float = 0.0) -> np.ndarray:
+    """:func:`log_poisson` of ``n = 0 .. n_max`` (equation 9.2), the same arithmetic, plus
+    ``n`` times the per-feature ``log P_f`` when that is not 0."""
     n = np.arange(n_max + 1)
-    return -lam + n * math.log(lam) - gammaln(n + 1)
+    out = -lam + n * math.log(lam) - gammaln(n + 1)
+    if feature_log_prior:
+        out = out + n * feature_log_prior
+    return out
 
 
 # ---- 9.4.1: the free-space map ---------------------------------------------------------------
@@ -566,14 +578,36 @@ def plausible_features(readings: Readings, timings: dict | None = None) -> list[
     base = float(readings.base.sum())
     out = []
     for pos, gain in edges:
-        f = edge_feature(pos)
+        f = edge_feature(canonical_point(pos))
         f["score"] = gain + base
         out.append(f)
     for a, b, spec, gain in walls:
-        f = wall_feature(a, b, "specular" if spec else "rough")
+        f = wall_feature(*canonical_ends(a, b), "specular" if spec else "rough")
         f["score"] = gain + base
         out.append(f)
     return _dedupe(out, readings.params)
+
+
+FEATURE_DIGITS = 6  # decimals (m) a found feature is rounded to: 1 micrometre
+
+
+def canonical_point(p) -> np.ndarray:
+    """``p`` (m) rounded to :data:`FEATURE_DIGITS` decimals, ``-0.0`` written as ``0.0``.
+
+    impl.: the simplex searches end at maxima known to about 1e-12 m, and the last digits
+    depend on the CPU's vector loops (numpy's AVX2/AVX-512 trigonometry differs from its
+    baseline loops by an ulp). Rounding here, before the combination and the free-space
+    grid use a feature, keeps those digits out of every map and every count derived from it
+    (docs/decisions.md, Reproducibility)."""
+    return np.round(np.asarray(p, float), FEATURE_DIGITS) + 0.0
+
+
+def canonical_ends(a, b) -> tuple[np.ndarray, np.ndarray]:
+    """A wall's ends rounded by :func:`canonical_point` and ordered so that ``a`` is the
+    lexicographically smaller (x, then y): the same wall always has the same ends, whichever
+    way round the search (or a sign of zero in ``arctan2``) described it."""
+    a, b = canonical_point(a), canonical_point(b)
+    return (a, b) if (a[0], a[1]) <= (b[0], b[1]) else (b, a)
 
 
 def _dedupe(cands: list[dict], params: BayesParams) -> list[dict]:

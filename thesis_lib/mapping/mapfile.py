@@ -14,12 +14,12 @@ import numpy as np
 
 from thesis_lib.errors import InputError
 from thesis_lib.jsonio import load_json, number_list, require, write_json
+from thesis_lib.mapping import METHODS
 from thesis_lib.mapping.grid import Grid
 
 FORMAT, VERSION = "sonar-map", 1
 MAX_EXTENT = 1.0e4  # m: physical bound on every coordinate (as in traces)
 RESOLUTION_BOUNDS = (1.0e-3, 10.0)  # m: a grid cell from 1 mm to 10 m
-METHODS = ("bayes", "leerecce", "neural", "limcho", "elfes")
 SURFACES = ("specular", "rough", "unknown")
 
 
