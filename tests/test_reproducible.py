@@ -144,3 +144,29 @@ def test_canonical_ends_order_a_wall_whichever_way_it_was_found():
         lo, hi = canonical_ends(p, q)
         assert lo.tolist() == [0.0, 0.96068] and hi.tolist() == [0.0, 1.11112]
         assert str(lo[0]) == "0.0"  # no signed zero reaches the file
+
+
+def test_a_found_walls_score_does_not_hang_on_the_last_digits_of_its_ends():
+    """The wall search ends a wall exactly on the beam edge of the reading bounding it. The
+    map score must not flip that reading between "sees the wall" and "does not" when the ends
+    move by less than the 1 micrometre they are rounded to (it did: 0.2-0.95 in P(X >= r)
+    of one reading, 8 nats of map score, and another CPU's maps)."""
+    from thesis_lib import trace
+    from thesis_lib.mapping import bayes
+    from thesis_lib.mapping.mapfile import wall
+    from thesis_lib.sonar.model import load_model
+
+    scans = trace.read_trace(paths.LOCALISED / "empty" / "run-00.jsonl").scans[:1]
+    result = bayes.build(scans, model=load_model(paths.SENSOR_MODEL))
+    walls = [f for f in result.candidates if f["kind"] == "wall"]
+    assert len(walls) >= 2
+    worst = 0.0
+    for f in walls:
+        a, b = np.array(f["a"]), np.array(f["b"])
+        u = (b - a) / np.hypot(*(b - a))
+        base = bayes.feature_bin_probabilities(result.readings, [wall(a, b, f["surface"])])
+        for da, db in ((4e-7, -4e-7), (-4e-7, 4e-7)):  # both ends in, then both out
+            moved = wall(a + da * u, b + db * u, f["surface"])
+            got = bayes.feature_bin_probabilities(result.readings, [moved])
+            worst = max(worst, *(float(np.abs(g - h).max()) for g, h in zip(got, base)))
+    assert worst < 1e-3

@@ -47,6 +47,7 @@ import numpy as np
 from thesis_lib import geometry
 from thesis_lib.mapping.bayes_kernels import _ndtr, _wrap, bessel_j1
 from thesis_lib.mapping.grid import DANGEROUS, FREE
+from thesis_lib.sonar.model import ENDPOINT_TOLERANCE
 
 # reading table columns
 X, Y, HEAD, LO, HI = range(5)
@@ -82,7 +83,7 @@ def _constants(model) -> tuple:
                                                               s.sigma)
     c[E_WAVE], c[E_ALPHA], c[E_BETA], c[E_ETA], c[E_ZETA], c[E_SIGMA] = (
         e.wavelength, e.alpha, e.beta, e.eta, e.zeta, e.sigma)
-    c[END_HALF_WIDTH] = model.endpoint_half_width
+    c[END_HALF_WIDTH] = model.endpoint_half_width + ENDPOINT_TOLERANCE  # sonar.model.wall_echo
     return tuple(float(v) for v in c)
 
 

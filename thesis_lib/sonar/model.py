@@ -267,6 +267,14 @@ def wall_incidence(sensor, a, b):
     return d, theta_b, normal
 
 
+#: rad, added to the endpoint beam's half-width when a map is scored (impl.): the wall search
+#: puts a found wall's end exactly on the beam edge of the reading that bounds it, so without
+#: a margin whether that reading "sees" the wall hung on the last bit of two different
+#: computations of one angle (and on the CPU's trigonometry loops, or the 1 micrometre rounding
+#: of found features). 1e-4 rad is 0.006 degrees of a 14 degree half-width.
+ENDPOINT_TOLERANCE = 1e-4
+
+
 def beam_meets_wall(sensor, direction, a, b, half_width: float):
     """Whether any part of each wall lies inside a beam of ``half_width`` (rad) around
     ``direction`` (N, M) from each sensor position: the endpoint model of figure 9.3."""
@@ -287,9 +295,9 @@ def beam_meets_wall(sensor, direction, a, b, half_width: float):
 def wall_echo(sensor, a, b, specular, model: SensorModel = THESIS_MODEL):
     """``(p, mu, sigma)`` (N, M) of each wall's direct echo for each reading (9.3.1).
 
-    A wall echoes only if it lies within the endpoint beam of figure 9.3 (half-width 0.25 rad
-    around ``theta_r`` for rough walls, around the perpendicular for specular ones) and the
-    beam faces the wall; otherwise ``p = 0``. ``specular`` is an (M,) boolean array.
+    A wall echoes only if it lies within the endpoint beam of figure 9.3 (half-width 0.25 rad,
+    plus :data:`ENDPOINT_TOLERANCE`, around ``theta_r`` for rough walls, around the
+    perpendicular for specular ones) and the beam faces the wall; otherwise ``p = 0``. ``specular`` is an (M,) boolean array.
     """
     d, theta_b, normal = wall_incidence(sensor, a, b)
     spec = np.broadcast_to(np.asarray(specular, dtype=bool), d.shape)
@@ -297,7 +305,7 @@ def wall_echo(sensor, a, b, specular, model: SensorModel = THESIS_MODEL):
     ps, mus, ss = specular_wall(d, theta_b, model)
     tr = return_angle(theta_b, model.rough.phi)
     centre = np.where(spec, normal, normal + tr)
-    seen = beam_meets_wall(sensor, centre, a, b, model.endpoint_half_width)
+    seen = beam_meets_wall(sensor, centre, a, b, model.endpoint_half_width + ENDPOINT_TOLERANCE)
     facing = np.abs(theta_b) < np.pi / 2
     p = np.where(spec, ps, pr) * (seen & facing)
     return p, np.where(spec, mus, mur), np.where(spec, ss, sr)
