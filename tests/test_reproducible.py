@@ -168,5 +168,6 @@ def test_a_found_walls_score_does_not_hang_on_the_last_digits_of_its_ends():
         for da, db in ((4e-7, -4e-7), (-4e-7, 4e-7)):  # both ends in, then both out
             moved = wall(a + da * u, b + db * u, f["surface"])
             got = bayes.feature_bin_probabilities(result.readings, [moved])
-            worst = max(worst, *(float(np.abs(g - h).max()) for g, h in zip(got, base)))
+            pairs = zip(got, base, strict=True)
+            worst = max(worst, *(float(np.abs(g - h).max()) for g, h in pairs))
     assert worst < 1e-3

@@ -72,11 +72,11 @@ def register_render(s) -> None:
 
 
 def _render(args) -> int:
-    from thesis_lib import world
     from pathlib import Path
 
     import pandas as pd
 
+    from thesis_lib import world
     from thesis_lib.outputs import check_dir, check_file
     from thesis_lib.plotting import draw_environment, save_figure
 

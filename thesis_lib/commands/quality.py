@@ -18,9 +18,9 @@ def register(sub) -> None:
 
 
 def _run(args) -> int:
-    from thesis_lib.mapping.mapfile import load_map
-    from thesis_lib.mapping import quality
     from thesis_lib import world
+    from thesis_lib.mapping import quality
+    from thesis_lib.mapping.mapfile import load_map
     env = world.load_environment(args.env)
     result = quality.assess(load_map(args.map), env)
     if args.json:

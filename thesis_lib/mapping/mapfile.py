@@ -14,7 +14,6 @@ import numpy as np
 
 from thesis_lib.errors import InputError
 from thesis_lib.jsonio import load_json, number_list, require, write_json
-from thesis_lib.mapping import METHODS
 from thesis_lib.mapping.grid import Grid
 
 FORMAT, VERSION = "sonar-map", 1

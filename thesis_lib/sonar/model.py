@@ -297,7 +297,8 @@ def wall_echo(sensor, a, b, specular, model: SensorModel = THESIS_MODEL):
 
     A wall echoes only if it lies within the endpoint beam of figure 9.3 (half-width 0.25 rad,
     plus :data:`ENDPOINT_TOLERANCE`, around ``theta_r`` for rough walls, around the
-    perpendicular for specular ones) and the beam faces the wall; otherwise ``p = 0``. ``specular`` is an (M,) boolean array.
+    perpendicular for specular ones) and the beam faces the wall; otherwise ``p = 0``.
+    ``specular`` is an (M,) boolean array.
     """
     d, theta_b, normal = wall_incidence(sensor, a, b)
     spec = np.broadcast_to(np.asarray(specular, dtype=bool), d.shape)
