@@ -27,6 +27,9 @@ def register(s) -> None:
                         "published values, never the fitted model (that would be circular)")
     c.add_argument("--scans", type=int, default=None, metavar="N",
                    help="complete scans per position (default 50, as in 8.2)")
+    from thesis_lib.commands.simulate import world_options
+
+    world_options(c)
     add_common(c)
     c.set_defaults(func=_run)
 
@@ -34,11 +37,13 @@ def register(s) -> None:
 def _run(args) -> int:
     import numpy as np
 
+    from thesis_lib.commands.simulate import physics_params
     from thesis_lib.outputs import check_dir
     from thesis_lib.sonar.calibration import CalibrationDesign, experiment, simulate_calibration
     from thesis_lib.sonar.model import THESIS_MODEL, load_model
 
     check_dir(args.out)
+    params = physics_params(args)
 
     design = CalibrationDesign()
     if args.scans is not None:
@@ -64,9 +69,17 @@ def _run(args) -> int:
 
         bar = tqdm(total=len(runs), desc="calibration", unit="trace", leave=False)
     try:
-        files = simulate_calibration(out, np.random.default_rng(args.seed), seed=args.seed,
-                                     model=model, design=design,
-                                     progress=bar.update if bar else None)
+        if params is not None:
+            from thesis_lib.sonar import physics
+
+            files = physics.simulate_calibration(out, np.random.default_rng(args.seed),
+                                                 seed=args.seed, params=params,
+                                                 design=design,
+                                                 progress=bar.update if bar else None)
+        else:
+            files = simulate_calibration(out, np.random.default_rng(args.seed),
+                                         seed=args.seed, model=model, design=design,
+                                         progress=bar.update if bar else None)
     finally:
         if bar:
             bar.close()

@@ -10,7 +10,6 @@ import importlib
 import importlib.util
 from pathlib import Path
 
-from thesis_lib import world
 from thesis_lib.cli import add_common, print_json, progress_enabled, subparser
 from thesis_lib.errors import InputError
 
@@ -53,6 +52,45 @@ def _model_option(p) -> None:
     p.add_argument("--model", metavar="MODEL", default=None,
                    help="the true sensor (a sensor model file); default: the thesis's "
                         "published values (not the fitted model: this is the world)")
+    world_options(p)
+
+
+def world_options(p) -> None:
+    """``--world physical|model`` and ``--sonar KEY=VALUE,...`` (issue 18)."""
+    p.add_argument("--world", choices=("model", "physical"), default="model",
+                   help="model: echoes drawn from chapter 8's models (the default); "
+                        "physical: echoes computed from acoustics (thesis_lib.sonar.physics)")
+    p.add_argument("--sonar", metavar="KEY=VALUE,...", default=None,
+                   help="the physical world's settings, e.g. radius=0.015,frequency=49400 "
+                        "(metres, Hz; any field of PhysicsParams); only with --world physical")
+
+
+def physics_params(args):
+    """The physical world's parameters, or None for the model world (usage checked)."""
+    from thesis_lib.errors import UsageError
+
+    if args.world != "physical":
+        if args.sonar is not None:
+            raise UsageError("--sonar needs --world physical", field="--sonar")
+        return None
+    if args.model is not None:
+        raise UsageError("--model sets the model world's sensor; the physical world takes "
+                         "--sonar", field="--model")
+    from thesis_lib.sonar.physics import parse_sonar
+
+    return parse_sonar(args.sonar)
+
+
+def _simulate(env, start, steps, seed, out, args, model, params, on_step):
+    """One run in the model world, or in the physical world when ``params`` is given."""
+    from thesis_lib.robot.runs import simulate_run
+
+    if params is None:
+        return simulate_run(env, start, steps, seed, out, model=model, on_step=on_step)
+    from thesis_lib.sonar.physics import PhysicalSonar, header_fields
+
+    return simulate_run(env, start, steps, seed, out, sonar=PhysicalSonar(env, params),
+                        on_step=on_step, header_extra=header_fields(params))
 
 
 def _model(args):
@@ -65,14 +103,16 @@ def _model(args):
 
 def _run(args) -> int:
     from thesis_lib.outputs import check_file
-    from thesis_lib.robot.runs import simulate_run
 
     check_file(args.out)
+    params = physics_params(args)
+    from thesis_lib import world
+
     env = world.load_environment(args.env)
     bar = _bar(args, args.steps, f"{env.name} start {args.start}")
     try:
-        summary = simulate_run(env, args.start, args.steps, args.seed, args.out,
-                               model=_model(args), on_step=bar.update if bar else None)
+        summary = _simulate(env, args.start, args.steps, args.seed, args.out, args,
+                            _model(args), params, bar.update if bar else None)
     finally:
         if bar:
             bar.close()
@@ -86,10 +126,12 @@ def _run(args) -> int:
 
 def _runs(args) -> int:
     from thesis_lib.outputs import check_dir
-    from thesis_lib.robot.runs import simulate_run
 
     check_dir(args.out)
+    params = physics_params(args)
     model = _model(args)
+    from thesis_lib import world
+
     done = []
     for name in args.env:
         env = world.load_environment(name)
@@ -100,8 +142,8 @@ def _runs(args) -> int:
             out = Path(args.out) / env.name / f"run-{k:02d}.jsonl"
             bar = _bar(args, args.steps, f"{env.name} run {k}")
             try:
-                done.append(simulate_run(env, k, args.steps, args.seed + k, out, model=model,
-                                         on_step=bar.update if bar else None))
+                done.append(_simulate(env, k, args.steps, args.seed + k, out, args, model,
+                                      params, bar.update if bar else None))
             finally:
                 if bar:
                     bar.close()

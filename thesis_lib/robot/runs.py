@@ -28,10 +28,12 @@ def start_pose(env, k: int):
 
 def simulate_run(env, start: int, steps: int, seed: int, out: str | Path, *, model=None,
                  arne: ArneParams | None = None, follow: WallFollowParams | None = None,
-                 sonar=None, on_step=None) -> dict:
+                 sonar=None, on_step=None, header_extra: dict | None = None) -> dict:
     """Write a simulated wall-following run of ``steps`` scans from start ``start``.
 
     Odometry begins at the true start pose (the operator puts the robot down there).
+    ``sonar`` replaces the model world's sonar (e.g. ``sonar.physics.PhysicalSonar``), and
+    ``header_extra`` adds header fields (the physical world records ``world`` and ``sonar``).
     Returns a summary: steps, moves, bumps, readings.
     """
     if steps < 1:
@@ -41,7 +43,7 @@ def simulate_run(env, start: int, steps: int, seed: int, out: str | Path, *, mod
     explorer = Explorer(pose, follow)
     header = trace.make_header("simulated", environment=env.name, seed=int(seed),
                                start=int(start), steps_planned=int(steps),
-                               firmware=robot_firmware())
+                               firmware=robot_firmware(), **(header_extra or {}))
     counts = {"moves": 0, "bumps": 0, "readings": 0}
 
     with trace.TraceWriter(out, header) as w:
