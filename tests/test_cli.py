@@ -7,6 +7,7 @@ import doctest
 import hashlib
 import json
 import subprocess
+import sys
 
 import pytest
 import yaml
@@ -273,3 +274,14 @@ def test_dvc_lock_is_up_to_date():
             if current != value:
                 stale.append(f"{name}: params {key}")
     assert not stale, f"dvc.lock is stale ({', '.join(stale)}): run `dvc repro`, commit dvc.lock"
+
+
+def test_the_command_line_starts_without_loading_the_numeric_stack():
+    """``thesis --help`` and ``--version`` build every subcommand's options; a subcommand
+    imports what it computes with only when it runs (issues 14 and 21: startup time)."""
+    code = ("import sys; from thesis_lib.cli import build_parser; build_parser(); "
+            "print(sorted(m for m in ('numpy', 'scipy', 'numba', 'matplotlib', 'pandas', "
+            "'statsmodels') if m in sys.modules))")
+    res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         check=True)
+    assert res.stdout.strip() == "[]"
