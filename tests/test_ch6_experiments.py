@@ -79,8 +79,12 @@ def test_water_maze_small_run_writes_its_files_and_repeats(tmp_path):
     assert list(a)[:4] == ["trials", "reached", "mean_steps", "sd_steps"]
     assert len(a["trials"]) == 6 and a["extra"]["trials"] == 2
     assert a["training_goal_step"] == 0  # training begins under the camera
-    # training stores place units only in exploration mode, one per step
-    assert a["units_trained"] == a["training_modes"]["exploration"]
+    # training stores one place unit at each step begun in exploration mode (storing comes
+    # before scoring, so the step that enters exploration stores nothing)
+    modes = [r["mode"] for r in map(json.loads, (tmp_path / "a" / "traces" / "train.jsonl")
+                                    .read_text().splitlines()) if r.get("record") == "scan"]
+    assert modes.count("exploration") > 0
+    assert a["units_trained"] == sum(m == "exploration" for m in modes[:-1])
     assert a["units_with_goal"] == a["units_trained"]
     assert a == b
 
@@ -108,6 +112,13 @@ def test_place_unit_experiment_counts_add_up(tmp_path):
     assert s["only_a"] + s["only_b"] + s["both"] + s["silent"] == s["trained"]
     assert s["single_location"] + s["not_single_location"] == s["trained"] - s["silent"]
     assert s["active_both_visits"] <= s["trained"]
+    # a unit fires at the step that trained it (its own map); the accounting by training
+    # room leaves that step out
+    bt = s["by_training_room"]
+    assert s["silent"] == 0 and bt["fired_in_training_visit"] == s["trained"]
+    assert bt["silent"] == s["silent_apart_from_training_step"]
+    assert bt["own_room_only"] + bt["other_room_only"] + bt["both"] + bt["silent"] == \
+        s["trained"]
     assert (tmp_path / "units.csv").exists() and (tmp_path / "ratemaps.json").exists()
 
 

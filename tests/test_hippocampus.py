@@ -327,3 +327,52 @@ def test_a_disproved_goal_may_be_recalled_again_later():
     ov.merge(np.zeros((0, 2, 2)), np.zeros((0, 2)), np.zeros(0), np.array([[1.05, 1.0]]),
              np.zeros((0, 2, 2)), None)
     assert ov.goal is not None and ov.goal[0] == pytest.approx(1.05)
+
+
+# ---- the order of storing and scoring, and recognition in exploration (issue 17) ---------
+def _exploring_system(store_before_scoring=True, explore_search=True, n_units=0):
+    system, lines, grid = _system_with_units(n_units)
+    system.params = control.ControlParams(store_before_scoring=store_before_scoring,
+                                          explore_search=explore_search)
+    system.mode = EXPLORATION
+    system.x = None
+    env, room_lines, room_grid = room_map_of("room-a")
+    here = np.array(env.starts[0][:2])
+    system.hippocampus_lines = lambda: lines  # the map-maker's established lines
+    system.local_map = lambda phi=None, grid=None: egocentric_map(
+        room_lines, room_grid, None, here, 0.0 if phi is None else phi)
+    return system
+
+
+def _one_step(system):
+    return system.process_scan([0.0, 0.0, 0.0], np.radians(np.arange(0, 360, 18)),
+                               np.full(20, np.nan))
+
+
+def test_exploration_stores_before_scoring_so_a_unit_fires_where_it_was_trained():
+    info = _one_step(_exploring_system(store_before_scoring=True))
+    assert info.trained == 0 and list(info.firing) == [0]  # its own map scores 1.0
+    info = _one_step(_exploring_system(store_before_scoring=False))
+    assert info.trained == 0 and len(info.firing) == 0  # first scored at the next step
+
+
+def test_exploration_in_a_known_room_at_a_wrong_angle_turns_to_recall_at_the_right_one():
+    system = _exploring_system(n_units=4)
+    n = system.hippocampus.params.head_directions
+    system.hippocampus.scores = lambda local: np.zeros(system.hippocampus.trained)
+
+    def fake_scores(ln, g, xy, phis):
+        s = np.zeros((n, system.hippocampus.trained))
+        s[7, :4] = 0.9  # the 4 units of the earlier visit fire at angle 7 only
+        return s
+
+    system.hippocampus.scores_at = fake_scores
+    modes = []
+    for _ in range(8):
+        modes.append(_one_step(system).mode)
+    assert modes[0] == EXPLORATION  # the average needs several steps to exceed 3.0
+    assert modes[-1] == RECALL and system.phi == pytest.approx(7 * STEP)
+    system = _exploring_system(n_units=4, explore_search=False)
+    system.hippocampus.scores = lambda local: np.zeros(system.hippocampus.trained)
+    system.hippocampus.scores_at = fake_scores
+    assert all(_one_step(system).mode == EXPLORATION for _ in range(8))  # the thesis alone

@@ -567,6 +567,17 @@ def place_unit_experiment(seed: int, out_dir, params: PlaceUnitParams | None = N
         for t, info in enumerate(res.infos):
             f[t, info.firing] = True
         fired.append(f)
+    # the same without each unit's firing at the step that trained it (its own map scores
+    # 1.0 there: docs/decisions.md, chapter 6, order within a step)
+    fired_elsewhere = []
+    for (_room, _env, res), f in zip(sessions, fired, strict=True):
+        g = f.copy()
+        for t, info in enumerate(res.infos):
+            if info.trained >= 0:
+                g[t, info.trained] = False
+        fired_elsewhere.append(g)
+    silent_elsewhere = int(sum(not any(g[:, k].any() for g in fired_elsewhere)
+                               for k in range(u)))
     trained_in = {}
     for room, _env, res in sessions:
         for info in res.infos:
@@ -601,6 +612,7 @@ def place_unit_experiment(seed: int, out_dir, params: PlaceUnitParams | None = N
             if info.trained >= 0:
                 trained_session[info.trained] = res
     room_a, room_b = (rooms + rooms)[:2]
+    both_strict = 0
     for k in range(u):
         per = [int(f[:, k].sum()) for f in fired]
         in_room = {room: sum(c for (rm, _, _), c in zip(sessions, per, strict=True)
@@ -608,10 +620,14 @@ def place_unit_experiment(seed: int, out_dir, params: PlaceUnitParams | None = N
         fa, fb = in_room.get(room_a, 0) > 0, in_room.get(room_b, 0) > 0
         kind = "both" if fa and fb else ("only_a" if fa else ("only_b" if fb else "silent"))
         counts[kind] += 1
-        # by the room that trained the unit (issue 17): its own room, the other, both
+        # by the room that trained the unit (issue 17): its own room, the other, both; the
+        # firing at the step that trained it (its own map) is left out of this count
         own = trained_in.get(k)
-        f_own = in_room.get(own, 0) > 0
-        f_other = sum(c for rm, c in in_room.items() if rm != own) > 0
+        in_room_ex = {room: sum(int(g[:, k].sum()) for (rm, _, _), g in
+                                zip(sessions, fired_elsewhere, strict=True) if rm == room)
+                      for room in rooms}
+        f_own = in_room_ex.get(own, 0) > 0
+        f_other = sum(c for rm, c in in_room_ex.items() if rm != own) > 0
         by_training = ("both" if f_own and f_other else "own_room_only" if f_own else
                        "other_room_only" if f_other else "silent")
         counts_trained[by_training] += 1
@@ -628,6 +644,9 @@ def place_unit_experiment(seed: int, out_dir, params: PlaceUnitParams | None = N
         visits = [c for (rm, _, _), c in zip(sessions, per, strict=True) if rm == pref]
         both_visits = len(visits) >= 2 and all(c > 0 for c in visits)
         counts["active_both_visits"] += int(both_visits)
+        strict = [int(g[:, k].sum()) for (rm, _, _), g in zip(sessions, fired_elsewhere,
+                                                               strict=True) if rm == pref]
+        both_strict += int(len(strict) >= 2 and all(c > 0 for c in strict))
         pts = []
         nclu = 0
         for room in rooms:
@@ -698,6 +717,8 @@ def place_unit_experiment(seed: int, out_dir, params: PlaceUnitParams | None = N
             "paths": [res.true_poses[:, :2].round(4).tolist() for _, _, res in sessions]}
     firing_units = u - counts_trained["silent"]
     summary = {"trained": u, **counts, "rooms": [room_a, room_b],
+               "silent_apart_from_training_step": silent_elsewhere,
+               "active_both_visits_apart_from_training_step": both_strict,
                "by_training_room": {**counts_trained, "firing": firing_units,
                                     "share_own_room_only": counts_trained["own_room_only"]
                                     / firing_units if firing_units else None,
@@ -814,13 +835,18 @@ def claims(wm: dict | None, q: dict | None, pu: dict | None) -> list:
             "ch6.placeunits-silent", "every trained place unit fired (94 + 90 + 2 = 186)",
             "6.4", "0 of 186 silent", f"{pu['silent']} of {pu['trained']} never fired "
             f"({bt.get('fired_in_training_visit', 0)} fired during the visit that trained "
-            "them)", "holds if at most 10 % never fired",
-            verdict(pu["trained"] > 0 and pu["silent"] <= 0.10 * pu["trained"])))
+            f"them; {pu.get('silent_apart_from_training_step', pu['silent'])} fired at no step "
+            "but the one that trained them)",
+            "holds if at most 10 % fired at no step but the one that trained them",
+            verdict(pu["trained"] > 0 and pu.get("silent_apart_from_training_step",
+                                                   pu["silent"]) <= 0.10 * pu["trained"])))
         frac = pu["active_both_visits"] / pu["trained"] if pu["trained"] else 0.0
         out.append(Claim(
             "ch6.placeunits-both-visits", "place units active on both visits to their room",
             "6.4", "107 of 186 (58 %)", f"{pu['active_both_visits']} of {pu['trained']} "
-            f"({100 * frac:.0f} %)", "holds within 15 percentage points of 58 %",
+            f"({100 * frac:.0f} %; "
+            f"{pu.get('active_both_visits_apart_from_training_step', '-')} without the "
+            "training step)", "holds within 15 percentage points of 58 %",
             verdict(abs(frac - 107 / 186) <= 0.15)))
         out.append(Claim(
             "ch6.placeunits-single", "place units code for a single location", "6.4, 6.7",

@@ -2,10 +2,12 @@
 
 Every time step: a sonar scan; Lee and Recce's localisation and map-maker fold it into
 the map (4.5); provisional elements the scan contradicts are deleted (6.2.1); the
-confirmed map is converted to robot-centred coordinates, rotated by the head-direction
-angle (6.1.3) and scored by every place unit (6.2.1); the running averages and the mode
-transitions of 6.3 follow; recall merges the maps of the firing units as provisional
-elements; exploration stores a new place unit; then the robot moves: wall following in
+confirmed map is converted to robot-centred coordinates and rotated by the head-direction
+angle (6.1.3); in exploration mode it is stored in a naive place unit; every trained unit
+scores it (6.2.1; storing first, so a unit fires where it was trained: docs/decisions.md);
+the running averages and the mode transitions of 6.3 follow (exploration still tracks every
+angle's firing, and a known room found at another angle starts recall there); recall merges
+the maps of the firing units as provisional elements; then the robot moves: wall following in
 orientation and exploration mode, and in recall mode straight along the shortest path
 through free space to a provisional goal, or wall following when there is none.
 
@@ -64,6 +66,15 @@ class ControlParams:
     min_line_points: int = 6  # reflection points ascribed to the line
     min_line_length: float = 0.5  # m
     corner_overhang: float = 0.7  # m: a line's end this far past a corner is cut there
+    # exploration mode stores this step's map before the units are scored (issue 17: a
+    # unit then fires at the position that trained it; docs/decisions.md, chapter 6).
+    # False: score first, a unit first scored one step (30 cm) later.
+    store_before_scoring: bool = True
+    # exploration mode keeps the head-direction search's running averages (the stored maps'
+    # angle stays fixed); when the best angle's average exceeds the exploration -> recall
+    # threshold, recall starts at that angle (issue 17: a known room entered in exploration
+    # at a wrong angle is otherwise never recognised; docs/decisions.md, chapter 6)
+    explore_search: bool = True
 
 
 @dataclass
@@ -170,6 +181,7 @@ class ControlSystem:
         self.angle_avg = np.zeros(self.hippocampus.params.head_directions)
         self._best = 0
         self._counted = 0  # orientation steps at which firing was counted
+        self._last_search = np.zeros((self.hippocampus.params.head_directions, 0))
 
     # -- the neocortex -------------------------------------------------------------------
     def confirmed_lines(self) -> np.ndarray:
@@ -229,6 +241,9 @@ class ControlSystem:
         hip = self.hippocampus
         hlines = self.hippocampus_lines()
         counting = len(hlines) >= prm.modes.min_lines
+        trained = -1
+        if self.mode == EXPLORATION and prm.store_before_scoring:
+            trained = self._store(grid)
         if self.mode == ORIENTATION:
             scores = self._orient(hlines, grid) if counting else np.zeros(hip.trained)
         else:
@@ -240,22 +255,48 @@ class ControlSystem:
             rq = self.recall_avg.value = float(self.angle_avg[self._best])
         else:
             rq = self.recall_avg.update(len(firing))
+        if self.mode == EXPLORATION and prm.explore_search and counting and hip.trained:
+            best = self._search_averages(hlines, grid)
+            n = hip.params.head_directions
+            if (self.angle_avg[best] > prm.modes.explored_recall_quality
+                    and self.angle_avg[best] > rq):
+                self.phi = float(2.0 * np.pi * best / n)  # recall at the recognised angle
+                self._best = best
+                rq = self.recall_avg.value = float(self.angle_avg[best])
+                firing = np.flatnonzero(hip.scores(self.local_map(grid=grid))
+                                        > hip.params.fire_threshold)
         if self.mode == ORIENTATION and counting:
             self._counted += 1
         if self.mode != ORIENTATION or self._counted >= prm.modes.min_counted_steps:
             self.mode = next_mode(self.mode, mq, rq, len(hlines), prm.modes)
         if self.mode != ORIENTATION and len(firing):
             self._recall(firing, lines, grid)
-        trained = -1
-        if self.mode == EXPLORATION:
-            unit = hip.train(self.local_map(grid=grid), step=self.steps)
-            trained = -1 if unit is None else unit.index
+        if self.mode == EXPLORATION and not prm.store_before_scoring:
+            trained = self._store(grid)
         info = StepInfo(self.steps, self.mode, self.phi, fraction, mq, firing, rq, len(hlines),
                         trained, self.x.copy())
         info.goal_estimate = None if self.overlay.goal is None else self.overlay.goal.copy()
         self._decide(info)
         self.steps += 1
         return info
+
+    def _store(self, grid) -> int:
+        """Exploration mode: train a naive unit on this step's map (6.2.1, 6.3); its index,
+        or -1 when none is left."""
+        unit = self.hippocampus.train(self.local_map(grid=grid), step=self.steps)
+        return -1 if unit is None else unit.index
+
+    def _search_averages(self, lines, grid) -> int:
+        """Update the per-angle running averages of the number firing (6.3); the best angle."""
+        hip = self.hippocampus
+        n = hip.params.head_directions
+        phis = 2.0 * np.pi * np.arange(n) / n
+        sc = hip.scores_at(lines, grid, self.x[:2], phis)
+        fire = (sc > hip.params.fire_threshold).sum(axis=1)
+        keep = self.params.modes.keep
+        self.angle_avg = keep * self.angle_avg + (1.0 - keep) * fire
+        self._last_search = sc
+        return int(np.lexsort((np.arange(n), -sc.sum(axis=1), -self.angle_avg))[0])
 
     def _orient(self, lines, grid) -> np.ndarray:
         """Orientation mode's head-direction search (6.3), settled by running averages.
@@ -267,18 +308,11 @@ class ControlSystem:
         Returns the scores at the chosen angle.
         """
         hip = self.hippocampus
-        n = hip.params.head_directions
-        phis = 2.0 * np.pi * np.arange(n) / n
         if hip.trained == 0:
             return np.zeros(0)
-        sc = hip.scores_at(lines, grid, self.x[:2], phis)
-        fire = (sc > hip.params.fire_threshold).sum(axis=1)
-        keep = self.params.modes.keep
-        self.angle_avg = keep * self.angle_avg + (1.0 - keep) * fire
-        order = np.lexsort((np.arange(n), -sc.sum(axis=1), -self.angle_avg))
-        self._best = int(order[0])
-        self.phi = float(phis[self._best])
-        return sc[self._best]
+        self._best = self._search_averages(lines, grid)
+        self.phi = float(2.0 * np.pi * self._best / hip.params.head_directions)
+        return self._last_search[self._best]
 
     def _recall(self, firing, lines, grid) -> None:
         """Merge the stored maps of the firing units as provisional elements (6.2.1)."""
