@@ -16,7 +16,7 @@ export MPLBACKEND := Agg
 export PYDEVD_DISABLE_FILE_VALIDATION := 1
 export PATH := $(CURDIR)/$(BIN):$(PATH)
 
-.PHONY: setup repro test lint lock clean-venv bench
+.PHONY: setup repro test lint lock clean-venv bench lab browser
 
 setup: $(STAMP)
 
@@ -42,6 +42,16 @@ test: $(STAMP)
 
 bench: $(STAMP)
 	for f in benchmarks/bench_*.py; do $(BIN)/python $$f || exit 1; done
+
+# JupyterLab on the project's kernel. Notebooks opened here write to scratch/ (git-ignored),
+# never to reports/ or data/. Jupyter refuses to run as root without --allow-root.
+lab: $(STAMP)
+	env -u MPLBACKEND $(BIN)/jupyter lab $(if $(filter 0,$(shell id -u)),--allow-root,)
+
+# The browser test's Chromium, from the system packages (needs root; CI runs it in .ci/run).
+browser:
+	command -v chromium > /dev/null || { apt-get update -qq && \
+	  DEBIAN_FRONTEND=noninteractive apt-get install -y -qq chromium; }
 
 lint: $(STAMP)
 	$(BIN)/ruff check thesis_lib tests benchmarks

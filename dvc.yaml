@@ -113,8 +113,7 @@ stages:
           cache: false
       - reports/notebooks/01_ch8_sensor_model.html:
           cache: false
-    metrics:
-      - reports/metrics/ch8.json:
+      - reports/metrics/ch8.json:  # the full claims; `dvc metrics show` reads reports/headline
           cache: false
 
   # ---- the robot's runs and their localisation (4.5, 9.4.2, 9.4.3) ----------------------
@@ -307,8 +306,7 @@ stages:
           cache: false
       - reports/notebooks/02_ch7_grid_mapping.html:
           cache: false
-    metrics:
-      - reports/metrics/ch7.json:
+      - reports/metrics/ch7.json:  # the full claims; `dvc metrics show` reads reports/headline
           cache: false
 
   # ---- chapter 9 -------------------------------------------------------------------------
@@ -400,8 +398,7 @@ stages:
           cache: false
       - reports/notebooks/03_ch9_bayesian_mapping.html:
           cache: false
-    metrics:
-      - reports/metrics/ch9.json:
+      - reports/metrics/ch9.json:  # the full claims; `dvc metrics show` reads reports/headline
           cache: false
 
   # ---- chapter 6 -------------------------------------------------------------------------
@@ -609,8 +606,7 @@ stages:
           cache: false
       - reports/notebooks/04_ch6_hippocampus.html:
           cache: false
-    metrics:
-      - reports/metrics/ch6.json:
+      - reports/metrics/ch6.json:  # the full claims; `dvc metrics show` reads reports/headline
           cache: false
 
   # ---- real data -------------------------------------------------------------------------
@@ -695,8 +691,7 @@ stages:
           cache: false
       - reports/notebooks/05_real_data.html:
           cache: false
-    metrics:
-      - reports/metrics/real.json:
+      - reports/metrics/real.json:  # the full claims; `dvc metrics show` reads reports/headline
           cache: false
 
   # ---- the scorecard ---------------------------------------------------------------------
@@ -706,6 +701,12 @@ stages:
       - reports/metrics
       - reports/figures
       - reports/notebooks
+      - data/derived/ch9/quality.csv
+      - data/derived/ch9/decimation.csv
+      - data/derived/ch7/quality.csv
+      - data/derived/ch6/quality/quality_stats.csv
+      - data/derived/ch6/quality/quality.json
+      - data/derived/sensor_model.json
       - thesis_lib/__init__.py
       - thesis_lib/cli.py
       - thesis_lib/commands/__init__.py
@@ -721,3 +722,62 @@ stages:
           cache: false
       - reports/index.html:
           cache: false
+      # what `dvc plots show` and `dvc metrics show` read (thesis_lib/report.py)
+      - reports/curves:
+          cache: false
+      - reports/headline:
+          cache: false
+
+# `dvc plots show` / `dvc plots diff`: the chapters' curves, means over runs
+# (reports/curves/*.csv, written by the report stage from data/derived/)
+plots:
+  - fig9_13_quality_vs_scans:
+      template: linear
+      x: scans
+      y:
+        reports/curves/ch9_quality_vs_scans.csv: [empty_bayes, empty_leerecce, walls_bayes,
+          walls_leerecce, columns_bayes, columns_leerecce]
+      title: "Figure 9.13: map quality against scans (mean over runs)"
+      x_label: scans
+      y_label: map quality (Lee and Recce)
+  - fig9_14_decimation:
+      template: linear
+      x: viewpoints
+      y:
+        reports/curves/ch9_decimation.csv: [bayes_n1, bayes_n2, bayes_n8, leerecce_n1,
+          leerecce_n2]
+      title: "Figure 9.14: quality against viewpoints, 1 scan in n kept"
+      x_label: viewpoint number
+      y_label: map quality (Lee and Recce)
+  - ch7_coverage_vs_steps:
+      template: linear
+      x: steps
+      y:
+        reports/curves/ch7_coverage_vs_steps.csv: [neural, limcho, elfes, leerecce]
+      title: "Chapter 7: true wall length marked occupied against steps"
+      x_label: steps
+      y_label: wall coverage (fraction)
+  - ch7_quality_vs_steps:
+      template: linear
+      x: steps
+      y:
+        reports/curves/ch7_quality_vs_steps.csv: [neural, limcho, elfes, leerecce]
+      title: "Chapter 7: map quality against steps"
+      x_label: steps
+      y_label: map quality (Lee and Recce)
+  - fig6_6_quality_difference:
+      template: linear
+      x: step
+      y:
+        reports/curves/ch6_quality_difference.csv: [mean_difference]
+      title: "Figure 6.6: map quality with minus without the hippocampus"
+      x_label: step
+      y_label: quality difference
+
+# `dvc metrics show`: a few headline numbers per chapter (the full claims: reports/metrics)
+metrics:
+  - reports/headline/ch8.json
+  - reports/headline/ch7.json
+  - reports/headline/ch9.json
+  - reports/headline/ch6.json
+  - reports/headline/real.json

@@ -35,8 +35,15 @@ def test_notebook_runs_on_a_tiny_calibration(tmp_path):
     run_notebook("01_ch8_sensor_model", {"data_dir": str(data), "subsample": 1,
                                          "figures_dir": str(figs),
                                          "metrics_path": str(metrics)},
-                 out_dir=tmp_path / "out", html=False)
+                 out_dir=tmp_path / "out", html=True)
     assert sorted(p.stem for p in figs.glob("fig8_*.png")) == sorted(FIGURES)
+    # every figure inline in the executed notebook (ka profile too), and embedded in its HTML
+    nb = json.loads((tmp_path / "out" / "01_ch8_sensor_model.ipynb").read_text())
+    images = [o for c in nb["cells"] for o in c.get("outputs", []) if "image/png" in
+              o.get("data", {})]
+    assert len(images) == len(FIGURES) + 1
+    html = (tmp_path / "out" / "01_ch8_sensor_model.html").read_text()
+    assert html.count('src="data:image/png;base64,') == len(FIGURES) + 1  # (the CSS has one)
     claims = {c["id"]: c for c in json.loads(metrics.read_text())["claims"]}
     assert claims["ch8.first-null"]["verdict"] == "holds"  # 14.3 deg for ka = 15.5
     assert claims["ch8.outlier-angle"]["verdict"] == "holds"

@@ -69,11 +69,62 @@ def test_executed_notebooks_lose_their_timing_and_version_noise():
 
     nb = {"metadata": {"papermill": {"duration": 3.2}, "language_info": {"name": "python",
                                                                          "version": "3.11.7"}},
-          "cells": [{"metadata": {"execution": {"iopub.status.busy": "2026"},
+          "cells": [{"id": "a1b2c3d4", "metadata": {"tags": ["injected-parameters"]}},
+                    {"metadata": {"execution": {"iopub.status.busy": "2026"},
                                   "papermill": {"start_time": "x", "end_time": "y",
                                                 "duration": 1.0, "status": "completed"}},
                      "outputs": [{"metadata": {"execution": 1}}]}]}
     out = strip_timing(nb)
     assert "papermill" not in out["metadata"]
     assert out["metadata"]["language_info"] == {"name": "python"}
-    assert out["cells"][0]["metadata"] == {} and out["cells"][0]["outputs"][0]["metadata"] == {}
+    assert out["cells"][0]["id"] == "injected-parameters"  # not papermill's random one
+    assert out["cells"][1]["metadata"] == {} and out["cells"][1]["outputs"][0]["metadata"] == {}
+
+
+def test_index_is_a_front_page_with_a_linked_thumbnail_per_figure(tmp_path):
+    (tmp_path / "metrics").mkdir()
+    for d in ("ch9", "environments"):
+        (tmp_path / "figures" / d).mkdir(parents=True)
+    (tmp_path / "figures" / "ch9" / "fig9_13.png").write_bytes(b"\x89PNG")
+    (tmp_path / "figures" / "environments" / "walls.png").write_bytes(b"\x89PNG")
+    (tmp_path / "notebooks").mkdir()
+    (tmp_path / "notebooks" / "03_ch9_bayesian_mapping.html").write_text("<html></html>")
+    write_claims("ch9", [claim(1)], path=tmp_path / "metrics" / "ch9.json")
+    report.build(tmp_path)
+    page = (tmp_path / "index.html").read_text()
+    for fig in ("figures/ch9/fig9_13.png", "figures/environments/walls.png"):
+        assert f"<a href='{fig}'><img src='{fig}'" in page
+    # the chapter's gallery sits under its title, with its notebook's link
+    ch9 = page.index("<h3>Chapter 9")
+    assert ch9 < page.index("figures/ch9/fig9_13.png", ch9)
+    assert "href='notebooks/03_ch9_bayesian_mapping.html'" in page[ch9:]
+    assert page.index("claim 1") < ch9  # the scorecard first
+
+
+def test_dvc_files_are_mean_curves_and_a_few_headline_numbers(tmp_path):
+    import csv
+
+    derived = tmp_path / "derived"
+    (derived / "ch9").mkdir(parents=True)
+    rows = ["room,run,method,scans,quality"]
+    for run, q in (("run-00", 0.2), ("run-01", 0.4)):
+        for k in (1, 2):
+            rows += [f"empty,{run},bayes,{k},{q * k}", f"empty,{run},leerecce,{k},{q / 2}"]
+    (derived / "ch9" / "quality.csv").write_text("\n".join(rows) + "\n")
+    (tmp_path / "metrics").mkdir()
+    write_claims("ch9", [claim(1), claim(2, "fails"), claim(3, "partly")],
+                 path=tmp_path / "metrics" / "ch9.json")
+    written = report.write_dvc_files(tmp_path, derived)
+    assert written == {"curves": ["curves/ch9_quality_vs_scans.csv"],
+                       "headline": ["headline/ch9.json"]}
+    with open(tmp_path / "curves" / "ch9_quality_vs_scans.csv") as f:
+        table = list(csv.DictReader(f))
+    assert [r["scans"] for r in table] == ["1", "2"]
+    assert float(table[1]["empty_bayes"]) == pytest.approx(0.6)  # mean of 0.4 and 0.8
+    assert float(table[0]["empty_leerecce"]) == pytest.approx(0.15)
+    head = json.loads((tmp_path / "headline" / "ch9.json").read_text())
+    assert head == {"claims": 3, "holds": 1, "fails": 1, "partly": 1,
+                    "quality_bayes": pytest.approx(0.6), "quality_leerecce": 0.15}
+    first = (tmp_path / "curves" / "ch9_quality_vs_scans.csv").read_bytes()
+    report.write_dvc_files(tmp_path, derived)
+    assert (tmp_path / "curves" / "ch9_quality_vs_scans.csv").read_bytes() == first

@@ -1,35 +1,83 @@
 """Figure helpers: deterministic saving and the drawing of rooms, traces and maps.
 
-Plotting functions return ``(fig, ax)`` and never call ``show()``.
+Plotting functions return ``(fig, ax)`` and never call ``show()``. :func:`save_figure`
+writes the PNG and, inside a Jupyter kernel, also shows that figure inline, whatever the
+kernel's matplotlib backend (papermill runs under ``MPLBACKEND=Agg``, where matplotlib's
+inline display never fires, and the figure is closed once saved).
 """
 
 from __future__ import annotations
 
+import io
+import sys
 from pathlib import Path
 
 import matplotlib
 
-matplotlib.use("Agg", force=False)
+if "ipykernel" not in sys.modules:  # scripts and stages: no GUI; a kernel keeps its backend
+    matplotlib.use("Agg", force=False)
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
+
+# Inline copies are smaller than the saved files (the notebooks and their HTML embed them);
+# PNG metadata is fixed, so the embedded bytes repeat from run to run.
+INLINE_DPI = 72
+PNG_METADATA = {"Software": None}
 
 SURFACE_COLOURS = {"specular": "#1f5fbf", "rough": "#a0522d", "unknown": "#555555"}
 SIMULATED_LABEL = "simulated data"
 
 
-def save_figure(fig, path: str | Path, dpi: int = 110) -> Path:
-    """Save a PNG with fixed metadata (no software version or date), so bytes repeat."""
+def in_kernel() -> bool:
+    """Whether this code runs inside a Jupyter kernel (a notebook, papermill, JupyterLab)."""
+    if "IPython" not in sys.modules:
+        return False
+    from IPython import get_ipython
+
+    shell = get_ipython()
+    return shell is not None and getattr(shell, "kernel", None) is not None
+
+
+def figure_png(fig, dpi: int = INLINE_DPI) -> bytes:
+    """The figure as PNG bytes with fixed metadata."""
+    buf = io.BytesIO()
+    fig.savefig(buf, dpi=dpi, metadata=PNG_METADATA, format="png")
+    return buf.getvalue()
+
+
+def show_inline(fig, dpi: int = INLINE_DPI) -> bool:
+    """Display ``fig`` as a PNG output of the running kernel; False outside a kernel."""
+    if not in_kernel():
+        return False
+    from IPython.display import Image, display
+
+    display(Image(data=figure_png(fig, dpi), format="png"))
+    return True
+
+
+def save_figure(fig, path: str | Path, dpi: int = 110, *, inline: bool = True) -> Path:
+    """Save a PNG with fixed metadata (no software version or date), so bytes repeat.
+
+    Inside a kernel (and with ``inline``) the figure is also shown as the cell's output,
+    at :data:`INLINE_DPI`. The figure is closed afterwards either way.
+    """
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=dpi, metadata={"Software": None}, format="png")
+    fig.savefig(path, dpi=dpi, metadata=PNG_METADATA, format="png")
+    if inline:
+        show_inline(fig)
     plt.close(fig)
     return path
 
 
-def label_simulated(ax, text: str = SIMULATED_LABEL) -> None:
-    """Mark a panel as showing simulated data (the project's rule)."""
-    ax.text(0.99, 0.01, text, transform=ax.transAxes, ha="right", va="bottom",
-            fontsize=7, color="#888888", style="italic")
+def label_simulated(ax, text: str = SIMULATED_LABEL):
+    """Mark a panel as showing simulated data (the project's rule).
+
+    The mark sits just above the panel's top-right corner, outside the data area, so it
+    never covers a data point (inside the axes it hid the points of figures 8.9 and 7.5).
+    """
+    return ax.text(1.0, 1.005, text, transform=ax.transAxes, ha="right", va="bottom",
+                   fontsize=6.5, color="#888888", style="italic", clip_on=False)
 
 
 def draw_environment(env, ax=None, *, starts: bool = True, reflectors: bool = True,

@@ -347,7 +347,56 @@ def compare_maps(variants: dict, env: Environment, methods=("bayes", "leerecce",
     return pd.DataFrame(rows), maps
 
 
+def maps_figure(maps: dict, env: Environment, table: pd.DataFrame | None = None):
+    """The maps of :func:`compare_maps`, one panel per (method, variant): free-space grid,
+    the arena, mapped walls in red. Titles on two short lines (method; variant and
+    quality), axis labels on the outer panels only, one legend below: nothing overlaps.
+    Returns ``(fig, axes)``."""
+    import matplotlib.pyplot as plt
+    from matplotlib.lines import Line2D
+    from matplotlib.patches import Patch
+
+    from thesis_lib.plotting import GRID_COLOURS, SURFACE_COLOURS, draw_environment, draw_grid
+
+    keys = sorted(maps)
+    cols = max(1, (len(keys) + 1) // 2)
+    rows = 2 if len(keys) > 1 else 1
+    fig, axes = plt.subplots(rows, cols, figsize=(3.6 * cols, 3.4 * rows + 0.6),
+                             squeeze=False, sharex=True, sharey=True, layout="constrained")
+    for ax, key in zip(axes.flat, keys, strict=False):
+        m = maps[key]
+        if m.grid is not None:
+            draw_grid(m.grid, ax)
+        draw_environment(env, ax, reflectors=False, starts=False)
+        for f in m.walls:
+            ax.plot([f["a"][0], f["b"][0]], [f["a"][1], f["b"][1]], "r-", lw=1.5)
+        q = ""
+        if table is not None and "quality" in table:
+            row = table[(table.method == key[0]) & (table.variant == key[1])]
+            if len(row) and pd.notna(row.iloc[0]["quality"]):
+                q = f", quality {row.iloc[0]['quality']:.2f}"
+        ax.set_title(f"{key[0]}\n{key[1]}{q}", fontsize=8)
+        ax.tick_params(labelsize=7)
+        ax.set_xlabel("")
+        ax.set_ylabel("")
+    for ax in axes.flat[len(keys):]:
+        ax.set_visible(False)
+    for ax in axes[-1]:
+        ax.set_xlabel("x (m)", fontsize=8)
+    for ax in axes[:, 0]:
+        ax.set_ylabel("y (m)", fontsize=8)
+    handles = [Line2D([], [], color="r", lw=1.5, label="mapped wall"),
+               *[Line2D([], [], color=SURFACE_COLOURS[k], lw=3, label=f"arena wall ({k})")
+                 for k in sorted({w.surface for w in env.walls})],
+               Patch(color=GRID_COLOURS[1], label="free"),
+               Patch(color=GRID_COLOURS[2], label="dangerous"),
+               Patch(color=GRID_COLOURS[3], label="occupied")]
+    fig.legend(handles=handles, loc="outside lower center", ncol=5, fontsize=8, frameon=False)
+    fig.suptitle("Maps of the real NXT arena (real data)", fontsize=10)
+    return fig, axes
+
+
 __all__ = ["HeadingParams", "HeadingEstimate", "full_profile", "wall_normals", "world_lines",
            "line_agreement", "estimate_headings", "map_implied_headings", "placed_scans",
            "RealFitParams", "correspondence", "fit_real_model", "reading_log_likelihood",
-           "direct_fraction", "spurious_features", "compare_maps"]
+           "direct_fraction", "spurious_features", "compare_maps", "maps_figure"]

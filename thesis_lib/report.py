@@ -2,19 +2,30 @@
 
 Reads every ``reports/metrics/*.json`` that the chapter notebooks write (see
 :mod:`thesis_lib.claims`), and writes ``reports/README.md`` (readable on any git host) and
-``reports/index.html``: the claims table, the headline figures, and links to every executed
-notebook and figure. :func:`headline_block` is the block the project README shows.
+``reports/index.html``: the claims table, the headline figures, and a thumbnail and link
+for every figure beside its chapter's executed notebook. :func:`headline_block` is the block
+the project README shows.
+
+For DVC (:func:`write_dvc_files`): ``reports/curves/*.csv``, the mean curves that
+``dvc plots show`` draws (``plots:`` in ``dvc.yaml``), and ``reports/headline/*.json``, a
+few numbers per chapter for ``dvc metrics show``; the full claims stay in ``reports/metrics``.
 """
 
 from __future__ import annotations
 
+import csv
 import html
+import io
 import json
 from pathlib import Path
 
 from thesis_lib import paths
 
 CHAPTER_ORDER = ["ch8", "ch7", "ch9", "ch6", "real"]
+FIGURE_GROUPS = {"environments": "The simulated rooms"}  # figure folders that are no chapter
+NOTEBOOK_OF = {"ch8": "01_ch8_sensor_model", "ch7": "02_ch7_grid_mapping",
+               "ch9": "03_ch9_bayesian_mapping", "ch6": "04_ch6_hippocampus",
+               "real": "05_real_data"}
 CHAPTER_TITLES = {
     "ch8": "Chapter 8: probabilistic sonar models",
     "ch7": "Chapter 7: neural-network grid mapping",
@@ -106,7 +117,10 @@ def build(out_dir: Path | None = None, *, headline: list[str] | None = None) -> 
          "<title>Reproduction report</title>",
          "<style>body{font-family:sans-serif;max-width:1100px;margin:auto;padding:1em}"
          "table{border-collapse:collapse;font-size:90%}td,th{border:1px solid #ccc;"
-         "padding:4px;vertical-align:top}img{max-width:48%;margin:4px}</style>",
+         "padding:4px;vertical-align:top}img.head{max-width:48%;margin:4px}"
+         ".gallery{display:flex;flex-wrap:wrap;gap:10px}.gallery figure{margin:0;width:220px;"
+         "font-size:80%;text-align:center}.gallery img{width:220px;height:160px;"
+         "object-fit:contain;border:1px solid #ddd;background:#fff}</style>",
          "</head><body>", "<h1>Reproduction report</h1>",
          f"<p>{total} claims checked: "
          + ", ".join(f"{n} {html.escape(k)}" for k, n in counts.items() if n) + ".</p>"]
@@ -122,15 +136,160 @@ def build(out_dir: Path | None = None, *, headline: list[str] | None = None) -> 
         h.append("</table>")
     if headline:
         h.append("<h2>Headline figures</h2>")
-        h += [f"<img src='{html.escape(x)}' alt='{html.escape(x)}'>" for x in headline]
+        h += [f"<a href='{html.escape(x)}'><img class='head' src='{html.escape(x)}' "
+              f"alt='{html.escape(x)}'></a>" for x in headline]
     h.append("<h2>Executed notebooks</h2><ul>")
-    h += [f"<li><a href='{html.escape(n)}'>{html.escape(Path(n).stem)}</a></li>"
-          for n in notebooks]
-    h.append("</ul><h2>All figures</h2><ul>")
-    h += [f"<li><a href='{html.escape(f)}'>{html.escape(f)}</a></li>" for f in figures]
-    h.append("</ul></body></html>")
+    h += [f"<li><a href='{html.escape(n)}'>{html.escape(Path(n).stem)}</a> (figures "
+          "inline, inputs hidden)</li>" for n in notebooks]
+    h.append("</ul><h2>Figures</h2>")
+    h += figure_gallery(figures, notebooks)
+    h.append("</body></html>")
     (out_dir / "index.html").write_text("\n".join(h) + "\n", encoding="utf-8")
     return {"claims": total, **counts, "figures": len(figures), "notebooks": len(notebooks)}
+
+
+def figure_gallery(figures: list[str], notebooks: list[str]) -> list[str]:
+    """HTML: per figure folder (chapter), its notebook's link and a linked thumbnail per
+    figure (the PNG itself, drawn small: no second copy to keep in step)."""
+    groups: dict[str, list[str]] = {}
+    for f in figures:
+        parts = Path(f).parts
+        groups.setdefault(parts[1] if len(parts) > 2 else "", []).append(f)
+    order = [c for c in CHAPTER_ORDER if c in groups] + sorted(set(groups) - set(CHAPTER_ORDER))
+    out = []
+    for g in order:
+        title = CHAPTER_TITLES.get(g) or FIGURE_GROUPS.get(g) or (g or "Other figures")
+        out.append(f"<h3>{html.escape(title)}</h3>")
+        nb = [n for n in notebooks if Path(n).stem == NOTEBOOK_OF.get(g)]
+        if nb:
+            out.append(f"<p>Notebook: <a href='{html.escape(nb[0])}'>"
+                       f"{html.escape(Path(nb[0]).stem)}</a></p>")
+        out.append("<div class='gallery'>")
+        for f in groups[g]:
+            e = html.escape(f)
+            out.append(f"<figure><a href='{e}'><img src='{e}' alt='{e}' loading='lazy'></a>"
+                       f"<figcaption>{html.escape(Path(f).stem)}</figcaption></figure>")
+        out.append("</div>")
+    return out
+
+
+# ---- DVC: the curves `dvc plots show` draws, and the headline numbers of `dvc metrics show`
+
+CURVES = "curves"
+HEADLINE = "headline"
+
+
+def _write_csv(path: Path, header: list[str], rows: list[list]) -> Path:
+    buf = io.StringIO()
+    w = csv.writer(buf, lineterminator="\n")
+    w.writerow(header)
+    for r in rows:
+        w.writerow(["" if v is None else (f"{v:.6g}" if isinstance(v, float) else v)
+                    for v in r])
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(buf.getvalue(), encoding="utf-8")
+    return path
+
+
+def _wide_means(df, x: str, series: list[str], value: str):
+    """Mean of ``value`` over runs for each ``x``, one column per combination of ``series``
+    (columns named ``a_b``); returns (header, rows)."""
+    import numpy as np
+
+    g = df.groupby([*series, x])[value].mean()
+    keys = sorted({k[:-1] for k in g.index})
+    xs = sorted({k[-1] for k in g.index})
+    names = ["_".join(str(v) for v in k) for k in keys]
+    rows = []
+    for xv in xs:
+        row = [int(xv) if float(xv).is_integer() else float(xv)]
+        for k in keys:
+            v = g.get((*k, xv))
+            row.append(None if v is None or not np.isfinite(v) else round(float(v), 6))
+        rows.append(row)
+    return [x, *names], rows
+
+
+def write_dvc_files(out_dir: Path | None = None, derived: Path | None = None) -> dict:
+    """Write ``OUT/curves/*.csv`` (from the chapters' tables in ``derived``, default
+    ``data/derived``) and ``OUT/headline/*.json`` (from ``OUT/metrics``); returns what was
+    written, by kind. A missing input table just skips its curve."""
+    import pandas as pd
+
+    out_dir = Path(out_dir or paths.REPORTS)
+    derived = Path(derived or paths.DERIVED)
+    written: dict[str, list[str]] = {"curves": [], "headline": []}
+    cdir = out_dir / CURVES
+
+    def curve(name, header_rows):
+        _write_csv(cdir / f"{name}.csv", *header_rows)
+        written["curves"].append(f"{CURVES}/{name}.csv")
+
+    if (derived / "ch9" / "quality.csv").exists():  # figure 9.13
+        q = pd.read_csv(derived / "ch9" / "quality.csv")
+        curve("ch9_quality_vs_scans", _wide_means(q, "scans", ["room", "method"], "quality"))
+    if (derived / "ch9" / "decimation.csv").exists():  # figure 9.14
+        d = pd.read_csv(derived / "ch9" / "decimation.csv")
+        d = d.assign(n=[f"n{int(e)}" for e in d["every"]])
+        curve("ch9_decimation", _wide_means(d, "viewpoints", ["method", "n"], "quality"))
+    if (derived / "ch7" / "quality.csv").exists():  # chapter 7: coverage against steps
+        q7 = pd.read_csv(derived / "ch7" / "quality.csv")
+        curve("ch7_coverage_vs_steps", _wide_means(q7, "steps", ["method"], "wall_coverage"))
+        curve("ch7_quality_vs_steps", _wide_means(q7, "steps", ["method"], "quality"))
+    stats = derived / "ch6" / "quality" / "quality_stats.csv"
+    if stats.exists():  # figure 6.6: quality with minus without the hippocampus
+        s6 = pd.read_csv(stats)
+        curve("ch6_quality_difference", (["step", "mean_difference", "sd_difference"], [
+            [int(r.step), round(float(r.mean_difference), 6), round(float(r.sd_difference), 6)]
+            for r in s6.itertuples()]))
+
+    hdir = out_dir / HEADLINE
+    for ch in load_claims(out_dir / "metrics"):
+        # the same few columns for every chapter, so the table stays narrow
+        counts = {k: sum(c["verdict"] == k for c in ch["claims"])
+                  for k in ("holds", "fails", "partly")}
+        numbers = {"claims": len(ch["claims"]), **counts,
+                   **headline_numbers(ch, derived)}
+        hdir.mkdir(parents=True, exist_ok=True)
+        (hdir / f"{ch['chapter']}.json").write_text(
+            json.dumps(numbers, indent=1, sort_keys=False) + "\n", encoding="utf-8")
+        written["headline"].append(f"{HEADLINE}/{ch['chapter']}.json")
+    return written
+
+
+def headline_numbers(ch: dict, derived: Path) -> dict:
+    """A chapter's few headline numbers from its tables (rounded to 4 digits); ``ch`` is
+    its metrics file. Final map quality per method (chapters 7 and 9, real data), the
+    fitted ``ka`` (chapter 8), the hippocampus's quality gain (chapter 6)."""
+    import pandas as pd
+
+    r = lambda v: round(float(v), 4)  # noqa: E731
+    chapter = ch["chapter"]
+    out: dict = {}
+    if chapter == "real":
+        for row in ch.get("metrics", {}).get("maps", []):
+            if row.get("variant") == "full-polaroid" and row.get("quality") is not None:
+                out[f"quality_{row['method']}"] = r(row["quality"])
+    if chapter == "ch9" and (derived / "ch9" / "quality.csv").exists():
+        q = pd.read_csv(derived / "ch9" / "quality.csv")  # after the last scan, all rooms
+        last = q[q["scans"] == q["scans"].max()]
+        for method, v in last.groupby("method")["quality"].mean().items():
+            out[f"quality_{method}"] = r(v)
+    elif chapter == "ch7" and (derived / "ch7" / "quality.csv").exists():
+        q = pd.read_csv(derived / "ch7" / "quality.csv")
+        last = q[q["steps"] == q["steps"].max()]
+        for method, v in last.groupby("method")["quality"].mean().items():
+            out[f"quality_{method}"] = r(v)
+    elif chapter == "ch6" and (derived / "ch6" / "quality" / "quality.json").exists():
+        q = json.loads((derived / "ch6" / "quality" / "quality.json").read_text())
+        out["quality_gain_early"] = r(q["early_mean_difference"])
+        out["quality_gain_late"] = r(q["late_mean_difference"])
+    elif chapter == "ch8" and (derived / "sensor_model.json").exists():
+        m = json.loads((derived / "sensor_model.json").read_text())
+        spec = m.get("specular", {})
+        if "ka" in spec:
+            out["ka"] = r(spec["ka"])
+    return out
 
 
 def headline_block(metrics_dir: Path | None = None) -> str:

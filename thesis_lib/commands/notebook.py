@@ -1,4 +1,8 @@
-"""``thesis notebook run NAME [-p KEY VALUE ...]``: execute a chapter notebook into reports/."""
+"""``thesis notebook run NAME [-p KEY VALUE ...]``: execute a chapter notebook into reports/.
+
+This is the one way the committed copies are written: it passes the notebook its committed
+figure and metrics paths (:data:`thesis_lib.notebooks_run.PIPELINE_OUTPUTS`); ``-p``
+overrides them."""
 
 from __future__ import annotations
 
@@ -27,7 +31,7 @@ def register(sub) -> None:
 
 def _run(args) -> int:
     from thesis_lib import paths
-    from thesis_lib.notebooks_run import run_notebook
+    from thesis_lib.notebooks_run import pipeline_parameters, run_notebook
     from thesis_lib.outputs import check_dir
 
     if not (paths.NOTEBOOKS / f"{args.name}.ipynb").exists():
@@ -39,7 +43,10 @@ def _run(args) -> int:
             params[key] = json.loads(value)
         except json.JSONDecodeError:
             params[key] = value
-    out = run_notebook(args.name, params, out_dir=args.out_dir, html=not args.no_html)
+    # the pipeline's run: figures and metrics go to their committed places in reports/
+    # (a notebook opened by hand writes to the scratch folder instead)
+    out = run_notebook(args.name, pipeline_parameters(args.name, params),
+                       out_dir=args.out_dir, html=not args.no_html)
     if args.json:
         print_json({"executed": str(out)})
     elif not args.quiet:

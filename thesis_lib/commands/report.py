@@ -1,4 +1,6 @@
-"""``thesis report``: build reports/README.md and reports/index.html from the claims."""
+"""``thesis report``: build reports/README.md and reports/index.html from the claims, and
+the files DVC shows: reports/curves/*.csv (``dvc plots``) and reports/headline/*.json
+(``dvc metrics``)."""
 
 from __future__ import annotations
 
@@ -24,6 +26,8 @@ def _run(args) -> int:
 
     check_dir(args.out_dir, "--out-dir")
     summary = report.build(args.out_dir, headline=args.headline)
+    dvc = report.write_dvc_files(args.out_dir)
+    summary.update({"curves": len(dvc["curves"]), "headline_files": len(dvc["headline"])})
     if args.update_readme:
         summary["readme_changed"] = report.update_readme()
     if args.json:

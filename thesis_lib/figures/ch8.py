@@ -159,8 +159,8 @@ def specular_vs_angle(result):
     fig, axes = plt.subplots(3, 1, figsize=(5, 7), sharex=True)
     th = np.radians(np.linspace(0, 60, 601))
     lp = log_power(th, s.ka, m.power_floor)
-    axes[0].plot(_deg(g["theta"]), g["p"], "o", ms=3)
-    axes[0].plot(_deg(th), expit(s.alpha + s.beta * lp), "k-", lw=0.8)
+    axes[0].plot(_deg(g["theta"]), g["p"], "o", ms=3, label="readings, binned by angle")
+    axes[0].plot(_deg(th), expit(s.alpha + s.beta * lp), "k-", lw=0.8, label="fitted model")
     axes[0].plot(_deg(th), np.clip(lp / 16 + 1, 0, 1), ":", lw=0.8, color="#888888",
                  label="log P(theta) (scaled)")
     axes[0].set_ylabel("p (direct return)")
