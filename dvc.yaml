@@ -34,6 +34,7 @@ stages:
       - thesis_lib/cli.py
       - thesis_lib/commands/__init__.py
       - thesis_lib/commands/_simulate_calibration.py
+      - thesis_lib/commands/simulate.py
       - thesis_lib/errors.py
       - thesis_lib/geometry.py
       - thesis_lib/jsonio.py
@@ -42,9 +43,15 @@ stages:
       - thesis_lib/outputs.py
       - thesis_lib/paths.py
       - thesis_lib/precision.py
+      - thesis_lib/robot/__init__.py
+      - thesis_lib/robot/arne.py
+      - thesis_lib/robot/explore.py
+      - thesis_lib/robot/runs.py
+      - thesis_lib/robot/units.py
       - thesis_lib/sonar/__init__.py
       - thesis_lib/sonar/calibration.py
       - thesis_lib/sonar/model.py
+      - thesis_lib/sonar/physics.py
       - thesis_lib/sonar/simulate.py
       - thesis_lib/trace.py
       - thesis_lib/world.py
@@ -144,6 +151,7 @@ stages:
         - thesis_lib/sonar/__init__.py
         - thesis_lib/sonar/calibration.py
         - thesis_lib/sonar/model.py
+        - thesis_lib/sonar/physics.py
         - thesis_lib/sonar/simulate.py
         - thesis_lib/trace.py
         - thesis_lib/world.py
@@ -178,6 +186,7 @@ stages:
       - thesis_lib/sonar/__init__.py
       - thesis_lib/sonar/calibration.py
       - thesis_lib/sonar/model.py
+      - thesis_lib/sonar/physics.py
       - thesis_lib/sonar/simulate.py
       - thesis_lib/trace.py
       - thesis_lib/world.py
@@ -324,6 +333,7 @@ stages:
       - thesis_lib/errors.py
       - thesis_lib/experiments/__init__.py
       - thesis_lib/experiments/ch9.py
+      - thesis_lib/experiments/ch9_checks.py
       - thesis_lib/experiments/tables.py
       - thesis_lib/geometry.py
       - thesis_lib/jsonio.py
@@ -351,11 +361,139 @@ stages:
     outs:
       - data/derived/ch9:
           cache: false
+  # the column test under the other can model (9.6.3, issue 19): the same columns starts and
+  # seeds with knife-edge cans, localised and mapped as the ch9 grid is
+  ch9_knife_runs:
+    cmd: thesis simulate runs --env columns --steps ${runs.steps} --seed ${runs.seed} --can-model knife-edge --out data/raw/runs-knife-edge --quiet && for f in data/raw/runs-knife-edge/columns/*.jsonl; do thesis localise "$f" --out data/derived/localised-knife-edge/columns/$(basename "$f") --quiet || exit 1; done
+    deps:
+      - data/raw/environments
+      - thesis_lib/__init__.py
+      - thesis_lib/cli.py
+      - thesis_lib/commands/__init__.py
+      - thesis_lib/commands/_simulate_calibration.py
+      - thesis_lib/commands/localise.py
+      - thesis_lib/commands/simulate.py
+      - thesis_lib/errors.py
+      - thesis_lib/geometry.py
+      - thesis_lib/jsonio.py
+      - thesis_lib/mapping/__init__.py
+      - thesis_lib/mapping/ekf.py
+      - thesis_lib/mapping/features.py
+      - thesis_lib/mapping/grid.py
+      - thesis_lib/mapping/leerecce.py
+      - thesis_lib/mapping/mapfile.py
+      - thesis_lib/outputs.py
+      - thesis_lib/paths.py
+      - thesis_lib/precision.py
+      - thesis_lib/robot/__init__.py
+      - thesis_lib/robot/arne.py
+      - thesis_lib/robot/explore.py
+      - thesis_lib/robot/runs.py
+      - thesis_lib/robot/units.py
+      - thesis_lib/sonar/__init__.py
+      - thesis_lib/sonar/calibration.py
+      - thesis_lib/sonar/model.py
+      - thesis_lib/sonar/physics.py
+      - thesis_lib/sonar/simulate.py
+      - thesis_lib/trace.py
+      - thesis_lib/world.py
+    params:
+      - runs.steps
+      - runs.seed
+    outs:
+      - data/raw/runs-knife-edge:
+          cache: false
+      - data/derived/localised-knife-edge:
+          cache: false
+  ch9_knife_grid:
+    cmd: thesis ch9 grid --runs data/derived/localised-knife-edge --rooms columns --out data/derived/ch9-knife-edge --counts ${ch9.counts} --runs-per-room ${ch9.runs_per_room} --model data/derived/sensor_model.json --jobs 2 --quiet
+    deps:
+      - data/derived/localised-knife-edge
+      - data/derived/sensor_model.json
+      - data/raw/environments
+      - thesis_lib/__init__.py
+      - thesis_lib/claims.py
+      - thesis_lib/cli.py
+      - thesis_lib/commands/__init__.py
+      - thesis_lib/commands/ch9.py
+      - thesis_lib/errors.py
+      - thesis_lib/experiments/__init__.py
+      - thesis_lib/experiments/ch9.py
+      - thesis_lib/experiments/ch9_checks.py
+      - thesis_lib/experiments/tables.py
+      - thesis_lib/geometry.py
+      - thesis_lib/jsonio.py
+      - thesis_lib/mapping/__init__.py
+      - thesis_lib/mapping/bayes.py
+      - thesis_lib/mapping/bayes_kernels.py
+      - thesis_lib/mapping/bayes_map_kernels.py
+      - thesis_lib/mapping/bayes_search.py
+      - thesis_lib/mapping/features.py
+      - thesis_lib/mapping/grid.py
+      - thesis_lib/mapping/leerecce.py
+      - thesis_lib/mapping/mapfile.py
+      - thesis_lib/mapping/planning.py
+      - thesis_lib/mapping/quality.py
+      - thesis_lib/outputs.py
+      - thesis_lib/paths.py
+      - thesis_lib/precision.py
+      - thesis_lib/sonar/__init__.py
+      - thesis_lib/sonar/model.py
+      - thesis_lib/trace.py
+      - thesis_lib/world.py
+    params:
+      - ch9.counts
+      - ch9.runs_per_room
+    outs:
+      - data/derived/ch9-knife-edge:
+          cache: false
+  # Lee and Recce's maximum circle-test baseline (9.5.3): the sensitivity table of issue 19
+  ch9_baselines:
+    cmd: thesis ch9 baselines --runs data/derived/localised --out data/derived/ch9_baselines.csv --runs-per-room ${ch9.runs_per_room} --quiet
+    deps:
+      - data/derived/localised
+      - data/raw/environments
+      - thesis_lib/__init__.py
+      - thesis_lib/claims.py
+      - thesis_lib/cli.py
+      - thesis_lib/commands/__init__.py
+      - thesis_lib/commands/ch9.py
+      - thesis_lib/errors.py
+      - thesis_lib/experiments/__init__.py
+      - thesis_lib/experiments/ch9.py
+      - thesis_lib/experiments/ch9_checks.py
+      - thesis_lib/experiments/tables.py
+      - thesis_lib/geometry.py
+      - thesis_lib/jsonio.py
+      - thesis_lib/mapping/__init__.py
+      - thesis_lib/mapping/bayes.py
+      - thesis_lib/mapping/bayes_kernels.py
+      - thesis_lib/mapping/bayes_map_kernels.py
+      - thesis_lib/mapping/bayes_search.py
+      - thesis_lib/mapping/features.py
+      - thesis_lib/mapping/grid.py
+      - thesis_lib/mapping/leerecce.py
+      - thesis_lib/mapping/mapfile.py
+      - thesis_lib/mapping/planning.py
+      - thesis_lib/mapping/quality.py
+      - thesis_lib/outputs.py
+      - thesis_lib/paths.py
+      - thesis_lib/precision.py
+      - thesis_lib/sonar/__init__.py
+      - thesis_lib/sonar/model.py
+      - thesis_lib/trace.py
+      - thesis_lib/world.py
+    params:
+      - ch9.runs_per_room
+    outs:
+      - data/derived/ch9_baselines.csv:
+          cache: false
   ch9_notebook:
     cmd: thesis notebook run 03_ch9_bayesian_mapping
     deps:
       - notebooks/03_ch9_bayesian_mapping.ipynb
       - data/derived/ch9
+      - data/derived/ch9-knife-edge
       - data/derived/localised
       - data/derived/sensor_model.json
       - thesis_lib/__init__.py

@@ -290,14 +290,47 @@ def test_nelder_mead_batch_finds_minima():
 
 
 def test_hill_climbing_prefers_one_explaining_wall():
-    """Figure 9.10: one long wall explains the readings; the map is not all maxima."""
+    """Figure 9.10: one long wall explains the readings; the map is not all maxima.
+
+    The fragments re-explain the wall's readings; under a flat prior over a few square
+    metres (log P_f = -2 per feature, eq. 9.2) each costs more than it adds, so the climb
+    stops at the one wall, the best of every subset on the map score."""
     env = parse_environment(ROOM)
-    r = _readings(env, SHARP, [(0.6, 1.0, 0.0), (1.8, 1.4, 0.0)])
+    scans = _scans(env, SHARP, [(0.6, 1.0, 0.0), (1.8, 1.4, 0.0)], seed=3)
     north = wall((2.5, 2.0), (0.0, 2.0), "specular")
     bits = [wall((0.2 + k * 0.4, 2.0), (0.4 + k * 0.4, 2.0), "specular") for k in range(5)]
-    comb = bayes.combine_features(r, [*bits, north])
-    assert comb.chosen[0] == 5
-    assert all(np.diff(comb.scores) > 0)
+    cands = [*bits, north]
+    assert bayes.combine_features(bayes.readings_from_scans(scans, SHARP), cands).chosen[0] == 5
+    r = bayes.readings_from_scans(scans, SHARP, bayes.BayesParams(feature_log_prior=-2.0))
+    comb = bayes.combine_features(r, cands)
+    assert comb.chosen == [5]  # the wall alone: not every local maximum
+    best = max((bayes.map_score(r, [cands[k] for k in sub]), sub)
+               for n in range(len(cands) + 1) for sub in itertools.combinations(range(6), n))
+    assert best[1] == (5,) and comb.scores[-1] == pytest.approx(best[0])
+
+
+def test_per_feature_prior_charges_each_feature_and_is_off_by_default():
+    """Eq. 9.2's prod_i P_f(f_i): log P_f added once per feature to the map score, in both
+    hill-climbing paths; 0 (the default) leaves every score exactly as it was."""
+    env = parse_environment(ROOM)
+    scans = _scans(env, SHARP, [(0.6, 1.0, 0.0), (1.8, 1.4, 0.0)], seed=3)
+    feats = [wall((2.5, 2.0), (0.0, 2.0), "specular"), edge((2.5, 2.0))]
+    flat = bayes.readings_from_scans(scans, SHARP)
+    lp = bayes.readings_from_scans(scans, SHARP, bayes.BayesParams(feature_log_prior=-3.0))
+    assert bayes.map_score(lp, feats) == pytest.approx(bayes.map_score(flat, feats) - 6.0)
+    assert bayes.BayesParams().feature_log_prior == 0.0
+    assert bayes.map_score(flat, feats) == (float(bayes.reading_scores(flat, feats).sum())
+                                            + bayes.log_poisson(2, 10.0))
+    bits = [wall((0.2 + k * 0.4, 2.0), (0.4 + k * 0.4, 2.0), "specular") for k in range(5)]
+    old = search.KERNELS
+    try:
+        search.KERNELS = False
+        slow = bayes.combine_features(lp, [*bits, *feats])
+    finally:
+        search.KERNELS = old
+    fast = bayes.combine_features(lp, [*bits, *feats])
+    assert fast.chosen == slow.chosen
+    np.testing.assert_allclose(fast.scores, slow.scores, rtol=0, atol=1e-9)
 
 
 def test_free_space_grid_and_map_file(noise_free):

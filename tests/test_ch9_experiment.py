@@ -4,6 +4,9 @@ methods, the claims' verdicts following the numbers, and a small end-to-end grid
 
 from __future__ import annotations
 
+import itertools
+from dataclasses import replace
+
 import numpy as np
 import pandas as pd
 import pytest
@@ -11,6 +14,7 @@ from conftest import square_room
 
 from thesis_lib.errors import InputError
 from thesis_lib.experiments import ch9
+from thesis_lib.mapping import bayes
 from thesis_lib.mapping import quality as Q
 from thesis_lib.trace import Scan, read_trace
 from thesis_lib.world import load_environment, parse_environment
@@ -208,6 +212,175 @@ def test_claim_verdicts_follow_the_numbers():
     assert sum(c.headline for c in claims) <= 3
 
 
+def _decimation(rise2, rise8, runs=10, seed=0):
+    """A decimation table: Bayes n = 1, 2, 8 (n = 2, 8 offset by ``rise2``, ``rise8`` plus
+    noise), Lee and Recce n = 1, 2."""
+    rng = np.random.default_rng(seed)
+    rows = []
+    for k in range(runs):
+        for method, every, shift in (("bayes", 1, 0.0), ("bayes", 2, rise2),
+                                     ("bayes", 8, rise8), ("leerecce", 1, 0.0),
+                                     ("leerecce", 2, -0.25)):
+            for v in (1, 2, 3, 4):
+                rows.append({"room": "empty", "run": f"run-{k:02d}", "method": method,
+                             "every": every, "viewpoints": v, "scans": (v - 1) * every + 1,
+                             "quality": 0.5 + shift + rng.normal(0, 0.02), "features": 3})
+    return pd.DataFrame(rows)
+
+
+def test_decimation_rises_only_on_a_significant_rise():
+    """9.5.3: "even rises" holds only where quality is significantly higher at every n;
+    "does not drop" is its own claim."""
+    def verdicts(r2, r8):
+        out = ch9._decimation_claims(_decimation(r2, r8), P, True, {})
+        return {c.id: c.verdict for c in out}
+
+    v = verdicts(0.0, 0.2)  # n = 2 no different, n = 8 higher
+    assert v["ch9.decimation-bayes"] == "partly"
+    assert v["ch9.decimation-bayes-no-drop"] == "holds"
+    v = verdicts(0.1, 0.2)
+    assert v["ch9.decimation-bayes"] == "holds"
+    assert v["ch9.decimation-bayes-no-drop"] == "holds"
+    v = verdicts(0.0, 0.0)  # nothing rises: "rises" fails, "does not drop" holds
+    assert v["ch9.decimation-bayes"] == "fails"
+    assert v["ch9.decimation-bayes-no-drop"] == "holds"
+    v = verdicts(-0.1, 0.2)
+    assert v["ch9.decimation-bayes-no-drop"] == "partly"
+    assert verdicts(-0.1, -0.1)["ch9.decimation-bayes-no-drop"] == "fails"
+
+
+def test_quality_legends_leave_the_simulated_tag_visible():
+    """Figures 9.13 and 9.14: no legend covers the "simulated data" tag of a panel."""
+    import matplotlib.pyplot as plt
+
+    from thesis_lib.figures import ch9 as F
+    from thesis_lib.plotting import label_simulated
+
+    q = _table(dict.fromkeys(("empty", "walls", "columns"), 0.6),
+               dict.fromkeys(("empty", "walls", "columns"), 0.2),
+               dict.fromkeys(("empty", "walls", "columns"), 0.9),
+               dict.fromkeys(("empty", "walls", "columns"), 0.7), runs=3)
+    for fig, ax in (F.quality_curves(q), F.decimation_curves(_decimation(0.1, 0.2, runs=3))):
+        tags = []
+        for a in np.atleast_1d(ax):
+            label_simulated(a)
+            tags.append(a.texts[-1])
+        fig.canvas.draw()
+        r = fig.canvas.get_renderer()
+        legends = fig.legends + [a.get_legend() for a in np.atleast_1d(ax)
+                                 if a.get_legend() is not None]
+        assert legends
+        for leg in legends:
+            box = leg.get_window_extent(r)
+            for t in tags:
+                assert not box.overlaps(t.get_window_extent(r))
+        plt.close(fig)
+
+
+def test_a_persistent_spurious_feature_counts_once():
+    """9.5.1 counted per distinct feature: the same spurious edge in three maps is one
+    feature seen in 3 maps; one that moves 0.5 m is another."""
+    env = square()
+    space = one_scan_space(env, r=0.9)
+    tr = ch9.SpuriousTracker(env, P)
+    near = {"kind": "edge", "position": [1.0, 1.2]}
+    for k, f in ((1, near), (2, {"kind": "edge", "position": [1.02, 1.2]}), (3, near)):
+        classes = ch9.classify_features([f], env, space, None, P)
+        assert classes[0]["spurious"]
+        tr.add_map(k, [f], classes, 0.3)
+    far = {"kind": "edge", "position": [1.0, 0.7]}
+    tr.add_map(4, [far], ch9.classify_features([far], env, space, None, P), 0.3)
+    rows = tr.rows(room="square", run="r", method="bayes")
+    assert [(r["first"], r["last"], r["maps"]) for r in rows] == [(1, 3, 3), (4, 4, 1)]
+    assert all(r["inside"] for r in rows)
+
+
+def test_a_phantom_is_the_mirror_image_of_a_feature_in_a_wall():
+    """An edge mapped behind a wall, where a true feature's image in that wall lies, is a
+    multipath phantom; one far from every image is not."""
+    env = square()
+    imgs = ch9.mirror_images(env)
+    assert len(imgs)
+    tr = ch9.SpuriousTracker(env, P)
+    space = one_scan_space(env)
+    far = imgs[np.argmax(env.distance_to_features(imgs))]  # an image off every true feature
+    phantom = {"kind": "edge", "position": [float(v) for v in far]}
+    lo, hi = env.bounds()
+    other = {"kind": "edge", "position": [float(hi[0]) + 5.0, float(hi[1]) + 5.0]}
+    feats = [phantom, other]
+    classes = ch9.classify_features(feats, env, space, env.ideal_grid(), P)
+    tr.add_map(1, feats, classes, 0.3)
+    rows = tr.rows(room="square", run="r", method="bayes")
+    assert [r["phantom"] for r in rows] == [True, False]
+    assert not rows[1]["inside"]
+
+
+def test_spurious_claim_is_on_the_inside_features_against_chance():
+    """The edge statistic counts only distinct features inside the room: outside ones (at
+    the edge by definition) do not raise it."""
+    def table(inside_edge, inside_deep, outside):
+        rows = []
+        for n, (ins, edge) in ((inside_edge, (True, True)), (inside_deep, (True, False)),
+                               (outside, (False, True))):
+            rows += [{"method": "bayes", "room": "empty", "run": "run-00", "inside": ins,
+                      "at_edge_first": edge, "at_edge_always": edge, "phantom": not ins,
+                      "edge_share_first": 0.3, "maps": 2}] * n
+        return pd.DataFrame(rows)
+
+    # 18/60 inside at the edge: chance (0.3); pooled with the outside ones it would be 0.96
+    c = ch9._spurious_claim(table(18, 42, 1000), P, True, {})
+    assert c.verdict == "fails" and "18/60" in c.our_value
+    c = ch9._spurious_claim(table(60, 40, 0), P, True, {})  # above chance, not "only"
+    assert c.verdict == "partly"
+    assert ch9._spurious_claim(table(99, 1, 0), P, True, {}).verdict == "holds"
+
+
+def test_spurious_positions_figure_smoke():
+    """Smoke: the figure of where the distinct spurious features lie draws every room."""
+    import matplotlib.pyplot as plt
+
+    from thesis_lib.figures import ch9 as F
+
+    sp = pd.DataFrame([
+        {"room": "empty", "method": "bayes", "kind": "edge", "inside": True,
+         "at_edge_first": True, "phantom": False, "x": 1.0, "y": 1.0, "ax": None, "ay": None,
+         "bx": None, "by": None},
+        {"room": "empty", "method": "bayes", "kind": "wall", "inside": False,
+         "at_edge_first": True, "phantom": True, "x": 5.0, "y": 1.0, "ax": 5.0, "ay": 0.5,
+         "bx": 5.0, "by": 1.5}])
+    fig, ax = F.spurious_positions(sp, {"empty": load_environment("empty")})
+    assert len(ax) == 1 and "1 outside, 1 inside, 1 phantoms" in ax[0].get_title("left")
+    plt.close(fig)
+
+
+def test_can_placement_finds_and_misses_cans():
+    env = parse_environment({
+        "format": "thesis-environment", "version": 1, "name": "c", "description": "t",
+        "features": [{"id": "k", "kind": "cylinder", "center": [1.0, 1.0], "radius": 0.05},
+                     {"id": "m", "kind": "cylinder", "center": [2.0, 1.0], "radius": 0.05},
+                     {"id": "w", "kind": "wall", "surface": "rough", "a": [0, 0],
+                      "b": [3, 0]}]})
+    got = ch9.can_placement([{"kind": "edge", "position": [1.0, 1.07]},
+                             {"kind": "wall", "a": [1.9, 1.0], "b": [2.1, 1.0]}], env, P)
+    assert got[0]["nearest_edge"] == pytest.approx(0.07) and not got[0]["missed"]
+    assert got[1]["missed"] and got[1]["nearest_feature"] == pytest.approx(0.0)
+
+
+def test_columns_verdict_states_how_it_depends_on_the_can_model():
+    """9.6.3: the columns verdict is given for the default cans, and the knife-edge run's
+    verdict is stated beside it."""
+    rooms = ("empty", "walls", "columns")
+    hi, lo = dict.fromkeys(rooms, 0.6), dict.fromkeys(rooms, 0.2)
+    late_b = {"empty": 0.95, "walls": 0.5, "columns": 0.6}
+    late_l = {"empty": 0.7, "walls": 0.3, "columns": 0.8}
+    other = _table(hi, lo, late_l, late_b)  # with these cans the new method is higher
+    claims, _ = ch9.claims(_table(hi, lo, late_b, late_l), None,
+                           can_models={"knife-edge": (other, None)})
+    c = {c.id: c for c in claims}["ch9.asymptotic-columns"]
+    assert c.verdict == "holds"
+    assert "knife-edge cans it would be 'fails'" in c.notes and "knife-edge" in c.our_value
+
+
 def test_paired_test_with_no_difference_is_not_significant():
     t = ch9.paired_test([0.5] * 10, [0.5] * 10)
     assert t["p"] == 1.0 and t["diff"] == 0.0 and t["wins"] == 0
@@ -225,13 +398,35 @@ def test_four_cases_of_figure_9_2():
 
 
 def test_the_long_wall_alone_explains_the_readings_best():
-    """Figure 9.10: the readings are better explained by the long wall alone than by every
-    plausible feature together (the reading scores; the Poisson prior is reported apart)."""
-    ex = ch9.long_wall_example()
+    """Figure 9.10: the long wall alone explains all six readings, and on the map score
+    (eq. 9.4, with the thesis's flat prior normalised over the room) it beats every other
+    combination of the plausible features, all of them together included."""
+    ex = ch9.long_wall_example(priors=(ch9.PROPER_LOG_PRIOR,))
+    cands, long = ex["candidates_list"], ex["long_index"]
     assert ex["candidates"] > 1 and ex["walls"] >= 1
-    assert ex["loglik_long"] > ex["loglik_all"]
     w = ex["long_wall"]
     assert abs(w["a"][1] - 1.0) < 0.05 and abs(w["b"][1] - 1.0) < 0.05
+    assert ex["unexplained_by_long"] == 0
+    rd = ex["readings"]
+    rd = bayes.Readings(rd.sensor, rd.r, rd.scan, rd.model,
+                        replace(rd.params, feature_log_prior=ch9.PROPER_LOG_PRIOR))
+    alone = bayes.map_score(rd, [cands[long]])
+    for n in range(len(cands) + 1):
+        for sub in itertools.combinations(range(len(cands)), n):
+            if sub != (long,):
+                assert alone > bayes.map_score(rd, [cands[k] for k in sub]), sub
+    row = ex["sensitivity"][0]
+    assert row["long_alone_best"] and row["chosen"] == 1 and row["long_wall_chosen"]
+
+
+def test_long_wall_sensitivity_to_the_per_feature_prior():
+    """With log P_f = 0 the Poisson prior pays for features that explain nothing new, so
+    the hill-climbing keeps more than the long wall; a stronger per-feature charge never
+    keeps more features."""
+    ex = ch9.long_wall_example(priors=(0.0, -1.0, -5.0))
+    kept = [r["chosen"] for r in ex["sensitivity"]]
+    assert kept[0] > 1 and kept == sorted(kept, reverse=True)
+    assert ex["sensitivity"][-1]["long_alone_best"]
 
 
 def test_closeup_targets_of_the_walls_room():

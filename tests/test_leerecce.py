@@ -96,6 +96,33 @@ def test_circle_test_rejects_inconsistent_readings_and_no_motion():
     assert circle_test(views(same, [scan_of(p, 0.0, wall_y=1.2) for p in same])) == []
 
 
+def test_circle_test_needs_closely_spaced_viewpoints():
+    """9.5.3: "three closely-spaced viewpoints": 30 cm steps (0.6 m from first to last)
+    make a feature, 60 cm steps (1.2 m, n = 2 of figure 9.14) do not, however consistent
+    the readings."""
+    assert LeeRecceParams().max_baseline == pytest.approx(0.7)
+    p = LeeRecceParams()
+    for step, found in ((0.3, 1), (0.6, 0)):
+        pos = [[0.0, 0.0], [step, 0.0], [2 * step, 0.0]]
+        got = circle_test(views(pos, [scan_of(q, 0.0, wall_y=1.2) for q in pos]),
+                          p.circle_tolerance, p.min_baseline, p.max_baseline)
+        assert len(got) == found, step
+    pos = [[0.0, 0.0], [0.6, 0.0], [1.2, 0.0]]  # no maximum: the same readings make a line
+    assert len(circle_test(views(pos, [scan_of(q, 0.0, wall_y=1.2) for q in pos]),
+                           p.circle_tolerance, p.min_baseline, np.inf)) == 1
+
+
+def test_mapper_makes_no_feature_from_60cm_steps():
+    """The map-maker at n = 2 (9.5.3): a wall passed in 60 cm steps is never mapped; in
+    30 cm steps it is."""
+    for step, mapped in ((0.3, True), (0.6, False)):
+        m = LeeRecceMapper()
+        for k in range(6):
+            q = [k * step, 0.0]
+            m.add_scan([q[0], q[1], 0.0], ANGLES, scan_of(q, 0.0, wall_y=1.2))
+        assert (len(m.features) > 0) == mapped, step
+
+
 # ---- features -----------------------------------------------------------------------------
 def test_overlap_of_figure_6_1():
     assert overlap([[0, 0], [1, 0]], [[0, 0], [1, 0]]) == pytest.approx(1.0)

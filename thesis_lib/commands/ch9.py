@@ -1,4 +1,5 @@
-"""``thesis ch9 grid --runs DIR --out DIR [--counts ...] [--rooms ...] [--runs-per-room N]``.
+"""``thesis ch9 grid --runs DIR --out DIR [--counts ...] [--rooms ...] [--runs-per-room N]``;
+``thesis ch9 baselines --runs DIR --out CSV``.
 
 Chapter 9's evaluation (figures 9.12-9.14): both mappers on identical localised runs,
 scored after n scans, and the decimation experiment; see :mod:`thesis_lib.experiments.ch9`.
@@ -45,6 +46,21 @@ def register(sub) -> None:
                         "exists, else the thesis's values)")
     add_common(g)
     g.set_defaults(func=_grid)
+    b = subparser(s, "baselines", "Lee and Recce's map quality and features at n = 1 and n = 2 "
+                  "(figure 9.14) for several maximum circle-test baselines (9.5.3): a "
+                  "sensitivity table", "thesis ch9 baselines --runs data/derived/localised "
+                  "--out baselines.csv --runs-per-room 10")
+    b.add_argument("--runs", required=True, metavar="DIR",
+                   help="localised runs, DIR/ROOM/run-NN.jsonl")
+    b.add_argument("--out", required=True, metavar="CSV", help="the table to write")
+    b.add_argument("--room", default="empty", metavar="ROOM",
+                   help="the decimation room (default empty, figure 9.14)")
+    b.add_argument("--runs-per-room", type=int, default=10, metavar="N",
+                   help="the first N runs (default 10)")
+    b.add_argument("--max-baselines", nargs="+", type=float, default=None, metavar="M",
+                   help="maxima (m) to try (default 0.6 0.65 0.7 0.8 1.0 inf)")
+    add_common(b)
+    b.set_defaults(func=_baselines)
     p.set_defaults(func=lambda a: (p.print_help(), 2)[1])
 
 
@@ -106,4 +122,27 @@ def _grid(args) -> int:
         print(f"ch9 grid: {len(summary['runs'])} runs, {summary['rows']['quality']} quality rows, "
               f"{summary['rows']['decimation']} decimation rows, {len(summary['maps'])} maps "
               f"in {summary['seconds']:.1f} s -> {args.out}")
+    return 0
+
+
+def _baselines(args) -> int:
+    from thesis_lib.experiments import ch9_checks
+    from thesis_lib.outputs import check_file
+
+    check_file(args.out, "--out")
+    if args.runs_per_room < 1:
+        raise UsageError("must be at least 1", field="--runs-per-room")
+    kw = {}
+    if args.max_baselines is not None:
+        if min(args.max_baselines) <= 0:
+            raise UsageError("maxima must be positive", field="--max-baselines")
+        kw["baselines"] = tuple(args.max_baselines)
+    table = ch9_checks.run_baselines(args.runs, args.out, room=args.room,
+                                     runs_per_room=args.runs_per_room, **kw)
+    if args.json:
+        print_json({"out": str(args.out), "rows": table})
+    elif not args.quiet:
+        for r in table:
+            print(f"max {r['max_baseline']:g} m, n = {r['every']}: quality {r['quality']:.3f}, "
+                  f"{r['features']:.1f} features")
     return 0

@@ -52,6 +52,9 @@ def _model_option(p) -> None:
     p.add_argument("--model", metavar="MODEL", default=None,
                    help="the true sensor (a sensor model file); default: the thesis's "
                         "published values (not the fitted model: this is the world)")
+    p.add_argument("--can-model", choices=("surface", "knife-edge"), default="surface",
+                   help="the model world's cylinders: a convex mirror (default) or a knife "
+                        "edge at the facing point (the chapter 9 column test, 9.6.3)")
     world_options(p)
 
 
@@ -76,6 +79,9 @@ def physics_params(args):
     if args.model is not None:
         raise UsageError("--model sets the model world's sensor; the physical world takes "
                          "--sonar", field="--model")
+    if getattr(args, "can_model", "surface") != "surface":
+        raise UsageError("--can-model is the model world's; the physical world computes "
+                         "its cylinders' echoes", field="--can-model")
     from thesis_lib.sonar.physics import parse_sonar
 
     return parse_sonar(args.sonar)
@@ -86,7 +92,14 @@ def _simulate(env, start, steps, seed, out, args, model, params, on_step):
     from thesis_lib.robot.runs import simulate_run
 
     if params is None:
-        return simulate_run(env, start, steps, seed, out, model=model, on_step=on_step)
+        sonar = None
+        if args.can_model != "surface":
+            from thesis_lib.sonar.simulate import SimulatorParams, Sonar
+
+            sonar = Sonar(env, model=model, params=SimulatorParams(can_model=args.can_model))
+        extra = {"can_model": args.can_model} if sonar is not None else None
+        return simulate_run(env, start, steps, seed, out, model=model, sonar=sonar,
+                            on_step=on_step, header_extra=extra)
     from thesis_lib.sonar.physics import PhysicalSonar, header_fields
 
     return simulate_run(env, start, steps, seed, out, sonar=PhysicalSonar(env, params),

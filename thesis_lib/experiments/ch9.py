@@ -15,6 +15,13 @@ writes tidy tables:
   (:class:`ExploredSpace`);
 - ``decimation.csv``: the same for the decimated runs, by ``every`` (n) and
   ``viewpoints`` (scans kept), with ``every = 1`` copied from the undecimated runs;
+- ``spurious.csv``: one row per *distinct* spurious feature of each undecimated run and
+  method (:class:`SpuriousTracker`: a feature followed from map to map counts once),
+  where it first appeared, whether it lies inside the room, at the edge of explored space
+  (when it appeared; in every map), and whether it is a multipath phantom (near a mirror
+  image in a wall of a true feature or of a viewpoint);
+- ``cans.csv``: where each method's final map puts each can of the columns room
+  (:func:`can_placement`, 9.6.3);
 - ``maps/``: the maps of figure 9.12 (walls run 00 after 1, 5 and 40 scans, both methods);
 - ``--timing FILE``: mapping seconds (they differ between identical runs, so not in the folder);
 - ``summary.json``: what was run.
@@ -45,7 +52,7 @@ import math
 import os
 import time
 from contextlib import contextmanager
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
@@ -157,7 +164,11 @@ class ExploredSpace:
         d = np.hypot(dx[near], dy[near])
         bearing = np.arctan2(dy[near], dx[near])
         off = np.abs(geometry.wrap_angle(bearing[:, None] - (pose[2] + ang)[None, :]))
-        inside = ((off <= p.beam_half_width) & (d[:, None] <= rng[None, :])).any(axis=1)
+        # impl.: 1e-9 (rad, m) margins, so a cell centre lying exactly on a beam's edge or
+        # at its range (a lattice of centres and poses on round values makes ties) is in on
+        # every CPU, whatever the last bit of arctan2 and hypot
+        inside = ((off <= p.beam_half_width + 1e-9)
+                  & (d[:, None] <= rng[None, :] + 1e-9)).any(axis=1)
         cand = np.flatnonzero(inside)
         if len(cand):
             origin = np.repeat(pose[None, :2], len(cand), axis=0)
@@ -169,7 +180,7 @@ class ExploredSpace:
             if self._cyls is not None:
                 block = np.minimum(block, geometry.ray_circle_distance(
                     origin, u, *self._cyls).min(axis=1))
-            inside[cand] = d[cand] <= block
+            inside[cand] = d[cand] <= block + 1e-9
         inside |= d < 0.5 * p.explored_resolution  # the robot's own cell
         self.swept.ravel()[near[inside]] = True
         self._depth = None
@@ -273,14 +284,163 @@ def scan_counts(counts, length: int) -> list[int]:
 
 
 def score_map(smap: SonarMap, env: Environment, journeys: JourneySet,
-              explored: ExploredSpace, params: Ch9Params) -> dict:
-    """Every measure of one map: :func:`assess` plus the feature counts."""
+              explored: ExploredSpace, params: Ch9Params, classes_out: list | None = None
+              ) -> dict:
+    """Every measure of one map: :func:`assess` plus the feature counts (the features'
+    :func:`classify_features` appended to ``classes_out`` when given)."""
     row = assess(smap, env, journeys)
-    row.update(feature_counts(classify_features(smap.features, env, explored, journeys.ideal,
-                                                params)))
+    classes = classify_features(smap.features, env, explored, journeys.ideal, params)
+    row.update(feature_counts(classes))
     row["explored_cells"] = explored.cells
     row["edge_cells"] = explored.edge_cells()
+    if classes_out is not None:
+        classes_out.extend(classes)
     return row
+
+
+# ---- distinct spurious features (issue 19) ------------------------------------------------------
+SPURIOUS_COLUMNS = ("room", "run", "method", "track", "kind", "first", "last", "maps",
+                    "inside", "at_edge_first", "at_edge_always", "phantom", "depth_first",
+                    "max_depth", "edge_share_first", "distance", "mirror_distance", "x", "y",
+                    "ax", "ay", "bx", "by")
+
+
+def mirror_points(env: Environment, src) -> np.ndarray:
+    """``src`` (N, 2) (m) reflected in the line of each true wall, keeping the points whose
+    foot on that line lies on the wall: the single-bounce images, ``(M, 2)``."""
+    src = np.asarray(src, float).reshape(-1, 2)
+    out = [np.zeros((0, 2))]
+    for w in env.walls:
+        a, b = np.asarray(w.a, float), np.asarray(w.b, float)
+        length = float(np.hypot(*(b - a)))
+        if length <= 0:
+            continue
+        u = (b - a) / length
+        nrm = np.array([-u[1], u[0]])
+        rel = src - a
+        t = rel @ u
+        h = rel @ nrm
+        ok = (t >= 0) & (t <= length) & (np.abs(h) > 0.01)  # off the wall's own line
+        out.append(src[ok] - 2 * h[ok, None] * nrm[None, :])
+    return np.vstack(out)
+
+
+def mirror_images(env: Environment, step: float = 0.02) -> np.ndarray:
+    """Points (m) of the single-bounce mirror images (:func:`mirror_points`) of the room's
+    true features: every wall (sampled every ``step``), cylinder surface and edge
+    reflector reflected in each true wall (an echo via the wall seems to come from
+    behind it: a multipath phantom; 9.5.1). ``(M, 2)``."""
+    pts = [np.asarray([e.position for e in env.edge_reflectors()], float).reshape(-1, 2)]
+    for w in env.walls:
+        pts.append(feature_points({"kind": "wall", "a": w.a, "b": w.b}, step))
+    for c in env.cylinders:
+        n = max(8, int(np.ceil(2 * np.pi * c.radius / step)))
+        t = np.linspace(0, 2 * np.pi, n, endpoint=False)
+        pts.append(np.asarray(c.center, float) + c.radius * np.column_stack([np.cos(t),
+                                                                              np.sin(t)]))
+    return mirror_points(env, np.vstack(pts))
+
+
+def _feature_distance(f: dict, g: dict, step: float) -> float:
+    """Symmetric mean distance (m) between two features of one kind: the larger of the mean
+    distances from each one's points to the other feature."""
+    if f["kind"] == "edge":
+        return float(np.hypot(*np.subtract(f["position"], g["position"])))
+
+    def one_way(x, y):
+        pts = feature_points(x, step)
+        return float(geometry.point_segment_distance(
+            pts, np.asarray([y["a"]], float), np.asarray([y["b"]], float))[:, 0].mean())
+
+    return max(one_way(f, g), one_way(g, f))
+
+
+class SpuriousTracker:
+    """Follows one method's spurious features across the maps of a run: a spurious feature
+    of the same kind within ``track_distance`` (m, symmetric mean distance) of one in the
+    previous map is the same feature, so each distinct feature is counted once, however
+    many maps (scan counts) it persists in.
+
+    A new one is a *multipath phantom* when its mean distance to the mirror images in the
+    walls (:func:`mirror_points`) of the true features or of the viewpoints so far (a
+    sensor's own image: the echo that went to the wall and back twice) is at most
+    ``mirror_distance`` (m)."""
+
+    def __init__(self, env: Environment, params: Ch9Params = Ch9Params(),
+                 track_distance: float = 0.1, mirror_distance: float = 0.2):
+        self.params = params
+        self.env = env
+        self.track_distance = track_distance
+        self.mirror_distance = mirror_distance
+        self._mirror = [mirror_images(env)]
+        self.tracks: list[dict] = []
+        self._prev: int | None = None
+
+    def add_viewpoint(self, pose) -> None:
+        """A viewpoint used from now on (m): its mirror images become phantom sites."""
+        self._mirror.append(mirror_points(self.env, np.asarray(pose, float)[:2]))
+
+    def _mirror_dist(self, f: dict) -> float:
+        m = np.vstack(self._mirror)
+        if len(m) == 0:
+            return math.inf
+        pts = feature_points(f, self.params.sample_step)
+        d = np.hypot(*(pts[:, None, :] - m[None]).transpose(2, 0, 1)).min(axis=1)
+        return float(d.mean())
+
+    def add_map(self, k: int, features: list[dict], classes: list[dict],
+                edge_share: float) -> None:
+        """The map after viewpoint ``k``: its features, their :func:`classify_features`
+        and the edge zone's share of explored space."""
+        step = self.params.sample_step
+        live = [t for t in self.tracks if t["last"] == self._prev]
+        spur = [(f, c) for f, c in zip(features, classes, strict=True) if c["spurious"]]
+        pairs = []
+        for i, (f, _) in enumerate(spur):
+            for j, t in enumerate(live):
+                if t["kind"] == f["kind"]:
+                    d = _feature_distance(f, t["feature"], step)
+                    if d <= self.track_distance:
+                        pairs.append((d, i, j))
+        pairs.sort()
+        took_f, took_t = set(), set()
+        for _d, i, j in pairs:
+            if i in took_f or j in took_t:
+                continue
+            took_f.add(i)
+            took_t.add(j)
+            t, (f, c) = live[j], spur[i]
+            t.update(feature=f, last=k, maps=t["maps"] + 1,
+                     at_edge_always=t["at_edge_always"] and c["at_edge"],
+                     max_depth=max(t["max_depth"], c["depth"]))
+        for i, (f, c) in enumerate(spur):
+            if i in took_f:
+                continue
+            md = self._mirror_dist(f)
+            first = f
+            self.tracks.append({
+                "track": len(self.tracks), "kind": f["kind"], "feature": f, "first": k,
+                "last": k, "maps": 1, "inside": not c["outside"], "at_edge_first": c["at_edge"],
+                "at_edge_always": c["at_edge"], "phantom": md <= self.mirror_distance,
+                "depth_first": c["depth"], "max_depth": c["depth"],
+                "edge_share_first": edge_share, "distance": c["distance"],
+                "mirror_distance": md, "first_feature": first})
+        self._prev = k
+
+    def rows(self, **key) -> list[dict]:
+        """One row per distinct spurious feature (``key``: room, run, method)."""
+        out = []
+        for t in self.tracks:
+            f = t["first_feature"]
+            if f["kind"] == "edge":
+                x, y = f["position"]
+                ends = dict(ax=None, ay=None, bx=None, by=None)
+            else:
+                x, y = (np.asarray(f["a"], float) + np.asarray(f["b"], float)) / 2
+                ends = dict(ax=f["a"][0], ay=f["a"][1], bx=f["b"][0], by=f["b"][1])
+            out.append({**key, **{c: t[c] for c in SPURIOUS_COLUMNS if c in t},
+                        "x": float(x), "y": float(y), **ends})
+        return out
 
 
 @dataclass
@@ -291,12 +451,14 @@ class RunResult:
     rows: list[dict] = field(default_factory=list)
     timing: list[dict] = field(default_factory=list)
     maps: dict = field(default_factory=dict)  # file name -> map JSON
+    spurious: list[dict] = field(default_factory=list)  # distinct spurious features
+    cans: list[dict] = field(default_factory=list)  # can placement of the final maps
 
 
 def evaluate_run(room: str, run: str, scans: list, env: Environment, journeys: JourneySet,
                  every: int = 1, methods=METHODS, params: Ch9Params = Ch9Params(),
                  model: SensorModel = THESIS_MODEL, bayes_params=None,
-                 keep_maps=()) -> RunResult:
+                 keep_maps=(), leerecce_params=None) -> RunResult:
     """Both methods on identical data: the first ``n`` scans of ``decimate(scans, every)``.
 
     Lee and Recce's map-maker takes the scans one at a time and is scored after every
@@ -309,9 +471,12 @@ def evaluate_run(room: str, run: str, scans: list, env: Environment, journeys: J
     n_used = len(used)
     bayes_at = set(scan_counts(params.bayes_counts, n_used)) | {
         c for c in keep_maps if c <= n_used}
-    lr = LeeRecceMapper() if "leerecce" in methods else None
+    lr = LeeRecceMapper(leerecce_params) if "leerecce" in methods else None
+    trackers = {m: SpuriousTracker(env, params) for m in methods} if every == 1 else {}
     for k, sc in enumerate(used, start=1):
         explored.add_scan(sc.best_pose, sc.angles, sc.ranges)
+        for tr in trackers.values():
+            tr.add_viewpoint(sc.best_pose)
         base = {"room": room, "run": run, "every": every, "viewpoints": k,
                 "scans": (k - 1) * every + 1}
         for method in METHODS:
@@ -327,16 +492,53 @@ def evaluate_run(room: str, run: str, scans: list, env: Environment, journeys: J
                 out = bayes.build(used[:k], model=model, params=bayes_params)
                 smap, kept = out.sonar_map, len(out.kept_scans)
             seconds = time.perf_counter() - t0
-            row = dict(base, method=method, **score_map(smap, env, journeys, explored, params))
+            classes: list[dict] = []
+            row = dict(base, method=method, **score_map(smap, env, journeys, explored, params,
+                                                        classes))
+            if method in trackers:
+                trackers[method].add_map(k, smap.features, classes,
+                                         row["edge_cells"] / max(row["explored_cells"], 1))
             row["scans_kept"] = kept
             res.rows.append(row)
             res.timing.append(dict(base, method=method, seconds=seconds))
+            if k == n_used and every == 1 and env.cylinders:
+                res.cans += [dict(room=room, run=run, method=method, scans=row["scans"], **c)
+                             for c in can_placement(smap.features, env, params)]
             if k in keep_maps:
                 smap.extra["ch9"] = {"room": room, "run": run, "every": every,
                                      "pose": [round(float(v), 6) for v in sc.best_pose],
                                      "quality": row["quality"]}
                 res.maps[f"{room}-{run}-{method}-{k:03d}.json"] = smap.to_json()
+    for method, tr in trackers.items():
+        res.spurious += tr.rows(room=room, run=run, method=method)
     return res
+
+
+CAN_COLUMNS = ("room", "run", "method", "scans", "can", "radius", "nearest_edge",
+               "nearest_feature", "missed")
+
+
+def can_placement(features: list[dict], env: Environment,
+                  params: Ch9Params = Ch9Params()) -> list[dict]:
+    """Where a map puts each can (9.6.3's direct test): the distance (m) from the can's
+    centre to the nearest mapped edge and to the nearest mapped feature of any kind, and
+    whether the can is ``missed`` (no edge within ``spurious_distance`` of its surface)."""
+    edges = np.array([f["position"] for f in features if f["kind"] == "edge"],
+                     float).reshape(-1, 2)
+    walls = [f for f in features if f["kind"] == "wall"]
+    out = []
+    for c in env.cylinders:
+        ctr = np.asarray(c.center, float)
+        de = float(np.hypot(*(edges - ctr).T).min()) if len(edges) else math.inf
+        dw = math.inf
+        if walls:
+            dw = float(geometry.point_segment_distance(
+                ctr[None], np.array([w["a"] for w in walls], float),
+                np.array([w["b"] for w in walls], float)).min())
+        out.append({"can": c.id, "radius": float(c.radius), "nearest_edge": de,
+                    "nearest_feature": min(de, dw),
+                    "missed": bool(de > c.radius + params.spurious_distance)})
+    return out
 
 
 # ---- the grid over runs -------------------------------------------------------------------
@@ -479,6 +681,14 @@ def write_results(out: Path, results: list[RunResult], params: Ch9Params,
                                else params.leerecce_every)]
     write_csv(out / "quality.csv", quality, QUALITY_COLUMNS)
     write_csv(out / "decimation.csv", deci, DECIMATION_COLUMNS)
+    spur = sorted((r for res in results for r in res.spurious),
+                  key=lambda r: (room_order[r["room"]], r["run"], method_order[r["method"]],
+                                 r["track"]))
+    write_csv(out / "spurious.csv", spur, SPURIOUS_COLUMNS)
+    cans = sorted((r for res in results for r in res.cans),
+                  key=lambda r: (room_order[r["room"]], r["run"], method_order[r["method"]],
+                                 r["can"]))
+    write_csv(out / "cans.csv", cans, CAN_COLUMNS)
     if timing_path is not None:
         timing = sorted((r for res in results for r in res.timing), key=key)
         write_csv(Path(timing_path), timing, TIMING_COLUMNS)
@@ -490,7 +700,9 @@ def write_results(out: Path, results: list[RunResult], params: Ch9Params,
     settings = {k: v for k, v in asdict(params).items() if k != "jobs"}  # jobs: no effect
     summary = {"experiment": "ch9 grid (figures 9.12-9.14)", "params": _jsonable(settings),
                "model": model_path or "default", "rows": {"quality": len(quality),
-                                                           "decimation": len(deci)},
+                                                           "decimation": len(deci),
+                                                           "spurious": len(spur),
+                                                           "cans": len(cans)},
                "runs": sorted({(r["room"], r["run"]) for r in quality},
                               key=lambda x: (room_order[x[0]], x[1])),
                "maps": maps}
@@ -519,6 +731,25 @@ def load_tables(data_dir: str | Path):
     q = pd.read_csv(d / "quality.csv", keep_default_na=True)
     dec = pd.read_csv(d / "decimation.csv", keep_default_na=True)
     return q, dec
+
+
+def load_cans(data_dir: str | Path):
+    """The can placement table (``cans.csv``) of a :func:`run_grid` folder, or ``None``."""
+    import pandas as pd
+
+    path = Path(data_dir) / "cans.csv"
+    return pd.read_csv(path, keep_default_na=True) if path.exists() else None
+
+
+def load_spurious(data_dir: str | Path):
+    """The distinct spurious features (``spurious.csv``) of a :func:`run_grid` folder, or
+    ``None`` for a folder written before the table existed."""
+    import pandas as pd
+
+    path = Path(data_dir) / "spurious.csv"
+    if not path.exists():
+        return None
+    return pd.read_csv(path, keep_default_na=True)
 
 
 def curve_stats(df, x: str = "scans", by=("room", "method")):
@@ -573,15 +804,20 @@ def _fmt_test(t: dict, a: str = "bayes", b: str = "L&R") -> str:
 
 
 ALPHA = 0.05  # significance level of every claim's test
+MIRROR_DISTANCE_TEXT = "0.2 m"  # SpuriousTracker's mirror_distance, for the claim's text
 
 
 # ---- the chapter's claims ------------------------------------------------------------------
 def claims(quality, decimation, *, early=(1, 10), late=(80, 100), mid=(1, 40),
            params: Ch9Params = Ch9Params(), examples: dict | None = None,
-           simulated: bool = True) -> tuple[list[Claim], dict]:
+           simulated: bool = True, spurious=None, cans=None, can_models: dict | None = None
+           ) -> tuple[list[Claim], dict]:
     """The chapter 9 claims from the two tables (and, in ``examples``, the small live
-    examples of the notebook: ``four_cases``, ``long_wall``, ``crater``). Returns the
-    claims and the headline numbers (for ``write_claims(extra=...)``)."""
+    examples of the notebook: ``four_cases``, ``long_wall``, ``crater``; ``spurious``: the
+    distinct spurious features of :func:`load_spurious`; ``cans``: the can placement of
+    :func:`load_cans`; ``can_models``: ``{name: (quality, cans)}`` of the columns room
+    simulated with other can models, e.g. ``"knife-edge"``). Returns the claims and the
+    headline numbers (for ``write_claims(extra=...)``)."""
     out: list[Claim] = []
     metrics: dict = {}
     rooms = [r for r in params.rooms if r in set(quality["room"])]
@@ -631,11 +867,32 @@ def claims(quality, decimation, *, early=(1, 10), late=(80, 100), mid=(1, 40),
             "partly" if t["diff"] < 0 else "fails")
     else:
         t, v = None, "not tested"
+    extra, notes, same = "", "", []
+    for name, (mq, _mc) in (can_models or {}).items():
+        w = window_means(mq[mq["room"] == "columns"], *late)
+        if {"bayes", "leerecce"} <= set(w.columns) and len(w):
+            tm = paired_test(w["bayes"], w["leerecce"])
+            vm = "lower" if tm["diff"] < 0 and tm["p_less"] < ALPHA else (
+                "higher" if tm["diff"] > 0 and tm["p_greater"] < ALPHA else "no different")
+            extra += f"; with {name} cans: {_fmt_test(tm)}, i.e. {vm}"
+            vm_claim = "holds" if vm == "lower" else ("partly" if tm["diff"] < 0 else "fails")
+            same.append((name, vm_claim))
+            metrics[f"late_columns_{name}"] = {"bayes": round(tm["mean_a"], 4),
+                                               "leerecce": round(tm["mean_b"], 4),
+                                               "p": round(tm["p"], 6)}
+    if same:
+        how = "; ".join(f"with {n} cans it would be '{vc}'" + (" too" if vc == v else "")
+                        for n, vc in same)
+        notes = ("the verdict is for the simulated cans (convex mirrors: the surface point "
+                 f"facing the sensor, with a cylinder's spreading); {how}")
     out.append(Claim(
         "ch9.asymptotic-columns", "In the columns room the new method's asymptotic quality is "
         "lower (the cans are not knife edges)", "9.5.2, 9.6.3, figure 9.13", "lower",
-        _fmt_test(t) if t else "no data", stat + "; partly = lower but not significant", v,
-        simulated=simulated))
+        (_fmt_test(t) if t else "no data") + (" (surface-point cans, the default)" if extra
+                                              else "") + extra,
+        stat + "; partly = lower but not significant", v, simulated=simulated, notes=notes))
+    if cans is not None and (cans["room"] == "columns").any():
+        out.append(_cans_claim(cans, can_models, simulated, metrics))
 
     # 9.6.1: slower rise in walls; 9.6.2: lowest asymptote in walls
     out.append(_walls_claim(quality, mid, "ch9.walls-slower", "For both methods map quality "
@@ -666,6 +923,180 @@ def claims(quality, decimation, *, early=(1, 10), late=(80, 100), mid=(1, 40),
     out += _decimation_claims(decimation, params, simulated, metrics)
 
     # 9.5.1, 9.6.4: spurious features at the edge of explored space
+    if spurious is not None:
+        out.append(_spurious_claim(spurious, params, simulated, metrics))
+    else:
+        out.append(_pooled_spurious_claim(quality, params, simulated, metrics))
+
+    # the live examples of the notebook
+    ex = examples or {}
+    if "four_cases" in ex:
+        cases = ex["four_cases"]
+        signs = [np.sign(round(c["delta"], 6)) for c in cases]
+        ok = signs == [-1, 1, 0, 0]
+        out.append(Claim(
+            "ch9.four-cases", "A feature predicting a shorter reading lowers the reading score, "
+            "one predicting it raises it, a longer or no prediction leaves it unchanged",
+            "9.2.1, figure 9.2", "decreased, increased, unaffected, unaffected",
+            ", ".join(f"{c['case']}: {c['delta']:+.3g}" for c in cases),
+            "change of the mean-field term log[A P(X >= r) - B P(X > r)] (eq. 9.6)",
+            "holds" if ok else "fails", simulated=False))
+    if "long_wall" in ex:
+        lw = ex["long_wall"]
+        sens = {round(r["log_prior"], 6): r for r in lw.get("sensitivity", [])}
+        proper = sens.get(round(PROPER_LOG_PRIOR, 6))
+        if proper is None:
+            v, head = "not tested", "no run with the room-normalised prior"
+        else:
+            beats = proper["score_long"] > proper["score_all"]
+            only = proper["long_alone_best"] and proper["chosen"] == 1 and \
+                proper["long_wall_chosen"]
+            v = "holds" if beats and only else ("partly" if beats else "fails")
+            head = (f"flat prior over the room (log P_f = {PROPER_LOG_PRIOR:.2f} per feature): "
+                    f"long wall alone {proper['score_long']:.2f} vs all "
+                    f"{proper['score_all']:.2f}; best of every subset {proper['best']} "
+                    f"({proper['score_best']:.2f}); hill-climbing kept {proper['chosen']}")
+        rows = "; ".join(f"log P_f {r['log_prior']:.2f}: alone {r['score_long']:.2f} vs all "
+                         f"{r['score_all']:.2f}, kept {r['chosen']}, alone best "
+                         f"{'yes' if r['long_alone_best'] else 'no'}"
+                         for r in lw.get("sensitivity", []))
+        out.append(Claim(
+            "ch9.long-wall", "Of the many local maxima of the mean-field score, the long wall "
+            "alone explains the readings: the map score is higher with it alone than with all",
+            "9.3.4, figure 9.10", "only the long wall",
+            f"{head}. {lw['candidates']} plausible features ({lw['walls']} walls); the long "
+            f"wall leaves {lw['unexplained_by_long']} of 6 readings unexplained (reading "
+            f"scores: alone {lw['loglik_long']:.2f} vs all {lw['loglik_all']:.2f}); "
+            f"sensitivity: {rows}",
+            "map score (eq. 9.4: Poisson prior lambda = 10 and prod_i P_f(f_i)) of the long "
+            "wall alone vs every candidate together and vs every subset (exhaustive), with "
+            "P_f the thesis's flat reference prior normalised over the 4.6 x 3.4 m room; "
+            "holds when the long wall alone beats all and is the best subset, and the "
+            "hill-climbing keeps only it; partly = beats all only", v, simulated=False,
+            notes="with log P_f = 0 (the mapper's default: a density of 1 per unit of feature "
+                  "space) the Poisson prior raises the score by log(10 / (N + 1)) for each "
+                  "feature added while N < 9, so features that explain nothing new but "
+                  "contradict nothing are kept; the thesis's flat prior is an improper limit "
+                  "(9.2.1), so its per-feature value is a modelling choice, reported here as "
+                  "a sensitivity"))
+    if "crater" in ex:
+        cr = ex["crater"]
+        ok = cr["argmax_distance"] >= 0.5 * cr["radius"] and cr["centre_below_max"] > 0
+        out.append(Claim(
+            "ch9.crater", "Around a column the edge score has no peak at the column but a "
+            "circular rim (a volcano crater), mislocating the feature", "9.6.3, figure 9.15",
+            "crater, no central maximum",
+            f"maximum {cr['argmax_distance'] * 100:.1f} cm from the centre of a "
+            f"{cr['radius'] * 100:.0f} cm-radius can; the centre is {cr['centre_below_max']:.1f} "
+            "below it", "1 cm landscape of the mean-field edge score (eq. 9.6); holds when "
+            "the maximum lies at least half a radius from the centre", "holds" if ok else "fails",
+            simulated=simulated))
+    return out, metrics
+
+
+def _can_stats(cans) -> dict:
+    out = {}
+    for method in METHODS:
+        c = cans[cans["method"] == method]
+        found = c[~c["missed"].astype(bool)]
+        out[method] = {"cans": len(c), "missed": int(c["missed"].astype(bool).sum()),
+                       "median_error": float(found["nearest_edge"].median()) if len(found)
+                       else math.nan}
+    return out
+
+
+def _cans_claim(cans, can_models, simulated: bool, metrics: dict) -> Claim:
+    """9.6.3's direct test: the new method mislocates the cans (or misses them) more than
+    Lee and Recce's, in the final maps of the columns room."""
+    cans = cans[cans["room"] == "columns"]  # the walls room's two cans are not 9.6.3's
+    st = _can_stats(cans)
+    b, lr = st["bayes"], st["leerecce"]
+    # paired over (run, can) found by both: the distance from the can's centre
+    piv = cans.pivot_table(index=["run", "can"], columns="method", values="nearest_edge")
+    both = piv.dropna() if {"bayes", "leerecce"} <= set(piv.columns) else piv.iloc[0:0]
+    t = paired_test(both["bayes"], both["leerecce"]) if len(both) else None
+    worse = (b["missed"] > lr["missed"]) or (t is not None and t["diff"] > 0
+                                             and t["p_greater"] < ALPHA)
+    partly = b["missed"] >= lr["missed"] and (t is None or t["diff"] > 0)
+    v = "holds" if worse else ("partly" if partly else "fails")
+
+    def txt(s):
+        return (f"new method {s['bayes']['missed']}/{s['bayes']['cans']} cans missed, nearest "
+                f"edge a median {s['bayes']['median_error'] * 100:.1f} cm from the centre of "
+                f"the cans found; "
+                f"Lee and Recce {s['leerecce']['missed']}/{s['leerecce']['cans']} missed, "
+                f"{s['leerecce']['median_error'] * 100:.1f} cm")
+
+    val = txt(st) + (f" (paired over cans both found: Wilcoxon p = {t['p']:.3g})" if t else "")
+    for name, (_mq, mc) in (can_models or {}).items():
+        if mc is not None and len(mc):
+            val += f"; with {name} cans: " + txt(_can_stats(mc[mc["room"] == "columns"]))
+    metrics["cans"] = {m: {k: (round(x, 4) if isinstance(x, float) else x)
+                           for k, x in d.items()} for m, d in st.items()}
+    return Claim(
+        "ch9.columns-mislocated", "The new mapping system sometimes gets the location of the "
+        "columns wrong (the cause of its lower asymptote in the columns room)", "9.6.3",
+        "columns mislocated", val,
+        "final map of each columns run: distance from each can's centre to the nearest mapped "
+        "edge; missed = no edge within 0.2 m of its surface; holds when the new method misses "
+        "more cans or places them significantly farther (paired Wilcoxon over cans found by "
+        "both, one-sided)", v, simulated=simulated)
+
+
+def _spurious_claim(sp, params: Ch9Params, simulated: bool, metrics: dict) -> Claim:
+    """9.5.1, 9.6.4 on the distinct spurious features: those inside the room, at the edge of
+    explored space when they first appear, against chance (the edge zone's share of explored
+    space at that map); the outside ones and the multipath phantoms reported apart."""
+    b = sp[sp["method"] == "bayes"]
+    inside = b[b["inside"].astype(bool)]
+    outside = b[~b["inside"].astype(bool)]
+    n, k = len(inside), int(inside["at_edge_first"].astype(bool).sum())
+    lr = sp[sp["method"] == "leerecce"]
+    lr_in = lr[lr["inside"].astype(bool)]
+    if n:
+        frac = k / n
+        chance = float(inside["edge_share_first"].mean())
+        p = float(stats.binomtest(k, n, min(max(chance, 1e-9), 1.0),
+                                  alternative="greater").pvalue)
+        always = int(inside["at_edge_always"].astype(bool).sum())
+        v = "holds" if frac >= 0.95 else ("partly" if p < ALPHA else "fails")
+        ph_out = int(outside["phantom"].astype(bool).sum())
+        ph_in = int(inside["phantom"].astype(bool).sum())
+        val = (f"{len(b)} distinct spurious features of the new method over "
+               f"{b.groupby(['room', 'run']).ngroups} runs (each counted once however many "
+               f"maps it persists in; median {float(b['maps'].median()):.0f} maps): "
+               f"{len(outside)} outside the room ({ph_out} within "
+               f"{MIRROR_DISTANCE_TEXT} of a multipath mirror image), {n} inside. Inside: "
+               f"{k}/{n} = {frac:.3f} appear at the edge of explored space (chance, the edge "
+               f"zone's share when they appear, {chance:.3f}; binomial p = {p:.3g}); "
+               f"{always}/{n} stay at the edge in every map they are in; {ph_in} are "
+               f"multipath phantoms")
+        if len(lr):
+            val += (f"; Lee and Recce: {len(lr)} distinct, {len(lr_in)} inside, "
+                    f"{int(lr_in['at_edge_first'].astype(bool).sum())} of them at the edge")
+        metrics["spurious_inside_at_edge_fraction"] = round(frac, 4)
+        metrics["spurious_inside_chance"] = round(chance, 4)
+        metrics["spurious_distinct"] = {"inside": n, "outside": len(outside),
+                                        "phantoms_outside": ph_out}
+    else:
+        v, val = "not tested", "no spurious feature inside the room"
+    return Claim(
+        "ch9.spurious-edge", "Spurious features appear only at the edge of explored space, "
+        "never in the centre of a well-explored area", "9.5.1, 9.6.4, figure 9.12",
+        "always at the edges", val,
+        f"distinct spurious features (mean distance > {params.spurious_distance} m from the "
+        "true features; followed from map to map within 0.1 m) inside the room; at the edge "
+        f"= no point deeper than {params.edge_margin} m inside the beam-swept cells when the "
+        "feature first appears; holds at >= 95%, partly if above chance (one-sided binomial "
+        "test); outside-room features and multipath phantoms (mean distance <= 0.2 m from a "
+        "mirror image of a true feature in a wall) reported apart", v, simulated=simulated)
+
+
+def _pooled_spurious_claim(quality, params: Ch9Params, simulated: bool,
+                           metrics: dict) -> Claim:
+    """The spurious-edge claim on the tallies of ``quality.csv`` (every map pooled: one
+    persistent feature counts once per map), for folders without ``spurious.csv``."""
+    out = []
     b = quality[quality["method"] == "bayes"]
     ns, ne = int(b["spurious"].sum()), int(b["spurious_edge"].sum())
     if ns:
@@ -694,52 +1125,7 @@ def claims(quality, decimation, *, early=(1, 10), late=(80, 100), mid=(1, 40),
         f"{params.spurious_distance} m from the true features; edge = no point deeper than "
         f"{params.edge_margin} m inside the beam-swept cells; holds at >= 95%, partly if "
         f"above chance (one-sided binomial test)", v, simulated=simulated))
-
-    # the live examples of the notebook
-    ex = examples or {}
-    if "four_cases" in ex:
-        cases = ex["four_cases"]
-        signs = [np.sign(round(c["delta"], 6)) for c in cases]
-        ok = signs == [-1, 1, 0, 0]
-        out.append(Claim(
-            "ch9.four-cases", "A feature predicting a shorter reading lowers the reading score, "
-            "one predicting it raises it, a longer or no prediction leaves it unchanged",
-            "9.2.1, figure 9.2", "decreased, increased, unaffected, unaffected",
-            ", ".join(f"{c['case']}: {c['delta']:+.3g}" for c in cases),
-            "change of the mean-field term log[A P(X >= r) - B P(X > r)] (eq. 9.6)",
-            "holds" if ok else "fails", simulated=False))
-    if "long_wall" in ex:
-        lw = ex["long_wall"]
-        full = lw["score_long"] > lw["score_all"]
-        lik = lw["loglik_long"] > lw["loglik_all"]
-        out.append(Claim(
-            "ch9.long-wall", "Of the many local maxima of the mean-field score, the long wall "
-            "alone explains the readings: the map score is higher with it alone than with all",
-            "9.3.4, figure 9.10", "only the long wall",
-            f"{lw['candidates']} plausible features ({lw['walls']} walls); map score with the "
-            f"long wall alone {lw['score_long']:.2f} vs {lw['score_all']:.2f} with every "
-            f"candidate (reading scores alone: {lw['loglik_long']:.2f} vs "
-            f"{lw['loglik_all']:.2f}); the hill-climbing kept {lw['chosen']} features (long "
-            f"wall {'among them' if lw['long_wall_chosen'] else 'not among them'})",
-            "map score (eq. 9.4, Poisson prior lambda = 10 included) of the long wall alone "
-            "vs every candidate; partly = only the sum of reading scores (eq. 9.5) prefers it",
-            "holds" if full else ("partly" if lik else "fails"), simulated=False,
-            notes="the Poisson prior raises the score by log(10 / (N + 1)) for each feature "
-                  "added while N < 9, so features that explain nothing new but contradict "
-                  "nothing (here: edges at the reflection points) are kept too"))
-    if "crater" in ex:
-        cr = ex["crater"]
-        ok = cr["argmax_distance"] >= 0.5 * cr["radius"] and cr["centre_below_max"] > 0
-        out.append(Claim(
-            "ch9.crater", "Around a column the edge score has no peak at the column but a "
-            "circular rim (a volcano crater), mislocating the feature", "9.6.3, figure 9.15",
-            "crater, no central maximum",
-            f"maximum {cr['argmax_distance'] * 100:.1f} cm from the centre of a "
-            f"{cr['radius'] * 100:.0f} cm-radius can; the centre is {cr['centre_below_max']:.1f} "
-            "below it", "1 cm landscape of the mean-field edge score (eq. 9.6); holds when "
-            "the maximum lies at least half a radius from the centre", "holds" if ok else "fails",
-            simulated=simulated))
-    return out, metrics
+    return out[0]
 
 
 def _verdict_all(ok: list[bool], expected: int) -> str:
@@ -796,19 +1182,32 @@ def _decimation_claims(dec, params: Ch9Params, simulated: bool, metrics: dict) -
             rises.append(t["diff"] > 0 and t["p_greater"] < ALPHA)
             parts.append(f"n = {n}: {t['mean_a']:.3f} vs n = 1: {t['mean_b']:.3f} "
                          f"(diff {t['diff']:+.3f}, {t['wins']}/{t['n']} runs higher, "
-                         f"Wilcoxon p = {t['p']:.3g})")
+                         f"Wilcoxon p = {t['p']:.3g}; one-sided p higher {t['p_greater']:.3g}, "
+                         f"lower {t['p_less']:.3g})")
             metrics[f"decimation_bayes_n{n}"] = round(t["mean_a"], 4)
         metrics["decimation_bayes_n1"] = round(float(base.mean()), 4)
-        v = "holds" if all(ok) else ("partly" if any(ok) else "fails")
+        drops = [n for n, o in zip(everies[1:], ok, strict=True) if not o]
+        risen = [n for n, r in zip(everies[1:], rises, strict=True) if r]
+        detail = "; ".join(parts)
+        test = (f"mean quality over viewpoints 1-{vmax} (at the counts every n has) per run, "
+                f"paired Wilcoxon signed-rank (one-sided, alpha {ALPHA})")
+        # "even rises": only a significant rise counts, at every n for "holds"
+        v = "holds" if len(risen) == len(rises) else ("partly" if risen else "fails")
         out.append(Claim(
             "ch9.decimation-bayes", "When only 1 scan in n is kept (n = 2, 8) the new method's "
-            "quality at a given viewpoint number does not drop; it even rises",
+            "quality at a given viewpoint number even rises",
             "9.5.3, figure 9.14", "improves with step size",
-            "; ".join(parts) + f"; rises significantly for n in "
-            f"{[n for n, r in zip(everies[1:], rises, strict=True) if r]}",
-            f"mean quality over viewpoints 1-{vmax} (at the counts every n has) per run, "
-            f"paired Wilcoxon signed-rank; fails if significantly lower (alpha {ALPHA})", v,
+            detail + f"; rises significantly for n in {risen}",
+            test + "; holds when significantly higher at every n, partly at some", v,
             simulated=simulated, headline=True))
+        # "does not drop" is the weaker claim, tested on its own
+        v = "holds" if not drops else ("partly" if len(drops) < len(ok) else "fails")
+        out.append(Claim(
+            "ch9.decimation-bayes-no-drop", "When only 1 scan in n is kept (n = 2, 8) the new "
+            "method's quality at a given viewpoint number does not drop",
+            "9.5.3, figure 9.14", "no lower with larger steps",
+            detail + f"; significantly lower for n in {drops}",
+            test + "; fails where significantly lower", v, simulated=simulated))
     if {1, 2} <= set(lr["every"]):
         vmax = int(lr[lr["every"] == 2]["viewpoints"].max())
         counts = set(lr[lr["every"] == 2]["viewpoints"])
@@ -831,7 +1230,10 @@ def _decimation_claims(dec, params: Ch9Params, simulated: bool, metrics: dict) -
             "feature and its map quality collapses", "9.5.3, figure 9.14",
             "no feature, very low quality", val,
             f"mean quality over viewpoints 1-{vmax} per run, paired Wilcoxon signed-rank; "
-            "holds when significantly lower and at most half", v, simulated=simulated))
+            "holds when significantly lower and at most half", v, simulated=simulated,
+            notes="the circle test needs three closely-spaced viewpoints: first and last at "
+                  "most 0.7 m apart (LeeRecceParams.max_baseline, docs/decisions.md); 60 cm "
+                  "steps put them a median 1.13 m apart, 30 cm steps 0.59 m"))
     return out
 
 
@@ -893,31 +1295,76 @@ def four_cases(model: SensorModel = THESIS_MODEL,
     return out
 
 
+ROOM_AREA = 4.6 * 3.4  # m^2, the chapter 9 rooms' floor (figure 9.11)
+PROPER_LOG_PRIOR = -math.log(ROOM_AREA)  # log P_f of a flat prior normalised over the room
+LONG_WALL_PRIORS = (0.0, -1.0, PROPER_LOG_PRIOR, -5.0)  # log P_f of the sensitivity run
+
+
+def best_subset(readings: bayes.Readings, candidates: list[dict],
+                max_candidates: int = 12) -> tuple[float, tuple[int, ...]]:
+    """The highest map score (eq. 9.4) over every subset of ``candidates`` (at most
+    ``max_candidates``: 2^K maps) and that subset (the smallest, then first, on ties)."""
+    import itertools
+
+    if len(candidates) > max_candidates:
+        raise InputError(f"{len(candidates)} candidates: too many subsets", field="candidates")
+    best = (-math.inf, ())
+    for n in range(len(candidates) + 1):
+        for sub in itertools.combinations(range(len(candidates)), n):
+            v = bayes.map_score(readings, [candidates[k] for k in sub])
+            if v > best[0]:
+                best = (v, sub)
+    return best
+
+
 def long_wall_example(model: SensorModel = THESIS_MODEL,
-                      params: bayes.BayesParams = bayes.DEFAULT_PARAMS) -> dict:
+                      params: bayes.BayesParams = bayes.DEFAULT_PARAMS,
+                      priors=LONG_WALL_PRIORS) -> dict:
     """Figure 9.10 computed: six readings of one long rough wall 1 m away from viewpoints
     spread along it, their plausible features (9.3.3) and the hill-climbing's map (9.3.4),
     with the map scores (eq. 9.4) of the longest candidate wall alone, of the
-    hill-climbing's map and of every candidate together."""
+    hill-climbing's map, of every candidate together and of the best of every subset.
+
+    ``sensitivity``: the same for each per-feature prior density ``log P_f`` of ``priors``
+    (eq. 9.2; 0 is the mapper's default, :data:`PROPER_LOG_PRIOR` a flat prior normalised
+    over the room's floor)."""
     xs = np.array([0.0, 0.3, 0.6, 0.9, 1.2, 1.5])
     sensor = np.column_stack([xs, np.zeros(6), np.full(6, np.pi / 2)])
     r = np.full(6, 1.0)
     rd = bayes.Readings(sensor, r, np.arange(6), model, params)
     cands = [{k: v for k, v in f.items() if k != "score"} for f in bayes.plausible_features(rd)]
-    comb = bayes.combine_features(rd, cands)
-    chosen = [cands[k] for k in comb.chosen]
     walls = [k for k, f in enumerate(cands) if f["kind"] == "wall"]
     if not walls:
         raise RuntimeError("the long-wall example found no wall")  # the mapper's job
     long = max(walls, key=lambda k: (np.hypot(*np.subtract(cands[k]["b"], cands[k]["a"])), -k))
+
+    def scores(rdp: bayes.Readings) -> dict:
+        comb = bayes.combine_features(rdp, cands)
+        best, sub = best_subset(rdp, cands)
+        return {"chosen_idx": [int(k) for k in comb.chosen],
+                "chosen": len(comb.chosen), "long_wall_chosen": long in comb.chosen,
+                "score_long": bayes.map_score(rdp, [cands[long]]),
+                "score_chosen": bayes.map_score(rdp, [cands[k] for k in comb.chosen]),
+                "score_all": bayes.map_score(rdp, cands), "score_best": best,
+                "best": [int(k) for k in sub], "long_alone_best": tuple(sub) == (long,)}
+
+    base = scores(rd)
+    sens = []
+    for lp in priors:
+        p = replace(params, feature_log_prior=float(lp))
+        row = scores(bayes.Readings(sensor, r, np.arange(6), model, p))
+        sens.append({"log_prior": float(lp), **{k: v for k, v in row.items()
+                                                  if k != "chosen_idx"}})
+    chosen = [cands[k] for k in base.pop("chosen_idx")]
     return {"readings": rd, "candidates_list": cands, "chosen_list": chosen,
-            "long_wall": cands[long], "candidates": len(cands), "walls": len(walls),
-            "chosen": len(chosen), "long_wall_chosen": long in comb.chosen,
-            "score_long": bayes.map_score(rd, [cands[long]]),
-            "score_chosen": bayes.map_score(rd, chosen), "score_all": bayes.map_score(rd, cands),
+            "long_wall": cands[long], "long_index": long, "candidates": len(cands),
+            "walls": len(walls), **base, "log_prior": float(params.feature_log_prior),
             # the same without the prior: the sum of the reading scores (eq. 9.5)
             "loglik_long": float(bayes.reading_scores(rd, [cands[long]]).sum()),
-            "loglik_all": float(bayes.reading_scores(rd, cands).sum())}
+            "loglik_all": float(bayes.reading_scores(rd, cands).sum()),
+            "unexplained_by_long": int((bayes.reading_scores(rd, [cands[long]])
+                                        <= math.log(params.p_min) + 1e-9).sum()),
+            "sensitivity": sens}
 
 
 def closeup_targets(env: Environment) -> dict:
@@ -966,6 +1413,8 @@ def crater(readings: bayes.Readings, center, radius: float, half: float = 0.15,
 
 
 __all__ = ["Ch9Params", "ExploredSpace", "classify_features", "feature_counts", "decimate",
+           "mirror_points", "mirror_images", "SpuriousTracker", "can_placement",
+           "load_spurious", "load_cans", "best_subset", "PROPER_LOG_PRIOR",
            "scan_counts", "evaluate_run", "run_grid", "load_tables", "curve_stats",
            "window_means", "paired_test", "claims", "mapper_readings", "landscape", "closeup",
            "four_cases", "long_wall_example", "closeup_targets", "best_seen_column", "crater"]

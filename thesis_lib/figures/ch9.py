@@ -33,6 +33,15 @@ def _light_environment(env, ax):
     ax.set_aspect("equal")
 
 
+def _legend_below(fig, ax, ncol: int = 3) -> None:
+    """The legend under the panels, outside every axes, so it hides neither the curves
+    nor the "simulated data" tag the notebook writes in each panel's lower right corner."""
+    handles, labels = ax.get_legend_handles_labels()
+    fig.tight_layout(rect=(0, 0.1, 1, 1))
+    fig.legend(handles, labels, fontsize=7, loc="lower center", ncol=min(ncol, len(labels)),
+               frameon=False)
+
+
 def four_cases(cases: list[dict]):
     """Figure 9.2: the four ways a hypothesised feature changes a reading's score."""
     fig, ax = plt.subplots(1, 4, figsize=(10, 3.4), sharey=True)
@@ -169,8 +178,7 @@ def quality_curves(quality, rooms=("empty", "walls", "columns")):
         a.set_xlabel("scans")
         a.set_ylim(0, 1.02)
     ax[0, 0].set_ylabel("map quality (Lee and Recce)")
-    ax[0, 0].legend(fontsize=7, loc="lower right")
-    fig.tight_layout()
+    _legend_below(fig, ax[0, 0])
     return fig, ax[0]
 
 
@@ -188,8 +196,7 @@ def decimation_curves(decimation):
     ax.set_ylim(0, 1.02)
     room = ", ".join(sorted(set(decimation["room"])))
     ax.set_title(f"Figure 9.14: 1 scan in n kept ({room} room)", fontsize=9)
-    ax.legend(fontsize=7, loc="lower right")
-    fig.tight_layout()
+    _legend_below(fig, ax)
     return fig, ax
 
 
@@ -225,5 +232,55 @@ def spurious_map(smap: dict, env, explored, classes: list[dict], title: str = ""
     return fig, ax
 
 
+def spurious_positions(spurious, envs: dict, method: str = "bayes"):
+    """Where the distinct spurious features lie (one panel per room): each where it first
+    appeared, walls as segments and edges as dots; inside the room at the edge of explored
+    space (orange) or deeper (magenta), outside the room (grey); multipath phantoms
+    ringed. ``spurious``: the table of ``spurious.csv``."""
+    sp = spurious[spurious["method"] == method]
+    rooms = [r for r in envs if r in set(sp["room"])] or list(envs)
+    fig, ax = plt.subplots(1, len(rooms), figsize=(4.4 * len(rooms), 3.9), squeeze=False)
+    for a, room in zip(ax[0], rooms, strict=True):
+        env = envs[room]
+        _light_environment(env, a)
+        d = sp[sp["room"] == room]
+        inside = d["inside"].astype(bool)
+        edge_first = d["at_edge_first"].astype(bool)
+        groups = (("outside the room", ~inside, "#999999"),
+                  ("inside, at the edge", inside & edge_first, "#ff7f0e"),
+                  ("inside, deeper", inside & ~edge_first, "#c000c0"))
+        for label, mask, colour in groups:
+            g = d[mask]
+            walls = g[g["kind"] == "wall"]
+            for k, (_, w) in enumerate(walls.iterrows()):
+                a.plot([w["ax"], w["bx"]], [w["ay"], w["by"]], color=colour, lw=1.0,
+                       alpha=0.7, label=label if k == 0 else None)
+            e = g[g["kind"] == "edge"]
+            a.plot(e["x"], e["y"], "o", color=colour, ms=2.5, alpha=0.7,
+                   label=label if len(walls) == 0 and len(e) else None)
+        ph = d[d["phantom"].astype(bool)]
+        a.plot(ph["x"], ph["y"], "o", mfc="none", mec="k", ms=5, mew=0.6,
+               label="multipath phantom" if len(ph) else None)
+        lo, hi = env.bounds()
+        a.set_xlim(lo[0] - 1.0, hi[0] + 1.0)
+        a.set_ylim(lo[1] - 1.0, hi[1] + 1.0)
+        a.set_title(f"{room}: {len(d)} distinct\n{int((~inside).sum())} outside, "
+                    f"{int(inside.sum())} inside, {int(len(ph))} phantoms", fontsize=8,
+                    loc="left")  # left: the "simulated data" tag sits at the right
+        a.set_xlabel("x (m)")
+    ax[0, 0].set_ylabel("y (m)")
+    handles, labels = {}, []
+    for a in ax[0]:
+        for h, lab in zip(*a.get_legend_handles_labels(), strict=True):
+            if lab not in handles:
+                handles[lab] = h
+                labels.append(lab)
+    fig.tight_layout(rect=(0, 0.1, 1, 1))
+    fig.subplots_adjust(top=0.86)  # room for the two-line titles
+    fig.legend([handles[k] for k in labels], labels, fontsize=7, loc="lower center",
+               ncol=len(labels), frameon=False)
+    return fig, ax[0]
+
+
 __all__ = ["four_cases", "score_surface", "long_wall", "example_maps", "quality_curves",
-           "decimation_curves", "spurious_map", "draw_environment"]
+           "decimation_curves", "spurious_map", "spurious_positions", "draw_environment"]

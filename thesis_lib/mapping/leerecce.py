@@ -48,6 +48,9 @@ class LeeRecceParams:
     occlusion_margin: float = 0.05  # m, criterion 1: a line this near the target is not in the way
     circle_tolerance: float = 0.02  # m, circle-test residual (4.5.3, fig. 4.4): our choice
     min_baseline: float = 0.1  # m, circle test needs viewpoints this far apart: our choice
+    max_baseline: float = 0.7  # m, ... and no farther: "three closely-spaced viewpoints"
+    #   (9.5.3, figure 4.4); 30 cm steps (0.6 m) pass, 60 cm steps (1.2 m) do not; our
+    #   value (Lee 1996 has it), docs/decisions.md; ``math.inf`` for no maximum
     min_line_spread: float = 0.1  # m, below this a line keeps its normal (features.fit_line)
     grid_resolution: float = 0.1  # m, the free-space map (4.5.4)
     danger: float = 0.25  # m, one ARNE width (4.5.4)
@@ -184,8 +187,8 @@ class Viewpoint:
 
 
 def circle_test(views: list[Viewpoint], tolerance: float = 0.03,
-                min_baseline: float = 0.1) -> list[tuple[str, tuple[int, int, int], float,
-                                                         np.ndarray]]:
+                min_baseline: float = 0.1, max_baseline: float = np.inf
+                ) -> list[tuple[str, tuple[int, int, int], float, np.ndarray]]:
     """New features from three consecutive viewpoints (section 4.5.3, figure 4.4).
 
     Each reading of range r from sensor position s puts its reflector on the circle of
@@ -193,7 +196,9 @@ def circle_test(views: list[Viewpoint], tolerance: float = 0.03,
     a *line* when one line is tangent to all three, the sensors on one side of it. We
     solve with the first and last viewpoints (the longest baseline) and test the middle
     one: a hypothesis passes when the middle circle misses by at most ``tolerance`` (m)
-    and the reflector's bearing lies in every reading's beam.
+    and the reflector's bearing lies in every reading's beam. The viewpoints must be
+    closely spaced (9.5.3, figure 4.4): the first and last at least ``min_baseline`` and
+    at most ``max_baseline`` (m) apart, else nothing is found.
 
     Returns the accepted hypotheses ``(kind, (i, j, k), residual, contact_points (3, 2))``,
     best first, no reading used twice; ``kind`` is ``"line"`` or ``"point"``.
@@ -203,7 +208,7 @@ def circle_test(views: list[Viewpoint], tolerance: float = 0.03,
         return []
     d = vc.position - va.position
     base = float(np.hypot(*d))
-    if base < min_baseline:
+    if base < min_baseline or base > max_baseline:
         return []
     ia, ib, ic = np.meshgrid(np.arange(len(va.rcds)), np.arange(len(vb.rcds)),
                              np.arange(len(vc.rcds)), indexing="ij")
@@ -661,7 +666,8 @@ class LeeRecceMapper:
 
     def _create_features(self) -> int:
         p = self.params
-        found = circle_test(self.views, p.circle_tolerance, p.min_baseline)
+        found = circle_test(self.views, p.circle_tolerance, p.min_baseline,
+                            p.max_baseline)
         if not found:
             return 0
         used = [set(), set(), set()]

@@ -60,6 +60,14 @@ class SimulatorParams:
     max_bounces: int = 2  # multiple specular reflections followed (8.5.2, figure 8.12)
     rough_end_returns: bool = True  # a rough wall's end inside the 9.3 beam still echoes
     corner_reflectors: bool = True  # concave corners between specular walls echo
+    can_model: str = "surface"  # cylinders: "surface" (a convex mirror, above) or
+    #   "knife-edge" (opt-in: the facing surface point echoes as a sharp edge, power
+    #   P(theta) lambda / d; the cans 9.6.3 says the edge model was made for)
+
+    def __post_init__(self):
+        if self.can_model not in ("surface", "knife-edge"):
+            raise ValueError(f"can_model must be 'surface' or 'knife-edge', not "
+                             f"{self.can_model!r}")
 
 
 @dataclass
@@ -327,11 +335,14 @@ class Sonar:
         # a convex cylindrical mirror: the surface point facing the sensor, power spread
         # by R / (R + 2 d)
         dsurf = np.maximum(dist[i] - r[i], 1e-3)
-        lp = log_power(th[i], m.ka, m.power_floor) + np.log(r[i] / (r[i] + 2.0 * dsurf))
-        e = m.edge
-        p[i] = expit(e.alpha + e.beta * lp)
-        mu[i] = dsurf + e.eta + e.zeta * lp * lp
-        sigma[i] = e.sigma
+        if self.params.can_model == "knife-edge":  # opt-in: a sharp edge at that point
+            p[i], mu[i], sigma[i] = sharp_edge(dsurf, th[i], m)
+        else:
+            lp = log_power(th[i], m.ka, m.power_floor) + np.log(r[i] / (r[i] + 2.0 * dsurf))
+            e = m.edge
+            p[i] = expit(e.alpha + e.beta * lp)
+            mu[i] = dsurf + e.eta + e.zeta * lp * lp
+            sigma[i] = e.sigma
         q = R.pp[col] - r[:, None] * vv / np.maximum(dist, 1e-9)[:, None]
         return row, col + nwl, p, mu, sigma, q
 
