@@ -36,7 +36,7 @@ repro: $(STAMP)
 	$(BIN)/dvc repro --force
 	$(BIN)/dvc status
 
-test: $(STAMP)
+test: $(STAMP) browser
 	$(BIN)/ruff check thesis_lib tests benchmarks
 	$(BIN)/python -m pytest
 
@@ -48,10 +48,13 @@ bench: $(STAMP)
 lab: $(STAMP)
 	env -u MPLBACKEND $(BIN)/jupyter lab $(if $(filter 0,$(shell id -u)),--allow-root,)
 
-# The browser test's Chromium, from the system packages (needs root; CI runs it in .ci/run).
+# The browser test's Chromium, from the system packages. `make test` runs this first: as root
+# it installs Debian's chromium when it is missing; otherwise it only says how to.
 browser:
-	command -v chromium > /dev/null || { apt-get update -qq && \
-	  DEBIAN_FRONTEND=noninteractive apt-get install -y -qq chromium; }
+	@command -v chromium > /dev/null || command -v chromium-browser > /dev/null || \
+	  if [ "$$(id -u)" = 0 ] && command -v apt-get > /dev/null; then \
+	    apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq chromium; \
+	  else echo "no chromium: the browser test will be skipped (sudo apt-get install chromium)"; fi
 
 lint: $(STAMP)
 	$(BIN)/ruff check thesis_lib tests benchmarks
