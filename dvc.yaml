@@ -786,6 +786,10 @@ stages:
       - thesis_lib/commands/map.py
       - thesis_lib/commands/notebook.py
       - thesis_lib/errors.py
+      - thesis_lib/experiments/__init__.py
+      - thesis_lib/experiments/ch9.py
+      - thesis_lib/experiments/ch9_checks.py
+      - thesis_lib/experiments/tables.py
       - thesis_lib/geometry.py
       - thesis_lib/importers/__init__.py
       - thesis_lib/importers/imperial_nxt.py
