@@ -135,15 +135,24 @@ def scan_poses(pose, bearings) -> np.ndarray:
 def simulate_calibration(out_dir: str | Path, rng: np.random.Generator, *, seed: int,
                          model: SensorModel = THESIS_MODEL,
                          design: CalibrationDesign = CalibrationDesign(),
-                         progress=None) -> list[Path]:
+                         progress=None, sonar_for=None, notes: str | None = None,
+                         header_extra: dict | None = None) -> list[Path]:
     """Simulate the whole experiment with ``model`` as the true sensor; write ``out_dir``.
 
     Each trace gets its own child of ``rng`` (``rng.spawn``), so the bytes of one trace do
     not depend on the others. ``seed`` only goes into the headers. ``progress`` is an
-    optional ``callable(n)`` called after each trace. Returns the files written.
+    optional ``callable(n)`` called after each trace. ``sonar_for(env)`` may give another
+    world's sonar (anything with ``ping(poses, rng)``, e.g. ``physics.PhysicalSonar``), with
+    its ``notes`` and ``header_extra`` for the trace headers. Returns the files written.
     """
-    from thesis_lib.sonar.simulate import Sonar
+    if sonar_for is None:
+        from thesis_lib.sonar.simulate import Sonar
 
+        def sonar_for(env):
+            return Sonar(env, model)
+    if notes is None:
+        notes = ("calibration experiment of section 8.2 (figure 8.1), simulated with "
+                 f"sensor model: {model.fit.get('source', 'given')}")
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     runs = experiment(design)
@@ -153,14 +162,12 @@ def simulate_calibration(out_dir: str | Path, rng: np.random.Generator, *, seed:
         if env.name not in sonars:
             env.save(out / f"{env.name}.json")
             written.append(out / f"{env.name}.json")
-            sonars[env.name] = Sonar(env, model)
+            sonars[env.name] = sonar_for(env)
     for (name, env, pose), child in zip(runs, rng.spawn(len(runs)), strict=True):
         poses = np.tile(scan_poses(pose, bearings), (design.scans, 1))
         ranges = sonars[env.name].ping(poses, child).reshape(design.scans, len(bearings))
-        header = trace.make_header(
-            "simulated", environment=env.name, seed=seed,
-            notes="calibration experiment of section 8.2 (figure 8.1), simulated with "
-                  f"sensor model: {model.fit.get('source', 'given')}")
+        header = trace.make_header("simulated", environment=env.name, seed=seed, notes=notes,
+                                   **(header_extra or {}))
         path = out / f"{name}.jsonl"
         with trace.TraceWriter(path, header) as w:
             for k in range(design.scans):

@@ -946,46 +946,16 @@ def header_fields(params: PhysicsParams) -> dict:
 
 def simulate_calibration(out_dir, rng: np.random.Generator, *, seed: int,
                          params: PhysicsParams = PHYSICAL, design=None, progress=None):
-    """The 8.2 calibration (as :func:`thesis_lib.sonar.calibration.simulate_calibration`
-    lays it out), measured in the physical world. Returns the files written."""
-    from pathlib import Path
+    """The 8.2 calibration (:func:`thesis_lib.sonar.calibration.simulate_calibration`'s
+    layout and seeding), measured in the physical world. Returns the files written."""
+    from thesis_lib.sonar.calibration import CalibrationDesign
+    from thesis_lib.sonar.calibration import simulate_calibration as simulate
 
-    from thesis_lib import trace
-    from thesis_lib.sonar.calibration import (
-        CalibrationDesign,
-        experiment,
-        scan_bearings,
-        scan_poses,
-    )
-
-    design = design or CalibrationDesign()
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
-    runs = experiment(design)
-    bearings = scan_bearings(design)
-    written, sonars = [], {}
-    for _name, env, _ in runs:
-        if env.name not in sonars:
-            env.save(out / f"{env.name}.json")
-            written.append(out / f"{env.name}.json")
-            sonars[env.name] = PhysicalSonar(env, params)
-    for (name, env, pose), child in zip(runs, rng.spawn(len(runs)), strict=True):
-        poses = np.tile(scan_poses(pose, bearings), (design.scans, 1))
-        ranges = sonars[env.name].ping(poses, child).reshape(design.scans, len(bearings))
-        header = trace.make_header(
-            "simulated", environment=env.name, seed=seed,
-            notes="calibration experiment of section 8.2 (figure 8.1), simulated in the "
-                  f"physical world (ka = {params.ka:.4g})", **header_fields(params))
-        path = out / f"{name}.jsonl"
-        with trace.TraceWriter(path, header) as w:
-            for k in range(design.scans):
-                w.write(trace.scan_record(k, k * design.scan_period, pose, bearings,
-                                          ranges[k], true_pose=pose))
-            w.end(design.scans)
-        written.append(path)
-        if progress is not None:
-            progress(1)
-    return written
+    return simulate(out_dir, rng, seed=seed, design=design or CalibrationDesign(),
+                    progress=progress, sonar_for=lambda env: PhysicalSonar(env, params),
+                    notes="calibration experiment of section 8.2 (figure 8.1), simulated in "
+                          f"the physical world (ka = {params.ka:.4g})",
+                    header_extra=header_fields(params))
 
 
 __all__ = ["PhysicsParams", "PHYSICAL", "PhysicalSonar", "parse_sonar", "speed_of_sound",
