@@ -85,6 +85,30 @@ def test_modern_measures_of_ideal_and_shifted_maps():
     assert r2["quality"] == 0.0 and r2["occupied_precision"] is None
 
 
+def test_wall_accuracy_of_true_shifted_half_and_phantom_walls():
+    env = load_environment("empty")
+    wa, wb = env.wall_a, env.wall_b
+    assert quality.wall_accuracy(env, wa, wb) == (1.0, 1.0)
+    # every wall moved 4 cm along its normal is still within 5 cm; 6 cm is not
+    normal = np.stack([-(wb - wa)[:, 1], (wb - wa)[:, 0]], axis=1)
+    normal /= np.hypot(*normal.T)[:, None]
+    near = quality.wall_accuracy(env, wa + 0.04 * normal, wb + 0.04 * normal)
+    far = quality.wall_accuracy(env, wa + 0.06 * normal, wb + 0.06 * normal)
+    assert near[1] == 1.0 and far[1] < 0.1
+    # only the first half of each wall mapped: about half the true length is covered
+    half, precise = quality.wall_accuracy(env, wa, (wa + wb) / 2)
+    # (plus up to 5 cm past each midpoint and beside each corner: 7 walls, 15.5 m)
+    assert precise == 1.0 and 0.5 < half < 0.56
+    # a phantom wall in mid-room adds mapped length that is not true
+    lo, hi = wa.min(axis=0), wa.max(axis=0)
+    mid = (lo + hi) / 2
+    pa = np.vstack([wa, mid - [0.5, 0.0]])
+    pb = np.vstack([wb, mid + [0.5, 0.0]])
+    covered, within = quality.wall_accuracy(env, pa, pb)
+    assert covered == 1.0 and within < 1.0
+    assert quality.wall_accuracy(env, np.zeros((0, 2)), np.zeros((0, 2))) == (0.0, None)
+
+
 def test_spurious_obstacles_in_open_space_are_counted():
     env = load_environment("empty")
     g = env.ideal_grid()

@@ -175,6 +175,31 @@ def chamfer(env: Environment, walls_a, walls_b, edges,
     return t2m, m2t
 
 
+def wall_accuracy(env: Environment, walls_a, walls_b, tolerance: float = 0.05,
+                  step: float = 0.01) -> tuple[float, float | None]:
+    """How much of the true walls is mapped, and how much of the mapped walls is true.
+
+    Returns ``(true_within, mapped_within)``: the fraction of the true walls' length (points
+    every ``step`` m along each wall of ``env``) that lies within ``tolerance`` m of a mapped
+    wall segment, and the fraction of the mapped walls' length that lies within
+    ``tolerance`` m of a true wall (``None`` for a map with no walls). Cylinders, edges and
+    mapped edge points take no part: this measures walls only, independently of the
+    journeys (our measure; 5 cm by default).
+    """
+    walls_a = np.asarray(walls_a, float).reshape(-1, 2)
+    walls_b = np.asarray(walls_b, float).reshape(-1, 2)
+    true_pts = sample_map_features(env.wall_a, env.wall_b, np.zeros((0, 2)), step)
+    if len(true_pts) == 0:
+        raise ValueError("wall_accuracy: the environment has no walls")
+    if len(walls_a) == 0:
+        return 0.0, None
+    no_edges = np.zeros((0, 2))
+    d_true = distance_to_map_features(true_pts, walls_a, walls_b, no_edges)
+    map_pts = sample_map_features(walls_a, walls_b, no_edges, step)
+    d_map = distance_to_map_features(map_pts, env.wall_a, env.wall_b, no_edges)
+    return float(np.mean(d_true <= tolerance)), float(np.mean(d_map <= tolerance))
+
+
 def occupancy_scores(marks: np.ndarray, ideal: Grid) -> tuple[float | None, float, int]:
     """Occupied-cell precision, recall, and spurious obstacle cells against the ideal map.
 
@@ -215,4 +240,4 @@ def assess(sonar_map, env: Environment, journeys: JourneySet | None = None,
 
 
 __all__ = ["QualityParams", "JourneySet", "journey_points", "make_journeys", "resample",
-           "map_quality", "chamfer", "occupancy_scores", "assess"]
+           "map_quality", "chamfer", "wall_accuracy", "occupancy_scores", "assess"]
