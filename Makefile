@@ -38,7 +38,7 @@ repro: $(STAMP)
 
 test: $(STAMP) browser
 	$(BIN)/ruff check thesis_lib tests benchmarks
-	$(BIN)/python -m pytest
+	$(BIN)/python -m pytest -n auto
 
 bench: $(STAMP)
 	for f in benchmarks/bench_*.py; do $(BIN)/python $$f || exit 1; done

@@ -60,6 +60,27 @@ stages:
     outs:
       - data/raw/calibration:
           cache: false
+  # the same session in the physical world (issue 18: sonar/physics.py), with the thesis's
+  # 19.2 mm transducer and a smaller one: chapter 8's models tested against acoustics
+  calibration_physical:
+    cmd: thesis simulate calibration --world physical --out data/raw/calibration-physical --seed ${calibration.seed} --quiet
+    deps:
+      - thesis_lib/sonar/physics.py
+    params:
+      - calibration.seed
+    outs:
+      - data/raw/calibration-physical:
+          cache: false
+  calibration_physical_r15:
+    cmd: thesis simulate calibration --world physical --sonar radius=${calibration.small_radius} --out data/raw/calibration-physical-r15 --seed ${calibration.seed} --quiet
+    deps:
+      - thesis_lib/sonar/physics.py
+    params:
+      - calibration.seed
+      - calibration.small_radius
+    outs:
+      - data/raw/calibration-physical-r15:
+          cache: false
   sensor_model:
     cmd: thesis fit-sensor data/raw/calibration --out data/derived/sensor_model.json --quiet
     deps:
@@ -89,6 +110,8 @@ stages:
     deps:
       - notebooks/01_ch8_sensor_model.ipynb
       - data/raw/calibration
+      - data/raw/calibration-physical
+      - data/raw/calibration-physical-r15
       - data/derived/sensor_model.json
       - thesis_lib/__init__.py
       - thesis_lib/claims.py

@@ -3,6 +3,7 @@
 # sizes and seeds.
 calibration:
   seed: 8            # the simulated calibration session of section 8.2
+  small_radius: 0.015  # m: the physical world's second transducer (the thesis's is 19.2 mm)
 runs:                # the chapter 9 data sets (9.4.3): one run from every start pose
   rooms: empty walls columns
   steps: 100         # scans per run: map quality levels off by then (9.5.2, figure 9.13)

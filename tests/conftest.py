@@ -131,3 +131,26 @@ def run_exe(exe: Path, *args, cwd=None) -> subprocess.CompletedProcess:
     """Run ``thesis ARGS`` in a fresh process; returns the completed process (text)."""
     return subprocess.run([str(exe), *map(str, args)], capture_output=True, text=True,
                           env=subprocess_env(), cwd=cwd, timeout=120, check=False)
+
+
+@pytest.fixture(scope="session")
+def tiny_calibrations(tmp_path_factory):
+    """Tiny calibration sessions (2 scans per position, seed 8): ``{"model": dir,
+    "physical": dir, "physical_r15": dir}`` -- the model world's, and the physical world's with
+    the 19.2 mm and a 15 mm transducer (issue 18)."""
+    from dataclasses import replace
+
+    import numpy as np
+
+    from thesis_lib.sonar import physics
+    from thesis_lib.sonar.calibration import CalibrationDesign, simulate_calibration
+
+    root = tmp_path_factory.mktemp("calibrations")
+    design = CalibrationDesign(scans=2)
+    out = {"model": root / "model", "physical": root / "physical",
+           "physical_r15": root / "physical_r15"}
+    simulate_calibration(out["model"], np.random.default_rng(8), seed=8, design=design)
+    for key, radius in (("physical", physics.PHYSICAL.radius), ("physical_r15", 0.015)):
+        physics.simulate_calibration(out[key], np.random.default_rng(8), seed=8, design=design,
+                                     params=replace(physics.PHYSICAL, radius=radius))
+    return out

@@ -247,3 +247,50 @@ def virtual_features(sonar, pose=None):
     ax.set_title("virtual features (dashed: one bounce, dotted: two)", fontsize=9)
     ax.autoscale()
     return fig, ax
+
+
+def one_ping(ping: dict, title: str = ""):
+    """One physical-world ping (issue 18): the echo envelope after the time-varying gain,
+    the noise level, the fixed threshold and the first crossing (the reading), against the
+    range the counter converts time into (``c t / 2``, m)."""
+    c = 343.2  # m/s: the counter's conversion (8.4), for the range axis only
+    t = np.asarray(ping["t"])
+    n = min(len(t), len(ping["gain_ratio"]))
+    x = c * t[:n] / 2
+    env = np.abs(np.asarray(ping["envelope"][:n])) * np.asarray(ping["gain_ratio"][:n])
+    fig, ax = plt.subplots(figsize=(7, 3.4), layout="constrained")
+    ax.plot(x, env, lw=0.8, label="envelope after the gain")
+    ax.plot(x, np.asarray(ping["noise_sd"][:n]) * np.asarray(ping["gain_ratio"][:n]),
+            lw=0.8, color="0.5", label="noise s.d. after the gain")
+    ax.axhline(ping["threshold"], color="k", ls="--", lw=0.8, label="threshold")
+    ax.axvspan(0, c * ping["blanking"] / 2, color="0.9", label="blanking")
+    ax.axvline(c * ping["timeout"] / 2, color="k", lw=0.6, ls=":", label="timeout")
+    if np.isfinite(ping["range"]):
+        ax.axvline(ping["range"], color="C3", lw=1.2,
+                   label=f"reading {ping['range']:.2f} m (first crossing)")
+    ax.set_xlabel("range c t / 2 (m)")
+    ax.set_ylabel("amplitude (normal mirror echo = 1)")
+    ax.set_yscale("log")
+    ax.set_ylim(max(1e-4, ping["threshold"] / 100), None)
+    if title:
+        ax.set_title(title)
+    ax.legend(fontsize=7, loc="upper right")
+    return fig, ax
+
+
+def adequacy_residuals(adequacies: list[dict]):
+    """Pearson residuals of the logistic-in-log-power fits against log power, one panel per
+    fit (issue 18: are chapter 8's models adequate for the physical sensor?)."""
+    fig, axes = plt.subplots(1, len(adequacies), figsize=(4.2 * len(adequacies), 3.2),
+                             squeeze=False, layout="constrained")
+    for ax, a in zip(axes[0], adequacies, strict=True):
+        g = a["groups"]
+        ax.scatter(g["log_power"], g["pearson"], s=np.clip(g["n"] / 4, 4, 40), alpha=0.6)
+        ax.axhline(0, color="k", lw=0.6)
+        for y in (-2, 2):
+            ax.axhline(y, color="0.5", lw=0.6, ls="--")
+        ax.set_xlabel("log P" if a["kind"] == F.SPECULAR else "log received power")
+        ax.set_ylabel("Pearson residual")
+        ax.set_title(f"{a.get('label', a['kind'])}: deviance {a['deviance']:.0f} on "
+                     f"{a['df']} df", fontsize=9)
+    return fig, axes[0]
