@@ -68,8 +68,8 @@ def require(obj: dict, key: str, kind, *, path, field: str, line: int | None = N
     if key not in obj:
         raise InputError("missing", path=path, line=line, field=_join(field, key))
     value = obj[key]
-    if not _is(value, kind):
-        raise InputError(f"expected {_kind_name(kind)}, got {_got(value)}", path=path,
+    if not is_kind(value, kind):
+        raise InputError(f"expected {_kind_name(kind)}, got {describe(value)}", path=path,
                          line=line, field=_join(field, key))
     return value
 
@@ -78,7 +78,7 @@ def number_list(value, n: int | None, *, path, field: str, line: int | None = No
                 allow_null: bool = False) -> list:
     """Check ``value`` is a list of (``n``) finite numbers (or nulls where allowed)."""
     if not isinstance(value, list):
-        raise InputError(f"expected a list of numbers, got {_got(value)}", path=path,
+        raise InputError(f"expected a list of numbers, got {describe(value)}", path=path,
                          line=line, field=field)
     if n is not None and len(value) != n:
         raise InputError(f"expected {n} numbers, got {len(value)}", path=path, line=line,
@@ -86,8 +86,8 @@ def number_list(value, n: int | None, *, path, field: str, line: int | None = No
     for i, v in enumerate(value):
         if v is None and allow_null:
             continue
-        if not _is(v, float):
-            raise InputError(f"expected a number, got {_got(v)}", path=path, line=line,
+        if not is_kind(v, float):
+            raise InputError(f"expected a number, got {describe(v)}", path=path, line=line,
                              field=f"{field}[{i}]")
     return value
 
@@ -96,7 +96,9 @@ def _join(field: str, key: str) -> str:
     return f"{field}.{key}" if field else key
 
 
-def _is(value, kind) -> bool:
+def is_kind(value, kind) -> bool:
+    """Whether a parsed JSON ``value`` is of ``kind`` (``float``: a finite number, not a
+    boolean; ``int``: an integer, not a boolean; otherwise ``isinstance``)."""
     if kind is float:  # JSON has no NaN or Infinity, though Python's parser accepts them
         return (isinstance(value, (int, float)) and not isinstance(value, bool)
                 and math.isfinite(value))
@@ -110,7 +112,8 @@ def _kind_name(kind) -> str:
             dict: "an object", bool: "true or false"}.get(kind, getattr(kind, "__name__", "?"))
 
 
-def _got(value) -> str:
+def describe(value) -> str:
+    """What a parsed JSON ``value`` is, for an error message ("null", "the number 3", ...)."""
     if value is None:
         return "null"
     if isinstance(value, bool):

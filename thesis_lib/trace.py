@@ -20,7 +20,7 @@ import numpy as np
 
 from thesis_lib import SOFTWARE
 from thesis_lib.errors import InputError
-from thesis_lib.jsonio import _got, _is, number_list, require
+from thesis_lib.jsonio import describe, is_kind, number_list, require
 
 FORMAT, VERSION = "arne-trace", 1
 SOURCES = ("simulated", "serial", "converted")
@@ -58,24 +58,27 @@ def make_header(source: str, *, environment: str | None = None, seed: int | None
     return header
 
 
-def _r(x, nd: int = 6):
+def rounded(x, nd: int = 6):
     """Round a float (or list of floats) for the file; ``None`` and NaN become ``null``."""
     if x is None:
         return None
     if isinstance(x, (list, tuple, np.ndarray)):
-        return [_r(v, nd) for v in x]
+        return [rounded(v, nd) for v in x]
     x = float(x)
     if not math.isfinite(x):
         return None
     return round(x, nd) + 0.0  # + 0.0 turns -0.0 into 0.0
 
 
+_r = rounded  # (commands/map.py, until it says trace.rounded)
+
+
 def scan_record(step: int, t: float, odometry, angles, ranges, *, pose=None,
                 true_pose=None, **extra) -> dict:
     """A ``scan`` record; ``ranges`` use NaN or None for no echo."""
-    rec = {"record": "scan", "step": int(step), "t": _r(t, 3), "odometry": _r(odometry),
-           "pose": _r(pose), "true_pose": _r(true_pose), "angles": _r(angles),
-           "ranges": _r(ranges, 3)}
+    rec = {"record": "scan", "step": int(step), "t": rounded(t, 3), "odometry": rounded(odometry),
+           "pose": rounded(pose), "true_pose": rounded(true_pose), "angles": rounded(angles),
+           "ranges": rounded(ranges, 3)}
     rec.update(extra)
     return rec
 
@@ -83,9 +86,9 @@ def scan_record(step: int, t: float, odometry, angles, ranges, *, pose=None,
 def move_record(step: int, t: float, kind: str, value: float, measured: float, odometry,
                 **extra) -> dict:
     """A ``move`` record: commanded ``forward`` metres or ``turn`` radians, and the measurement."""
-    rec = {"record": "move", "step": int(step), "t": _r(t, 3),
-           "command": {"kind": kind, "value": _r(value)}, "measured": _r(measured),
-           "odometry": _r(odometry)}
+    rec = {"record": "move", "step": int(step), "t": rounded(t, 3),
+           "command": {"kind": kind, "value": rounded(value)}, "measured": rounded(measured),
+           "odometry": rounded(odometry)}
     rec.update(extra)
     return rec
 
@@ -411,8 +414,8 @@ def _v_move(rec, path, line):
                          field="command.kind")
     require(cmd, "value", float, path=path, line=line, field="command")
     m = rec.get("measured", 0.0)
-    if m is not None and not _is(m, float):
-        raise InputError(f"expected a number, got {_got(m)}", path=path, line=line,
+    if m is not None and not is_kind(m, float):
+        raise InputError(f"expected a number, got {describe(m)}", path=path, line=line,
                          field="measured")
     _pose(rec, "odometry", path, line, nullable=False)
 

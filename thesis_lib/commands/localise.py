@@ -53,7 +53,7 @@ def localise_trace(src: str | Path, out: str | Path) -> dict:
                 continue
             if rec["record"] == "scan":
                 rec = dict(rec)
-                rec["pose"] = trace._r(poses[lineno])
+                rec["pose"] = trace.rounded(poses[lineno])
             writer.write(rec)
     finally:
         if writer is not None:

@@ -15,7 +15,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from thesis_lib.errors import InputError
-from thesis_lib.jsonio import _is
+from thesis_lib.jsonio import is_kind
 
 UNKNOWN, FREE, DANGEROUS, OCCUPIED = 0, 1, 2, 3
 MARKS = "?.d#"
@@ -103,10 +103,10 @@ class Grid:
                 raise InputError("missing", path=path, field=f"{field}.{key}")
         origin = obj["origin"]
         if (not isinstance(origin, list) or len(origin) != 2
-                or not all(_is(v, float) for v in origin)):
+                or not all(is_kind(v, float) for v in origin)):
             raise InputError("expected two numbers", path=path, field=f"{field}.origin")
         res = obj["resolution"]
-        if not _is(res, float) or res <= 0:
+        if not is_kind(res, float) or res <= 0:
             raise InputError("expected a positive number", path=path,
                              field=f"{field}.resolution")
         rows = obj["rows"]
