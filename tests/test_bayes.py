@@ -515,7 +515,7 @@ def test_kernel_special_functions_match_scipy():
     got = np.array([kern.bessel_j1(v) for v in x])
     np.testing.assert_allclose(got, j1(x), rtol=1e-13, atol=1e-16)
     z = np.concatenate([np.linspace(-40.0, 40.0, 2001), [-np.inf, np.inf, 1.0, -1.0]])
-    np.testing.assert_allclose([kern._ndtr(v) for v in z], ndtr(z), rtol=1e-13, atol=1e-300)
+    np.testing.assert_allclose([kern.normal_cdf(v) for v in z], ndtr(z), rtol=1e-13, atol=1e-300)
 
 
 def _with_reference(monkeypatch, fn):

@@ -49,7 +49,7 @@ def rough_scatter(result, corrected: bool):
     phi = result.model.rough.phi if corrected else 0.0
     tb = np.radians(np.linspace(-70, 70, 281))
     for d in np.unique(np.round(t["d"], 2)):
-        tr, _ = F._dead_zone(tb, phi)
+        tr, _ = F.dead_zone(tb, phi)
         ax.plot(_deg(tb), d / np.cos(tr) * 100, "k--", lw=0.8)
     ax.set_ylim(0, 260)
     ax.set_xlabel("incidence angle theta_b (deg)")
@@ -72,7 +72,7 @@ def return_angle_plot(result):
     ax.plot(_deg(t["theta"]), _deg(tr), ".", ms=1.5, alpha=0.3, color="#a0522d")
     phi = result.model.rough.phi
     x = np.radians(np.linspace(-70, 70, 281))
-    ax.plot(_deg(x), _deg(F._dead_zone(x, phi)[0]), "k-", lw=1,
+    ax.plot(_deg(x), _deg(F.dead_zone(x, phi)[0]), "k-", lw=1,
             label=f"phi = {np.degrees(phi):.2f} deg (symmetric)")
     sides = result.rough.get("intercepts", {})
     for name, sel in (("negative", x < 0), ("positive", x > 0)):
@@ -106,7 +106,7 @@ def rough_sd(result, distances: int = 5):
     for ax, d in zip(axes[0], ds, strict=True):
         sel = np.round(g["d"], 2) == d
         ax.plot(_deg(g["theta"][sel]), g["sd"][sel] * 100, ".", ms=3, color="#a0522d")
-        tr, _ = F._dead_zone(x, m.phi)
+        tr, _ = F.dead_zone(x, m.phi)
         ax.plot(_deg(x), (m.dr0 + m.dtheta_r * F.rough_sigma_regressor(d, tr)) * 100, "k-",
                 lw=1)
         ax.set_title(f"d = {d * 100:.0f} cm", fontsize=8)

@@ -36,6 +36,8 @@ from functools import lru_cache
 import numba
 import numpy as np
 
+from thesis_lib.mapping import bayes_bounds as bounds
+
 # ---- the packed inputs ------------------------------------------------------------------------
 # reading table columns
 X, Y, HEAD, COS, SIN, LO, HI, TOP, A, B, BASE = range(11)
@@ -63,9 +65,7 @@ def reading_table(readings) -> np.ndarray:
 
 @lru_cache(maxsize=16)
 def _constants(model, params) -> tuple:
-    from thesis_lib.mapping import bayes_search as search
-
-    step, _ = search._edge_reach_table(model, params)
+    step, _ = bounds.edge_reach_table(model, params)
     lp_min = float(np.log(model.power_floor))
     e, s, r = model.edge, model.specular, model.rough
     c = [0.0] * N_CONST
@@ -75,13 +75,13 @@ def _constants(model, params) -> tuple:
     c[E_WAVE], c[E_ALPHA], c[E_BETA], c[E_ETA], c[E_ZETA], c[E_SIGMA] = \
         e.wavelength, e.alpha, e.beta, e.eta, e.zeta, e.sigma
     c[NEAR], c[TABLE_STEP] = params.near_range, step
-    c[E_MU_OFFSET] = search._edge_mu_offset(model, params)
+    c[E_MU_OFFSET] = bounds.edge_mu_offset(model, params)
     c[S_ALPHA], c[S_BETA], c[S_ETA], c[S_ZETA], c[S_SIGMA] = s.alpha, s.beta, s.eta, s.zeta, \
         s.sigma
     c[S_MU0_MIN] = s.eta + min(0.0, s.zeta) * lp_min * lp_min
     c[PHI], c[DR0], c[DTHETA_R] = r.phi, r.dr0, r.dtheta_r
     c[END_HALF_WIDTH], c[P_NEGLIGIBLE] = model.endpoint_half_width, params.p_negligible
-    c[COS_LIMIT], c[F_LO] = search._rough_range_bound(model, params)
+    c[COS_LIMIT], c[F_LO] = bounds.rough_range_bound(model, params)
     # for the angle-sum identities of _wall_terms
     w = model.endpoint_half_width
     c[COS_PHI], c[SIN_PHI] = math.cos(r.phi), math.sin(r.phi)
@@ -154,7 +154,7 @@ def bessel_j1(x):
 
 
 @numba.njit(cache=True)
-def _ndtr(a):
+def normal_cdf(a):
     """Standard normal CDF (Cephes ``ndtr``, as ``scipy.special.ndtr``)."""
     x = a * 0.70710678118654752440
     z = abs(x)
@@ -165,7 +165,8 @@ def _ndtr(a):
 
 
 @numba.njit(cache=True)
-def _wrap(a):
+def wrap_angle(a):
+    """An angle (rad) wrapped into ``[-pi, pi)``."""
     return (a + math.pi) % _TWO_PI - math.pi
 
 
@@ -186,7 +187,7 @@ def _gain_cdfs(rd, i, p, mu, sigma, p_min):
     not positive, so the reading cannot support the feature)."""
     sig = max(sigma, 1e-9)
     q = 1.0 - p
-    n_lo = _ndtr((mu - rd[i, LO]) / sig)
+    n_lo = normal_cdf((mu - rd[i, LO]) / sig)
     ge = p * n_lo + q
     if rd[i, A] * ge <= p_min:  # then A ge - B gt <= p_min too: the floor decides
         g = math.log(p_min) - rd[i, BASE]
@@ -194,7 +195,7 @@ def _gain_cdfs(rd, i, p, mu, sigma, p_min):
             return g, n_lo, 0.0
     if rd[i, HI] == np.inf:  # censored: B = 0, P(X > r) = 0 for the feature
         return math.log(max(rd[i, A] * ge, p_min)) - rd[i, BASE], n_lo, 0.0
-    n_hi = _ndtr((mu - rd[i, HI]) / sig)
+    n_hi = normal_cdf((mu - rd[i, HI]) / sig)
     gt = p * n_hi + q
     val = rd[i, A] * ge - rd[i, B] * gt
     return math.log(max(val, p_min)) - rd[i, BASE], n_lo, n_hi

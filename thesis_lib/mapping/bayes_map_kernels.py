@@ -45,7 +45,7 @@ import numba
 import numpy as np
 
 from thesis_lib import geometry
-from thesis_lib.mapping.bayes_kernels import _ndtr, _wrap, bessel_j1
+from thesis_lib.mapping.bayes_kernels import bessel_j1, normal_cdf, wrap_angle
 from thesis_lib.mapping.grid import DANGEROUS, FREE
 from thesis_lib.sonar.model import ENDPOINT_TOLERANCE
 
@@ -172,7 +172,7 @@ def _wall_echo(head, d, near, normal, ang_a, ang_b, specular, top, c, quick):
     as soon as that is known: either way both its bin probabilities are 1 (:func:`_bins`)."""
     if quick and not near:
         return 0.0, 0.0, 1.0
-    tb = _wrap(head - normal)
+    tb = wrap_angle(head - normal)
     facing = abs(tb) < _HALF_PI
     if quick and not facing:
         return 0.0, 0.0, 1.0
@@ -182,8 +182,8 @@ def _wall_echo(head, d, near, normal, ang_a, ang_b, specular, top, c, quick):
     # or the normal (specular)
     centre = normal if specular else normal + tr
     hw = c[END_HALF_WIDTH]
-    ua = _wrap(ang_a - centre)
-    ub = _wrap(ang_b - centre)
+    ua = wrap_angle(ang_a - centre)
+    ub = wrap_angle(ang_b - centre)
     lo = min(ua, ub)
     hi = max(ua, ub)
     if hi - lo > math.pi:  # the wall's arc passes behind, through +-pi
@@ -222,7 +222,7 @@ def _edge_echo(head, d, ang, top, c, quick):
     near = d <= c[REACH]
     if quick and not (near and not _beyond(d, c[E_ETA], c[E_ZETA], c[E_SIGMA], top)):
         return 0.0, 0.0, 1.0
-    theta = _wrap(head - ang)
+    theta = wrap_angle(head - ang)
     facing = abs(theta) < _HALF_PI
     if quick and not facing:
         return 0.0, 0.0, 1.0
@@ -253,7 +253,7 @@ def _above(z):
         return 1.0
     if z > 9.0:
         return 0.0
-    return 1.0 - _ndtr(z)
+    return 1.0 - normal_cdf(z)
 
 
 @_njit
@@ -472,8 +472,8 @@ def _in_beam(ua, ub, half):
     axis) may cross a ray within ``half`` of the axis: its arc (under pi wide; the
     wrap-around one when the ends are more than pi apart) overlaps ``[-half, half]``.
     An arc within 1e-6 of pi (the sensor on the segment's line) always may."""
-    ua = _wrap(ua)
-    ub = _wrap(ub)
+    ua = wrap_angle(ua)
+    ub = wrap_angle(ub)
     lo = min(ua, ub)
     hi = max(ua, ub)
     if abs(hi - lo - math.pi) < 1e-6:
@@ -533,7 +533,7 @@ def swept_free(rd, c, u, n_rays, explains, kind, index, a, b, pts, vp, angles, h
             else:
                 vx = pts[index[j], 0] - sx
                 vy = pts[index[j], 1] - sy
-                inside = abs(_wrap(angles[3, vp[i], index[j]] - rd[i, HEAD])) <= half_width
+                inside = abs(wrap_angle(angles[3, vp[i], index[j]] - rd[i, HEAD])) <= half_width
                 dist = math.hypot(vx, vy) if inside else np.inf
             cand = min(cand, dist)
         if cand < np.inf:

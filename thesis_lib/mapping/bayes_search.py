@@ -33,12 +33,11 @@ the line ``{p : p . n = r_h}`` with ``n = (cos theta_h, sin theta_h)``, ``r_h >=
 
 from __future__ import annotations
 
-from functools import lru_cache
-
 import numpy as np
 from scipy.special import ndtr
 
 from thesis_lib import geometry
+from thesis_lib.mapping import bayes_bounds as bounds
 from thesis_lib.mapping import bayes_kernels as kern
 from thesis_lib.sonar.model import (
     return_angle,
@@ -65,7 +64,7 @@ def _kernel_inputs(readings):
     readings object."""
     cache = readings.__dict__.get("_kernel_inputs")
     if cache is None:
-        _, table = _edge_reach_table(readings.model, readings.params)
+        _, table = bounds.edge_reach_table(readings.model, readings.params)
         cache = (kern.reading_table(readings), kern.constants(readings.model, readings.params),
                  np.ascontiguousarray(table, dtype=np.float64))
         readings.__dict__["_kernel_inputs"] = cache
@@ -118,28 +117,6 @@ def _produces(readings, ridx, p, mu, sigma):
     return (~readings.censored[ridx]) & (in_bin > readings.params.p_min)
 
 
-@lru_cache(maxsize=16)
-def _edge_reach_table(model, params):
-    """``theta_reach(d)``: beyond this off-axis angle an edge at distance >= d echoes with
-    probability below ``p_negligible`` (8.4 model; tabulated every 5 cm)."""
-    step = 0.05
-    reach = model.max_range + params.reach_margin
-    d = np.maximum(np.arange(0.0, reach + step, step), params.near_range)
-    th = np.linspace(0.0, _HALF_PI, 4001)
-    p, _, _ = sharp_edge(d[:, None], th[None, :], model)
-    over = p > params.p_negligible
-    last = np.where(over.any(axis=1), th.size - 1 - np.argmax(over[:, ::-1], axis=1), 0)
-    # a little slack for the table's angular step
-    return step, np.minimum(th[last] + 2 * (th[1] - th[0]), _HALF_PI)
-
-
-def _edge_mu_offset(model, params) -> float:
-    """The smallest ``mu - d`` the edge model gives (m), for the range test."""
-    lp_min = float(np.log(model.power_floor)) + np.log(model.edge.wavelength /
-                                                       (model.max_range + 1.0))
-    return model.edge.eta + min(0.0, model.edge.zeta) * lp_min * lp_min
-
-
 # ---- edges ---------------------------------------------------------------------------------
 def _edge_pairs_relevant(readings, ridx, px, py, slack: float = 0.0):
     """Whether each (reading, point) pair is within reach (``slack`` widens it, m)."""
@@ -148,9 +125,10 @@ def _edge_pairs_relevant(readings, ridx, px, py, slack: float = 0.0):
     vx, vy = px - s[:, 0], py - s[:, 1]
     d = np.hypot(vx, vy)
     theta = np.abs(geometry.wrap_angle(s[:, 2] - np.arctan2(vy, vx)))
-    step, table = _edge_reach_table(model, params)
+    step, table = bounds.edge_reach_table(model, params)
     reach = model.max_range + params.reach_margin
-    dtop = readings.top[ridx] - _edge_mu_offset(model, params) + params.n_sigma * model.edge.sigma
+    dtop = (readings.top[ridx] - bounds.edge_mu_offset(model, params)
+            + params.n_sigma * model.edge.sigma)
     dd = np.maximum(d - slack, 0.0)
     k = np.minimum((dd / step).astype(np.int64), len(table) - 1)
     with np.errstate(invalid="ignore", divide="ignore"):
@@ -226,9 +204,9 @@ def edge_grid_gains(readings):
     ``origin + (j, i) * edge_grid``."""
     model, params = readings.model, readings.params
     g = params.edge_grid
-    step, table = _edge_reach_table(model, params)
+    step, table = bounds.edge_reach_table(model, params)
     reach = model.max_range + params.reach_margin
-    dtop = readings.top - _edge_mu_offset(model, params) + params.n_sigma * model.edge.sigma
+    dtop = readings.top - bounds.edge_mu_offset(model, params) + params.n_sigma * model.edge.sigma
     radius = np.minimum(dtop, reach)
     radius = np.maximum(radius, 0.0)
     lo, hi = _sector_boxes(readings, radius, float(table[0]))
@@ -642,22 +620,6 @@ def _line_pairs(readings, r_h, theta_h, specular: bool, ridx_of=None):
     return li[sel], ridx[sel], gain, left, right, sup
 
 
-@lru_cache(maxsize=16)
-def _rough_range_bound(model, params):
-    """``(cos_limit, f_lo)``: for a rough wall met at ``|theta_b| <= arccos(cos_limit)``,
-    the coefficient ``mu1 - n_sigma s1`` of :func:`_wall_constants` is at least ``f_lo``
-    (tabulated, with slack), so the wall is out of reach beyond
-    ``d = (top + n_sigma dr0) / f_lo``. ``f_lo = 0`` disables the bound."""
-    t_max = 1.3  # rad of theta_r; beyond it (grazing) no bound is used
-    t = np.linspace(0.0, t_max, 200_001)
-    c = np.cos(t)
-    coef = 1.0 / c - params.n_sigma * model.rough.dtheta_r * np.sin(t) / (c * c)
-    f_lo = float(coef.min()) - 1e-3
-    if f_lo < 0.05:
-        return 1.0, 0.0
-    return float(np.cos(t_max + model.rough.phi)), f_lo
-
-
 def _wall_prefilter(readings, ridx, side, d, cth, sth, specular: bool):
     """A necessary condition of a (line, reading) pair being within reach (as judged by
     :func:`_wall_constants`): the line is within the maximum range, faces the beam and,
@@ -675,7 +637,7 @@ def _wall_prefilter(readings, ridx, side, d, cth, sth, specular: bool):
         mu0_min = e.eta + min(0.0, e.zeta) * lp_min * lp_min
         ok &= d <= top - mu0_min + k * e.sigma + 1e-6
     else:
-        cos_limit, f_lo = _rough_range_bound(model, params)
+        cos_limit, f_lo = bounds.rough_range_bound(model, params)
         if f_lo > 0:
             ok &= (cos_tb < cos_limit + 1e-9) | (d <= (top + k * model.rough.dr0) / f_lo + 1e-6)
     return ok

@@ -342,7 +342,7 @@ def return_angle_from_range(d, r) -> np.ndarray:
         return np.arccos(np.clip(np.asarray(d) / np.asarray(r), -1.0, 1.0))
 
 
-def _dead_zone(theta_b, phi):
+def dead_zone(theta_b, phi):
     """``theta_r`` of equation 8.1 and its derivative with respect to ``phi``."""
     tb = np.asarray(theta_b, dtype=float)
     out = np.abs(tb) > phi
@@ -365,7 +365,7 @@ def fit_phi(d, theta_b, r, weights=None, phi_max: float = 0.5) -> Interval:
     w = np.ones_like(r) if weights is None else np.asarray(weights, dtype=float)
 
     def sse(phi):
-        tr, _ = _dead_zone(tb, phi)
+        tr, _ = dead_zone(tb, phi)
         return float(np.sum(w * (r - d / np.cos(tr)) ** 2))
 
     grid = np.linspace(0.0, phi_max, 101)
@@ -373,7 +373,7 @@ def fit_phi(d, theta_b, r, weights=None, phi_max: float = 0.5) -> Interval:
     lo, hi = grid[max(k - 1, 0)], grid[min(k + 1, len(grid) - 1)]
     phi = float(optimize.minimize_scalar(sse, bounds=(lo, hi), method="bounded",
                                          options={"xatol": 1e-7}).x)
-    tr, dtr = _dead_zone(tb, phi)
+    tr, dtr = dead_zone(tb, phi)
     jac = d * np.sin(tr) / np.cos(tr) ** 2 * dtr
     res = r - d / np.cos(tr)
     fit = sm.WLS(res, jac[:, None], weights=w).fit()
@@ -407,7 +407,7 @@ def fit_rough_ml(d, theta_b, r, lo, hi, start, resolution: float):
 
     def nll(theta):
         phi, dr0, dth = theta
-        tr, _ = _dead_zone(tb, phi)
+        tr, _ = dead_zone(tb, phi)
         c = np.cos(tr)
         mu = d / c
         sigma = dr0 + dth * d * np.abs(np.sin(tr)) / (c * c)
@@ -456,7 +456,7 @@ def fit_rough(df: pd.DataFrame, resolution: float = 0.01,
         raise InputError("cannot fit phi: rough-wall readings beyond 10 degrees of normal "
                          "incidence are needed on both sides", path=where)
     phi0 = fit_phi(d, tb, r).value
-    mu0 = d / np.cos(_dead_zone(tb, phi0)[0])
+    mu0 = d / np.cos(dead_zone(tb, phi0)[0])
     band = np.abs(r - mu0) <= params.direct_window + 1e-9
     d, tb, r, mu0 = d[band], tb[band], r[band], mu0[band]
     # the kept readings' bins: within the band around mu0 and below the maximum range
@@ -470,9 +470,9 @@ def fit_rough(df: pd.DataFrame, resolution: float = 0.01,
     if not all(np.isfinite([v.low, v.high]).all() for v in (phi, dr0, dth)):
         raise InputError("the rough-wall likelihood has no finite intervals (too little "
                          "spread in distance and angle?)", path=where)
-    tr, _ = _dead_zone(tb, phi.value)
+    tr, _ = dead_zone(tb, phi.value)
     x = rough_sigma_regressor(d, tr)
-    tr_all, _ = _dead_zone(df["theta"].to_numpy(), phi.value)
+    tr_all, _ = dead_zone(df["theta"].to_numpy(), phi.value)
     mu_all = df["d"].to_numpy() / np.cos(tr_all)
     reach = mu_all <= max_range - params.direct_window
     in_band = direct_returns(df["r"].to_numpy(), mu_all, params.direct_window) & reach
@@ -494,7 +494,7 @@ def rough_sd_table(df: pd.DataFrame, phi: float, min_group: int = 3) -> pd.DataF
         d=("d", "mean"), theta=("theta", "mean"), n=("r", "size"), mean=("r", "mean"),
         sd=("r", "std"))
     g = g[g["n"] >= min_group].reset_index()
-    g["theta_r"] = _dead_zone(g["theta"].to_numpy(), phi)[0]
+    g["theta_r"] = dead_zone(g["theta"].to_numpy(), phi)[0]
     g["x"] = rough_sigma_regressor(g["d"].to_numpy(), g["theta_r"].to_numpy())
     return g
 
