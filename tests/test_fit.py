@@ -179,3 +179,22 @@ def test_cli_fit_sensor(thesis_dir, tmp_path, run_cli):
     code, stdout, stderr = run_cli(["fit-sensor", tmp_path / "nothing", "--out", out])
     assert code == 2 and stdout == ""
     assert len(stderr.strip().splitlines()) == 1 and "nothing" in stderr
+
+
+def test_model_file_sensor_fields_are_optional_and_round_trip(tmp_path):
+    from dataclasses import replace
+
+    # the Polaroid's defaults write no `sensor` object: every existing file stays as it was
+    THESIS_MODEL.save(tmp_path / "thesis.json")
+    assert "sensor" not in json.loads((tmp_path / "thesis.json").read_text())
+    assert load_model(tmp_path / "thesis.json") == THESIS_MODEL.rounded()
+    wide = replace(THESIS_MODEL, max_range=2.67, endpoint_half_width=0.5)
+    wide.save(tmp_path / "wide.json")
+    obj = json.loads((tmp_path / "wide.json").read_text())
+    assert obj["sensor"] == {"max_range": 2.67, "endpoint_half_width": 0.5}
+    back = load_model(tmp_path / "wide.json")
+    assert (back.max_range, back.endpoint_half_width, back.resolution) == (2.67, 0.5, 0.01)
+    obj["sensor"]["max_range"] = "far"
+    (tmp_path / "bad.json").write_text(json.dumps(obj))
+    with pytest.raises(InputError, match=r"sensor\.max_range"):
+        load_model(tmp_path / "bad.json")

@@ -80,3 +80,25 @@ def test_cli_bad_source_exits_2(tmp_path, capsys):
                      str(tmp_path / "o")]) == 2
     assert "not a folder" in capsys.readouterr().err
     assert "imperial-nxt" in IMPORTERS
+
+
+def test_any_number_of_scans_and_positions(tmp_path):
+    # the importer is not tied to five scans: two scan files and two positions
+    src = tmp_path / "src"
+    (src / "scans-360").mkdir(parents=True)
+    import json
+
+    arena = json.loads((SRC / "arena.json").read_text())
+    arena["scan_positions"] = arena["scan_positions"][:2]
+    (src / "arena.json").write_text(json.dumps(arena))
+    for k in (0, 3):
+        (src / "scans-360" / f"loc_{k:02d}.dat").write_bytes(
+            (SRC / "scans-360" / f"loc_{k:02d}.dat").read_bytes())
+    summary = imperial_nxt.convert(src, tmp_path / "out")
+    tr = trace.read_trace(tmp_path / "out" / imperial_nxt.TRACE_NAME)
+    assert len(tr.scans) == len(summary["scans"]) == 2
+    np.testing.assert_allclose(tr.scans[1].odometry[:2], np.array(arena["scan_positions"][1]) / 100)
+    arena["scan_positions"] = arena["scan_positions"][:1]
+    (src / "arena.json").write_text(json.dumps(arena))
+    with pytest.raises(InputError, match="2 scan files but 1 scan positions"):
+        imperial_nxt.convert(src, tmp_path / "out")

@@ -1,11 +1,13 @@
-"""Headings, the 9.7.2 fit and the map comparison on the real NXT scans."""
+"""Headings, the 9.7.2 fit and the map comparison on the real NXT scans
+(:mod:`thesis_lib.experiments.real`)."""
 
 from dataclasses import replace
 
 import numpy as np
 import pytest
 
-from thesis_lib import geometry, paths, realdata, world
+from thesis_lib import geometry, paths, world
+from thesis_lib.experiments import real as realdata
 from thesis_lib.importers import imperial_nxt
 from thesis_lib.sonar.model import THESIS_MODEL
 from thesis_lib.trace import read_trace
@@ -58,7 +60,8 @@ def test_arne_subsample_has_twenty_bearings(nxt):
     assert sum(len(s.angles) for s in sub) == 100  # no dropout falls on a multiple of 18
 
 
-def test_learned_model_explains_the_readings_better_than_polaroid(nxt):
+def test_learned_model_fits_its_own_readings(nxt):
+    # in sample: the fit's own readings (the held-out claim is tests/test_real_experiment.py)
     tr, env, est = nxt
     df = realdata.correspondence(realdata.placed_scans(tr.scans, est.headings), env)
     assert len(df) > 500 and df["direct"].mean() > 0.8

@@ -89,11 +89,19 @@ class SensorModel:
         return self.specular.ka
 
     def to_json(self) -> dict:
-        """The sensor model file (``docs/formats.md``)."""
-        return {"format": FORMAT, "version": VERSION, "rough": asdict(self.rough),
-                "specular": asdict(self.specular), "edge": asdict(self.edge),
-                "ci95": {k: [float(v[0]), float(v[1])] for k, v in sorted(self.ci95.items())},
-                "fit": dict(self.fit)}
+        """The sensor model file (``docs/formats.md``). The optional ``sensor`` object holds
+        the fixed properties (:data:`SENSOR_KEYS`) that differ from the Polaroid's defaults
+        (a wide-beam sensor's endpoint beam, another sensor's no-echo range); a model with
+        the defaults writes none, so its file is what it always was."""
+        obj = {"format": FORMAT, "version": VERSION, "rough": asdict(self.rough),
+               "specular": asdict(self.specular), "edge": asdict(self.edge),
+               "ci95": {k: [float(v[0]), float(v[1])] for k, v in sorted(self.ci95.items())},
+               "fit": dict(self.fit)}
+        sensor = {k: float(getattr(self, k)) for k in SENSOR_KEYS
+                  if getattr(self, k) != SensorModel.__dataclass_fields__[k].default}
+        if sensor:
+            obj["sensor"] = sensor
+        return obj
 
     def save(self, path: str | Path) -> None:
         write_json(path, self.rounded().to_json())
@@ -114,6 +122,10 @@ class SensorModel:
 
 
 THESIS_MODEL = SensorModel(fit={"source": "thesis section 8.5.1"})
+
+#: the sensor's fixed properties a model file may carry under ``sensor`` (optional; absent
+#: keys keep the defaults of :class:`SensorModel`): m, m, rad, and the power floor
+SENSOR_KEYS = ("max_range", "resolution", "endpoint_half_width", "power_floor")
 
 
 def model_from_json(obj, *, path=None) -> SensorModel:
@@ -149,9 +161,21 @@ def model_from_json(obj, *, path=None) -> SensorModel:
                 or not all(isinstance(x, (int, float)) for x in v)):
             raise InputError("expected [low, high]", path=path, field=f"ci95.{k}")
     fit = obj.get("fit", {})
+    sensor = obj.get("sensor", {})
+    if not isinstance(sensor, dict):
+        raise InputError("expected an object", path=path, field="sensor")
+    fixed = {}
+    for key in SENSOR_KEYS:
+        if key not in sensor:
+            continue
+        v = sensor[key]
+        if (not isinstance(v, (int, float)) or isinstance(v, bool) or not np.isfinite(v)
+                or v <= 0):
+            raise InputError("expected a positive number", path=path, field=f"sensor.{key}")
+        fixed[key] = float(v)
     return SensorModel(groups["rough"], groups["specular"], groups["edge"],
                        {k: (float(v[0]), float(v[1])) for k, v in ci.items()},
-                       fit if isinstance(fit, dict) else {}).rounded()
+                       fit if isinstance(fit, dict) else {}, **fixed).rounded()
 
 
 def load_model(path: str | Path) -> SensorModel:
