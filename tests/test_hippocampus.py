@@ -376,3 +376,37 @@ def test_exploration_in_a_known_room_at_a_wrong_angle_turns_to_recall_at_the_rig
     system.hippocampus.scores = lambda local: np.zeros(system.hippocampus.trained)
     system.hippocampus.scores_at = fake_scores
     assert all(_one_step(system).mode == EXPLORATION for _ in range(8))  # the thesis alone
+
+
+def test_recall_at_a_wrong_angle_moves_to_the_angle_where_units_fire():
+    """Recall mode keeps the per-angle averages (issue 17): a lock at a corner's 90 degree
+    twin moves to the angle where the units fire, and what the wrong angle recalled goes."""
+    def recalling(recall_search):
+        system = _exploring_system(n_units=4)
+        system.params = control.ControlParams(recall_search=recall_search)
+        system.mode = RECALL
+        system.hippocampus.scores = lambda local: np.zeros(system.hippocampus.trained)
+        system.overlay.goal = np.array([1.0, 1.0])  # recalled at the wrong angle
+        return system
+
+    n = Hippocampus().params.head_directions
+
+    def fake_scores(ln, g, xy, phis):
+        s = np.zeros((n, 4))
+        s[8, :3] = 0.9  # 3 units of the earlier visit fire at angle 8 only
+        return s
+
+    system = recalling(True)
+    system.hippocampus.scores_at = fake_scores
+    phis = []
+    for _ in range(4):
+        info = _one_step(system)
+        phis.append(info.phi)
+        assert info.mode == RECALL
+    assert phis[0] == 0.0  # one step's firing does not yet reach recall's threshold 1.0
+    assert phis[-1] == pytest.approx(8 * STEP) and system.revisions == 1
+    assert system.overlay.goal is None  # recalled at the rejected angle: dropped
+    system = recalling(False)
+    system.hippocampus.scores_at = fake_scores
+    assert all(_one_step(system).phi == 0.0 for _ in range(4))  # the thesis alone
+    assert system.overlay.goal is not None

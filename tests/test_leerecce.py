@@ -300,3 +300,47 @@ def test_fragments_and_near_doubles_of_one_wall_merge():
     wall = max(feats, key=lambda f: f.length)
     assert wall.length == pytest.approx(2.0, abs=0.01)
     assert min(f.a[1] for f in feats) == pytest.approx(0.0)
+
+
+def test_a_line_that_readings_see_through_is_deleted_only_with_the_option():
+    """A line (made by a far point reflector, say) that beams holding its normal see past
+    is deleted with ``cut_lines`` (chapter 6); a wall that echoes at its distance stays."""
+    import dataclasses
+
+    from thesis_lib.mapping.leerecce import cut_lines
+
+    def line(y):
+        f = Feature("line", [np.array([x, y]) for x in np.linspace(-1.0, 1.0, 6)],
+                    normal_angle=np.pi / 2)
+        f.refit()
+        return f
+
+    cut = dataclasses.replace(CONSISTENT, cut_lines=True)
+    far = scan_of([0.0, 0.0], 0.0, wall_y=2.0)  # the sonar sees a wall 2 m away
+    rcds = extract_rcds(ANGLES, far)
+    feats = [line(1.0)]
+    assert cut_lines(feats, [0.0, 0.0, 0.0], rcds, cut) == 0  # one scan is not enough
+    assert feats[0].cuts == 1
+    assert cut_lines(feats, [0.3, 0.0, 0.0], extract_rcds(ANGLES, scan_of([0.3, 0.0], 0.0,
+                                                                             wall_y=2.0)),
+                     cut) == 1
+    assert feats == []
+    # the wall itself echoes at its distance: never cut
+    wall = [line(2.0)]
+    for x in (0.0, 0.3, 0.6):
+        cut_lines(wall, [x, 0.0, 0.0], extract_rcds(ANGLES, scan_of([x, 0.0], 0.0, 2.0)), cut)
+    assert len(wall) == 1 and wall[0].cuts == 0
+    # a line hidden behind a mapped line is not observable: not cut
+    hidden = [line(1.0), line(0.5)]
+    for x in (0.0, 0.3):
+        cut_lines(hidden, [x, 0.0, 0.0], extract_rcds(ANGLES, scan_of([x, 0.0], 0.0, 2.0)),
+                  cut)
+    assert len(hidden) == 1 and hidden[0].a[1] == pytest.approx(1.0)
+    # the map-maker applies it only with the option (the default stays Lee and Recce's)
+    assert not LeeRecceParams().cut_lines
+    for prm, kept in ((CONSISTENT, 1), (cut, 0)):
+        m = LeeRecceMapper(prm)
+        m.features.append(line(1.0))
+        for x in (0.0, 0.3):
+            m.add_scan([x, 0.0, 0.0], ANGLES, scan_of([x, 0.0], 0.0, wall_y=2.0))
+        assert sum(f.kind == "line" and abs(f.a[1] - 1.0) < 0.01 for f in m.features) == kept

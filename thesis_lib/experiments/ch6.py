@@ -173,9 +173,11 @@ def trial_measures(res, goal, start, train_phi: float | None = None,
             if goal_error is None:
                 goal_error = float(np.hypot(*(g - goal)))
             recalled_goals += 1
-    locked = None
+    locked = final = None
     if train_phi is not None and recall_step is not None:
         locked = abs(angle_error(res.infos[recall_step].phi, start, train_phi, train_start))
+        # recall mode may revise the angle (ControlParams.recall_search): the last one used
+        final = abs(angle_error(res.infos[-1].phi, start, train_phi, train_start))
     directed = [k for k, i in enumerate(res.infos) if i.goal_directed]
     # the goal was reached by a goal-directed move: the last move made was one
     by_goal_move = bool(res.goal_step is not None and directed
@@ -184,7 +186,7 @@ def trial_measures(res, goal, start, train_phi: float | None = None,
             "steps": res.goal_step if res.goal_step is not None else len(res.infos),
             "goal_directed_arrival": by_goal_move, "goal_directed_steps": len(directed),
             "recalled_goal_error": goal_error, "steps_with_recalled_goal": recalled_goals,
-            "locked_angle_error": locked,
+            "locked_angle_error": locked, "final_angle_error": final,
             "path_length": res.path_length, "proximity": proximity,
             "initial_heading_error": init_err, "recall_step": recall_step,
             "recall_heading_error": recall_err,
@@ -254,6 +256,7 @@ def water_maze(env_name, seed: int, out_dir, params: WaterMazeParams | None = No
                            "goal_directed_arrival": m["goal_directed_arrival"],
                            "recalled_goal_error": m["recalled_goal_error"],
                            "locked_angle_error": m["locked_angle_error"],
+                           "final_angle_error": m["final_angle_error"],
                            "path": res.path.round(4).tolist()})
             if (snapshot is None or snapshot.get("set") == "extra") and snap:
                 snapshot = dict(snap, set="thesis", start_index=k)
@@ -299,7 +302,10 @@ def summarise_water_maze(rows, trials, train, hip, params, env) -> dict:
                 "recalled_goal_error": dict(zip(("mean", "sd"), _mean_sd(ge), strict=True)),
                 "trials_locking_an_angle": len(la),
                 "locked_angle_within_11_25deg": sum(e <= np.radians(11.25) + 1e-9
-                                                    for e in la)}
+                                                    for e in la),
+                "final_angle_within_11_25deg": sum(
+                    r["final_angle_error"] <= np.radians(11.25) + 1e-9 for r in rs
+                    if r.get("final_angle_error") is not None)}
 
     summary.update({
         "environment": env.name, "train_steps": params.train_steps,
@@ -613,6 +619,9 @@ def place_unit_experiment(seed: int, out_dir, params: PlaceUnitParams | None = N
                 trained_session[info.trained] = res
     room_a, room_b = (rooms + rooms)[:2]
     both_strict = 0
+    # fields of the units that fired at some step besides the one that trained them (a unit
+    # firing only there has one field by construction)
+    strict_fields = {"single": 0, "not_single": 0}
     for k in range(u):
         per = [int(f[:, k].sum()) for f in fired]
         in_room = {room: sum(c for (rm, _, _), c in zip(sessions, per, strict=True)
@@ -658,6 +667,8 @@ def place_unit_experiment(seed: int, out_dir, params: PlaceUnitParams | None = N
             pts.append(room_pts)
         if kind != "silent":
             counts["single_location" if nclu == 1 else "not_single_location"] += 1
+        if any(g[:, k].any() for g in fired_elsewhere):  # fired beyond its training step
+            strict_fields["single" if nclu == 1 else "not_single"] += 1
         info = {}
         for room in rooms:
             idx = [n for n, (rm, _, _) in enumerate(sessions) if rm == room]
@@ -719,6 +730,7 @@ def place_unit_experiment(seed: int, out_dir, params: PlaceUnitParams | None = N
     summary = {"trained": u, **counts, "rooms": [room_a, room_b],
                "silent_apart_from_training_step": silent_elsewhere,
                "active_both_visits_apart_from_training_step": both_strict,
+               "fields_apart_from_training_step": strict_fields,
                "by_training_room": {**counts_trained, "firing": firing_units,
                                     "share_own_room_only": counts_trained["own_room_only"]
                                     / firing_units if firing_units else None,
@@ -776,7 +788,8 @@ def claims(wm: dict | None, q: dict | None, pu: dict | None) -> list:
             f"{ck.get('recalled_goal_within_0_2m', 0)} of {ck.get('trials_recalling_a_goal', 0)}"
             " first recalled goals within 0.2 m; locked angle within 11.25 deg in "
             f"{ck.get('locked_angle_within_11_25deg', 0)} of "
-            f"{ck.get('trials_locking_an_angle', 0)}",
+            f"{ck.get('trials_locking_an_angle', 0)} (the last angle used, after any "
+            f"revision in recall mode: {ck.get('final_angle_within_11_25deg', 0)})",
             "holds if every success ended with a goal-directed move (chance passes do not "
             "count)", verdict(wm["reached"] > 0 and
                               ck.get("reached_by_goal_directed_move", 0) == wm["reached"])))
@@ -824,36 +837,44 @@ def claims(wm: dict | None, q: dict | None, pu: dict | None) -> list:
         own, firing = bt.get("own_room_only", 0), bt.get("firing", active)
         out.append(Claim(
             "ch6.placeunits-specific", "place units are environment-specific", "6.4, 6.5",
-            "94 only in A, 90 only in B, 2 in both", f"{pu['only_a']} only in A, "
-            f"{pu['only_b']} only in B, {pu['both']} in both, {pu['silent']} never fired; "
-            f"by training room: {own} of {firing} firing units fired only in the room that "
-            f"trained them, {bt.get('other_room_only', 0)} only in the other, "
-            f"{bt.get('both', 0)} in both",
+            "94 only in A, 90 only in B, 2 in both",
+            f"leaving each unit's training step out: {own} of {firing} firing units fired "
+            f"only in the room that trained them, {bt.get('other_room_only', 0)} only in the "
+            f"other, {bt.get('both', 0)} in both, {bt.get('silent', 0)} of {pu['trained']} "
+            f"never fired (with the training step, where a unit's own map scores 1.0 by "
+            f"construction: {pu['only_a']} only in A, {pu['only_b']} only in B, "
+            f"{pu['both']} in both, {pu['silent']} never fired)",
             "holds if at least 95 % of the units that fired fired only in the room that "
             "trained them", verdict(firing > 0 and own >= 0.95 * firing), headline=True))
         out.append(Claim(
             "ch6.placeunits-silent", "every trained place unit fired (94 + 90 + 2 = 186)",
-            "6.4", "0 of 186 silent", f"{pu['silent']} of {pu['trained']} never fired "
-            f"({bt.get('fired_in_training_visit', 0)} fired during the visit that trained "
-            f"them; {pu.get('silent_apart_from_training_step', pu['silent'])} fired at no step "
-            "but the one that trained them)",
+            "6.4", "0 of 186 silent",
+            f"{pu.get('silent_apart_from_training_step', pu['silent'])} of {pu['trained']} "
+            "fired at no step but the one that trained them (where a unit's own map scores "
+            f"1.0 by construction; {pu['silent']} never fired at all)",
             "holds if at most 10 % fired at no step but the one that trained them",
             verdict(pu["trained"] > 0 and pu.get("silent_apart_from_training_step",
                                                    pu["silent"]) <= 0.10 * pu["trained"])))
-        frac = pu["active_both_visits"] / pu["trained"] if pu["trained"] else 0.0
+        strict = pu.get("active_both_visits_apart_from_training_step",
+                        pu["active_both_visits"])
+        frac = strict / pu["trained"] if pu["trained"] else 0.0
         out.append(Claim(
             "ch6.placeunits-both-visits", "place units active on both visits to their room",
-            "6.4", "107 of 186 (58 %)", f"{pu['active_both_visits']} of {pu['trained']} "
-            f"({100 * frac:.0f} %; "
-            f"{pu.get('active_both_visits_apart_from_training_step', '-')} without the "
-            "training step)", "holds within 15 percentage points of 58 %",
-            verdict(abs(frac - 107 / 186) <= 0.15)))
+            "6.4", "107 of 186 (58 %)", f"{strict} of {pu['trained']} ({100 * frac:.0f} %) "
+            f"leaving each unit's training step out ({pu['active_both_visits']} with it)",
+            "counted without the step that trained the unit; holds within 15 percentage "
+            "points of 58 %", verdict(abs(frac - 107 / 186) <= 0.15)))
+        sf = pu.get("fields_apart_from_training_step",
+                    {"single": pu["single_location"], "not_single": pu["not_single_location"]})
+        multi, re_firing = sf["not_single"], sf["single"] + sf["not_single"]
         out.append(Claim(
             "ch6.placeunits-single", "place units code for a single location", "6.4, 6.7",
-            "all but 2", f"{pu['not_single_location']} of {active} firing units fired in more "
-            f"than one place (fields joined below {pu['params']['cluster_distance']} m)",
-            "holds if at most 5 % of the firing units have more than one field",
-            verdict(active > 0 and pu["not_single_location"] <= 0.05 * active)))
+            "all but 2", f"{multi} of {re_firing} units that fired beyond their training step "
+            f"fired in more than one place (fields joined below "
+            f"{pu['params']['cluster_distance']} m; {pu['not_single_location']} of {active} "
+            "counting the units that fired only where they were trained)",
+            "holds if at most 5 % of the units that fired beyond their training step have "
+            "more than one field", verdict(re_firing > 0 and multi <= 0.05 * re_firing)))
     return out
 
 

@@ -5,8 +5,9 @@ the map (4.5); provisional elements the scan contradicts are deleted (6.2.1); th
 confirmed map is converted to robot-centred coordinates and rotated by the head-direction
 angle (6.1.3); in exploration mode it is stored in a naive place unit; every trained unit
 scores it (6.2.1; storing first, so a unit fires where it was trained: docs/decisions.md);
-the running averages and the mode transitions of 6.3 follow (exploration still tracks every
-angle's firing, and a known room found at another angle starts recall there); recall merges
+the running averages and the mode transitions of 6.3 follow (exploration and recall still
+track every angle's firing: a known room found at another angle starts recall there, and
+recall moves to an angle where more units fire, dropping what it recalled); recall merges
 the maps of the firing units as provisional elements; then the robot moves: wall following in
 orientation and exploration mode, and in recall mode straight along the shortest path
 through free space to a provisional goal, or wall following when there is none.
@@ -42,10 +43,13 @@ from thesis_lib.robot.explore import Command, WallFollower, WallFollowParams, de
 
 #: Chapter 6's neocortex: Lee and Recce's map-maker with the consistency options (rough-wall
 #: readings ascribed to lines by equation 8.1, point chains turned into lines, fragments and
-#: doubles merged; docs/decisions.md, chapter 6). Chapters 7 and 9 use the plain one.
-NEOCORTEX = LeeRecceParams(rough_lines=True, point_chains=True, merge_fragments=True)
-#: Its localisation: Lee and Recce's EKF on that map, corrected by line features only.
-NEOCORTEX_EKF = ekf.EkfParams(mapper=NEOCORTEX, use_points=False)
+#: doubles merged, lines that readings see through deleted; docs/decisions.md, chapter 6).
+#: Chapters 7 and 9 use the plain one.
+NEOCORTEX = LeeRecceParams(rough_lines=True, point_chains=True, merge_fragments=True,
+                            cut_lines=True)
+#: Its localisation: Lee and Recce's EKF on that map, corrected by line features only, with
+#: a 0.15 m association window (issue 17; docs/decisions.md, 4.5.5).
+NEOCORTEX_EKF = ekf.EkfParams(mapper=NEOCORTEX, use_points=False, search_window=0.15)
 
 
 @dataclass(frozen=True)
@@ -75,6 +79,12 @@ class ControlParams:
     # threshold, recall starts at that angle (issue 17: a known room entered in exploration
     # at a wrong angle is otherwise never recognised; docs/decisions.md, chapter 6)
     explore_search: bool = True
+    # recall mode keeps the search's running averages too, and moves to another angle when
+    # that angle's average reaches recall mode's threshold (1.0) and exceeds the locked
+    # angle's by ``revise_margin`` (issue 17: a lock at a corner's 90 degree twin is
+    # otherwise kept for good; docs/decisions.md, chapter 6)
+    recall_search: bool = True
+    revise_margin: float = 0.5
 
 
 @dataclass
@@ -182,6 +192,7 @@ class ControlSystem:
         self._best = 0
         self._counted = 0  # orientation steps at which firing was counted
         self._last_search = np.zeros((self.hippocampus.params.head_directions, 0))
+        self.revisions = 0  # recall-mode angle revisions (recall_search)
 
     # -- the neocortex -------------------------------------------------------------------
     def confirmed_lines(self) -> np.ndarray:
@@ -262,6 +273,23 @@ class ControlSystem:
                     and self.angle_avg[best] > rq):
                 self.phi = float(2.0 * np.pi * best / n)  # recall at the recognised angle
                 self._best = best
+                rq = self.recall_avg.value = float(self.angle_avg[best])
+                firing = np.flatnonzero(hip.scores(self.local_map(grid=grid))
+                                        > hip.params.fire_threshold)
+        elif self.mode == RECALL and prm.recall_search and counting and hip.trained:
+            # the angle locked on entering recall is revised when another angle's running
+            # average of units firing rises above recall mode's entry threshold and above the
+            # locked angle's (issue 17; docs/decisions.md, chapter 6): what the wrong angle
+            # recalled is dropped
+            best = self._search_averages(hlines, grid)
+            n = hip.params.head_directions
+            cur = int(round(self.phi * n / (2.0 * np.pi))) % n
+            if (best != cur and self.angle_avg[best] >= prm.modes.recall_recall_quality
+                    and self.angle_avg[best] > self.angle_avg[cur] + prm.revise_margin):
+                self.phi = float(2.0 * np.pi * best / n)
+                self._best = best
+                self.overlay.drop_recalled()
+                self.revisions += 1
                 rq = self.recall_avg.value = float(self.angle_avg[best])
                 firing = np.flatnonzero(hip.scores(self.local_map(grid=grid))
                                         > hip.params.fire_threshold)

@@ -30,8 +30,10 @@ class ModeParams:
     recall_map_quality: float = 0.2  # orientation -> recall: map quality >= 0.2
     recall_recall_quality: float = 1.0  # ... and recall quality >= 1.0
     explored_recall_quality: float = 3.0  # exploration -> recall: recall quality > 3.0
-    min_counted_steps: int = 3  # orientation is left only after firing was counted this
-    # many steps (with >= 2 lines): our choice, so the recall-quality average can rise
+    min_counted_steps: int = 5  # orientation is left only after firing was counted this
+    # many steps (with >= 2 lines): our choice, so the recall-quality average can rise and
+    # the per-angle averages settle (issue 17: 3 steps left a corner's 90 degree twin or a
+    # still-rising average at the correct angle; docs/decisions.md, chapter 6)
 
 
 class RunningAverage:

@@ -177,6 +177,13 @@ class Overlay:
                 keep &= ~cut
         self.lines = self.lines[keep]
 
+    def drop_recalled(self) -> None:
+        """Delete every provisional line, cell and goal (recalled at a rejected angle)."""
+        self.lines = np.zeros((0, 2, 2))
+        self.cells = np.zeros((0, 2), np.int64)
+        self.marks = np.zeros(0, np.uint8)
+        self.goal = None
+
     def disprove_goal(self) -> None:
         """The robot is at the provisional goal and the camera saw nothing: delete it."""
         if self.goal is not None:

@@ -105,6 +105,7 @@ class Feature:
     normal_angle: float = 0.0
     position: np.ndarray | None = None
     min_spread: float = 0.1
+    cuts: int = 0  # scans whose readings saw through the line (chapter 6 option cut_lines)
 
     def refit(self) -> None:
         """Recompute the geometry from the reflection points (4.5.3)."""

@@ -16,12 +16,13 @@ in, and as dangerous the would-be-free cells within one ARNE width of a feature.
 The thesis defers the constants of criteria 2-4 and of the circle test to Lee (1996),
 which we do not have; our values are in :class:`LeeRecceParams`, marked "our choice".
 
-Chapter 6's neocortex switches on three options (all off by default, so chapters 7 and 9
+Chapter 6's neocortex switches on four options (all off by default, so chapters 7 and 9
 use the map-maker as 4.5 describes it): ``rough_lines`` ascribes oblique rough-wall
 readings to a line by equation 8.1; ``point_chains`` turns collinear point features into a
 line (:func:`chain_points`); ``merge_fragments`` merges the fragments and near doubles of
-one wall (:func:`merge_fragments`). New features still need the circle test over three
-consecutive viewpoints.
+one wall (:func:`merge_fragments`); ``cut_lines`` deletes a line that readings see through
+(:func:`cut_lines`). New features still need the circle test over three consecutive
+viewpoints.
 """
 
 from __future__ import annotations
@@ -72,6 +73,11 @@ class LeeRecceParams:
     fragment_gap: float = 0.3  # m, largest gap between two fragments of one wall
     double_offset: float = 0.25  # m, largest offset of two parallel lines of one wall
     fragment_angle: float = float(np.radians(10.0))  # rad, C of figure 6.1
+    cut_lines: bool = False  # a line that readings see through at normal incidence is
+    # deleted (the contradiction test 6.2.1 applies to provisional lines, here to all)
+    cut_margin: float = 0.15  # m, a reading this much beyond the line's distance saw past it
+    cut_end_margin: float = 0.15  # m, the normal's foot this far inside the line's ends
+    cut_min: int = 2  # scans that saw through a line before it is deleted
 
 
 # ---- regions of constant depth (4.5.2) ----------------------------------------------------
@@ -558,6 +564,48 @@ def merge_fragments(features: list[Feature], p: LeeRecceParams) -> int:
         merges += 1
 
 
+def cut_lines(features: list[Feature], pose, rcds: Rcds, p: LeeRecceParams) -> int:
+    """Delete lines that sonar readings saw through (chapter 6 option); in place.
+
+    A line at perpendicular distance ``d`` from the sensor, observable (no other mapped
+    line in the way), whose normal's foot lies on it at least ``cut_end_margin`` inside its
+    ends, would echo a beam that holds its normal (a wall reflects perpendicularly, 4.5.3).
+    A reading whose effective beam (criterion 2) holds that normal and whose range exceeds
+    ``d + cut_margin`` saw past the line: the scan counts against the line, and a line
+    counted against in ``cut_min`` scans is deleted, as 6.2.1 deletes a provisional line a
+    reading cuts through. Returns the number of lines deleted.
+    """
+    lines = [f for f in features if f.kind == "line" and f.length > 0]
+    if not lines or len(rcds) == 0:
+        return 0
+    pose = np.asarray(pose, float)
+    s = pose[:2]
+    pred, dirs = feature_geometry(lines, s)
+    bearing = np.arctan2(dirs[:, 1], dirs[:, 0])
+    centre, half = beam_interval(rcds, float(pose[2]), p.beam_half_width)
+    la = np.array([f.a for f in lines])
+    lb = np.array([f.b for f in lines])
+    foot = s[None, :] + pred[:, None] * dirs
+    reach = np.maximum(pred - p.occlusion_margin, 0.0)
+    cross = geometry.segments_intersect(np.repeat(s[None], len(lines), 0),
+                                        s[None, :] + reach[:, None] * dirs, la, lb)
+    np.fill_diagonal(cross, False)
+    observable = ~cross.any(axis=1) & (pred > 1e-6)
+    deleted = 0
+    for k, ft in enumerate(lines):
+        e = (ft.b - ft.a) / ft.length
+        t = float((foot[k] - ft.a) @ e)
+        if not observable[k] or t < p.cut_end_margin or t > ft.length - p.cut_end_margin:
+            continue
+        seen = _in_interval(bearing[k], centre, half) & (rcds.range > pred[k] + p.cut_margin)
+        if seen.any():
+            ft.cuts += 1
+            if ft.cuts >= p.cut_min:
+                features.remove(ft)
+                deleted += 1
+    return deleted
+
+
 # ---- the free-space map (4.5.4) -----------------------------------------------------------
 def beam_cells(position, centre: float, half: float, reach: float,
                resolution: float) -> np.ndarray:
@@ -655,6 +703,8 @@ class LeeRecceMapper:
         self.views = (self.views + [view])[-3:]
         if len(self.views) == 3:
             report.created = self._create_features()
+        if p.cut_lines:
+            cut_lines(self.features, pose, rcds, p)
         if p.point_chains:
             chain_points(self.features, p)
         if p.merge_fragments:
