@@ -1,5 +1,6 @@
 """``thesis ch9 grid --runs DIR --out DIR [--counts ...] [--rooms ...] [--runs-per-room N]``;
-``thesis ch9 baselines --runs DIR --out CSV``.
+``thesis ch9 baselines --runs DIR --out CSV``;
+``thesis ch9 localise --runs DIR --out DIR [--counts ...] [--rooms ...] [--runs-per-room N]``.
 
 Chapter 9's evaluation (figures 9.12-9.14): both mappers on identical localised runs,
 scored after n scans, and the decimation experiment; see :mod:`thesis_lib.experiments.ch9`.
@@ -61,6 +62,28 @@ def register(sub) -> None:
                    help="maxima (m) to try (default 0.6 0.65 0.7 0.8 1.0 inf)")
     add_common(b)
     b.set_defaults(func=_baselines)
+    lo = subparser(s, "localise", "beyond the thesis (9.7.1): odometry, the EKF, joint "
+                   "estimation of poses and map, and true poses, each mapped by both methods: "
+                   "map quality, wall accuracy within 5 cm and pose error",
+                   "thesis ch9 localise --runs data/derived/localised --out "
+                   "data/derived/ch9_localise --runs-per-room 2 --counts 20 60")
+    lo.add_argument("--runs", required=True, metavar="DIR",
+                    help="localised runs (EKF pose, odometry and true_pose), "
+                         "DIR/ROOM/run-NN.jsonl")
+    lo.add_argument("--out", required=True, metavar="DIR", help="output folder")
+    lo.add_argument("--counts", nargs="+", metavar="N", default=None,
+                    help="scan counts (default 20 40 60 100; the claims use 60)")
+    lo.add_argument("--rooms", nargs="+", metavar="ROOM", default=None,
+                    help="rooms (default: empty walls columns)")
+    lo.add_argument("--runs-per-room", type=int, default=None, metavar="N",
+                    help="the first N runs of each room (default 10)")
+    lo.add_argument("--timing", default=None, metavar="CSV",
+                    help="also write the joint estimate's times here (not byte-reproducible)")
+    lo.add_argument("--model", default=None, metavar="MODEL",
+                    help="sensor model file (default data/derived/sensor_model.json if it "
+                         "exists, else the thesis's values)")
+    add_common(lo)
+    lo.set_defaults(func=_localise)
     p.set_defaults(func=lambda a: (p.print_help(), 2)[1])
 
 
@@ -145,4 +168,33 @@ def _baselines(args) -> int:
         for r in table:
             print(f"max {r['max_baseline']:g} m, n = {r['every']}: quality {r['quality']:.3f}, "
                   f"{r['features']:.1f} features")
+    return 0
+
+
+def _localise(args) -> int:
+    from thesis_lib.experiments import ch9_localise
+    from thesis_lib.outputs import check_dir, check_file
+
+    check_dir(args.out)
+    check_file(args.timing, "--timing")
+    changes = {}
+    counts = parse_counts(args.counts)
+    if counts is not None:
+        changes["counts"] = counts
+    if args.rooms is not None:
+        changes["rooms"] = tuple(dict.fromkeys(args.rooms))
+    if args.runs_per_room is not None:
+        if args.runs_per_room < 1:
+            raise UsageError("must be at least 1", field="--runs-per-room")
+        changes["runs_per_room"] = args.runs_per_room
+    params = replace(ch9_localise.LocaliseExperimentParams(), **changes)
+    summary = ch9_localise.run_localise(args.runs, args.out, params, model_path=args.model,
+                                        timing_path=args.timing,
+                                        progress=progress_enabled(args))
+    if args.json:
+        print_json({"out": str(args.out), "rows": summary["rows"],
+                    "runs": len(summary["runs"]), "seconds": summary["seconds"]})
+    elif not args.quiet:
+        print(f"ch9 localise: {len(summary['runs'])} runs, {summary['rows']} rows in "
+              f"{summary['seconds']:.1f} s -> {args.out}")
     return 0

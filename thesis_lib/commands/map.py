@@ -3,6 +3,10 @@
 Each method is a module of :mod:`thesis_lib.mapping` with a function
 ``build_map(scans, *, model=None, params=None) -> SonarMap``; scans are placed at their
 ``pose`` (a localised trace) or at their ``odometry`` where ``pose`` is null.
+
+``thesis map bayes TRACE --localise [--poses-out EST.jsonl]`` estimates every scan's pose
+together with the map (:mod:`thesis_lib.mapping.bayes_localise`, beyond the thesis: 9.7.1);
+``--poses-out`` writes the trace again with each used scan's ``pose`` set to the estimate.
 """
 
 from __future__ import annotations
@@ -34,6 +38,12 @@ def register(sub) -> None:
     p.add_argument("--model", default=None, metavar="MODEL",
                    help="sensor model file (default data/derived/sensor_model.json if it "
                         "exists, else the thesis's values)")
+    p.add_argument("--localise", action="store_true",
+                   help="bayes only: estimate each scan's pose together with the map "
+                        "(section 9.7.1), from odometry or the trace's pose")
+    p.add_argument("--poses-out", default=None, metavar="EST.jsonl",
+                   help="with --localise: write the trace again with each used scan's pose "
+                        "set to the estimate (the other scans' pose null)")
     add_common(p)
     p.set_defaults(func=_run)
 
@@ -56,20 +66,77 @@ def build(method: str, scans: list, model=None):
     return result, time.perf_counter() - t0
 
 
+def write_poses(src, out, scans, poses, extra: dict | None = None) -> None:
+    """Write trace ``src`` again to ``out`` with the ``pose`` of each of ``scans`` (read
+    from ``src``) set to the matching row of ``poses`` (N, 3) and every other scan's
+    ``pose`` null; the header gains ``localised`` (``extra``). Written to a temporary file
+    and moved into place, so a failure leaves no half trace."""
+    from pathlib import Path
+
+    from thesis_lib import SOFTWARE, trace
+
+    by_line = {sc.line: p for sc, p in zip(scans, poses, strict=True)}
+    out = Path(out)
+    tmp = out.with_name(out.name + ".tmp")
+    writer = None
+    try:
+        for lineno, rec in trace.iter_records(src):
+            if rec is None:  # a partial last line: dropped, as every reader does
+                break
+            rec = dict(rec)
+            if rec["record"] == "header":
+                rec["localised"] = {"method": "bayes-joint", "software": SOFTWARE,
+                                    "scans": len(scans), **(extra or {})}
+                writer = trace.TraceWriter(tmp, rec)
+                continue
+            if rec["record"] == "scan":
+                p = by_line.get(lineno)
+                rec["pose"] = None if p is None else trace._r(p)
+            writer.write(rec)
+    finally:
+        if writer is not None:
+            writer.close()
+    tmp.replace(out)
+
+
 def _run(args) -> int:
+    from pathlib import Path
+
     from thesis_lib import trace
     if args.scans is not None and args.scans < 0:
         raise UsageError("must not be negative", field="--scans")
     if args.every < 1:
         raise UsageError("must be at least 1", field="--every")
+    if args.localise and args.method != "bayes":
+        raise UsageError(f"only the bayes method localises, not {args.method}",
+                         field="--localise")
+    if args.poses_out is not None and not args.localise:
+        raise UsageError("needs --localise", field="--poses-out")
     from thesis_lib.outputs import check_file
     from thesis_lib.sonar.model import load_default_model
 
     check_file(args.out)
+    if args.poses_out is not None:
+        check_file(args.poses_out, "--poses-out")
+        if Path(args.poses_out).resolve() in (Path(args.out).resolve(),
+                                              Path(args.trace).resolve()):
+            raise UsageError("must differ from TRACE and --out", field="--poses-out")
     tr = trace.read_trace(args.trace)
     scans = select_scans(tr.scans, args.scans, args.every)
     model = load_default_model(args.model)
-    result, seconds = build(args.method, scans, model)
+    if args.localise:
+        from thesis_lib.mapping import bayes_localise
+
+        t0 = time.perf_counter()
+        est = bayes_localise.localise(scans, model=model)
+        seconds = time.perf_counter() - t0
+        result = est.sonar_map
+        if args.poses_out is not None:
+            write_poses(args.trace, args.poses_out, scans, est.poses,
+                        {"maps_built": est.maps_built,
+                         "sonar_weight": result.extra["bayes"]["localised"]["sonar_weight"]})
+    else:
+        result, seconds = build(args.method, scans, model)
     result.save(args.out)
     if args.json:
         print_json({"features": len(result.features), "seconds": round(seconds, 6)})

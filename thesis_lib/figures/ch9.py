@@ -284,3 +284,41 @@ def spurious_positions(spurious, envs: dict, method: str = "bayes"):
 
 __all__ = ["four_cases", "score_surface", "long_wall", "example_maps", "quality_curves",
            "decimation_curves", "spurious_map", "spurious_positions", "draw_environment"]
+
+
+POSE_NAMES = {"odometry": "odometry", "ekf": "EKF (Lee and Recce)", "joint": "joint (9.7.1)",
+              "true": "true poses"}
+
+
+def localise_comparison(df, scans: int = 60):
+    """Beyond the thesis (9.7.1, ``thesis ch9 localise``): at ``scans`` scans, for each pose
+    source (odometry, the EKF, joint estimation, true), the mean +- s.e.m. over runs of the
+    pose error, the fraction of true wall length within 5 cm of a mapped wall, of mapped
+    wall length within 5 cm of a true wall, and the map quality, both methods."""
+    from thesis_lib.experiments.ch9_localise import POSES
+
+    d = df[df["scans"] == scans]
+    fig, ax = plt.subplots(1, 4, figsize=(14, 3.4))
+    x = np.arange(len(POSES))
+    panels = [("pose_error_mean", "mean position error (m)", ("bayes",)),
+              ("true_within", "true wall length within 5 cm", METHODS),
+              ("mapped_within", "mapped wall length within 5 cm", METHODS),
+              ("quality", "map quality (Lee and Recce)", METHODS)]
+    for a, (col, label, methods) in zip(ax, panels, strict=True):
+        w = 0.8 / len(methods)
+        for i, method in enumerate(methods):
+            g = d[d["method"] == method].groupby("poses")[col]
+            mean = g.mean().reindex(POSES)
+            sem = (g.std() / np.sqrt(g.count())).reindex(POSES).fillna(0.0)
+            off = (i - (len(methods) - 1) / 2) * w
+            name = "all methods" if col == "pose_error_mean" else NAMES[method]
+            a.bar(x + off, mean, w, yerr=sem, capsize=2, label=name,
+                  color=COLOURS[method] if col != "pose_error_mean" else "#555555")
+        a.set_xticks(x, [POSE_NAMES[p] for p in POSES], rotation=20, fontsize=8)
+        a.set_title(label, fontsize=9, loc="left")
+        if col != "pose_error_mean":
+            a.set_ylim(0, 1.02)
+    n = int(d[["room", "run"]].drop_duplicates().shape[0])
+    fig.suptitle(f"Poses given to the mappers, {scans} scans, {n} runs", fontsize=10)
+    _legend_below(fig, ax[1], ncol=2)
+    return fig, ax
