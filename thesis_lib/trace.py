@@ -70,8 +70,6 @@ def rounded(x, nd: int = 6):
     return round(x, nd) + 0.0  # + 0.0 turns -0.0 into 0.0
 
 
-_r = rounded  # (commands/map.py, until it says trace.rounded)
-
 
 def scan_record(step: int, t: float, odometry, angles, ranges, *, pose=None,
                 true_pose=None, **extra) -> dict:
@@ -144,7 +142,7 @@ class TraceWriter:
         self.close()
 
 
-@dataclass
+@dataclass(slots=True)
 class Scan:
     """One sonar scan: bearings (rad, robot frame) and ranges (m, NaN = no echo)."""
 
@@ -165,16 +163,32 @@ class Scan:
 
 @dataclass
 class Trace:
-    """A whole trace in memory."""
+    """A whole trace in memory.
+
+    Scans are held as :class:`Scan` arrays; ``move`` and ``goal`` records, which no mapper
+    reads and which outnumber the scans in a long run, are held as their line's JSON
+    text (about 230 bytes where a parsed record takes about 1.3 kB) and parsed when
+    :attr:`moves` or :attr:`goals` is read.
+    """
 
     path: Path | None
     header: dict
     scans: list[Scan] = field(default_factory=list)
-    moves: list[dict] = field(default_factory=list)
-    goals: list[dict] = field(default_factory=list)
+    move_texts: list[str] = field(default_factory=list)
+    goal_texts: list[str] = field(default_factory=list)
     end: dict | None = None
     lines: int = 0
     partial_line: bool = False  # the file ended in the middle of a line (dropped)
+
+    @property
+    def moves(self) -> list[dict]:
+        """The ``move`` records, in order (parsed afresh on each access)."""
+        return [json.loads(t) for t in self.move_texts]
+
+    @property
+    def goals(self) -> list[dict]:
+        """The ``goal`` records, in order (parsed afresh on each access)."""
+        return [json.loads(t) for t in self.goal_texts]
 
     @property
     def complete(self) -> bool:
@@ -202,8 +216,8 @@ class Trace:
         return {"path": None if self.path is None else str(self.path),
                 "source": h.get("source"), "environment": h.get("environment"),
                 "seed": h.get("seed"), "steps": self.steps, "scans": len(self.scans),
-                "moves": len(self.moves), "readings": self.readings, "echoes": echoes,
-                "no_echo": self.readings - echoes, "goals": len(self.goals),
+                "moves": len(self.move_texts), "readings": self.readings, "echoes": echoes,
+                "no_echo": self.readings - echoes, "goals": len(self.goal_texts),
                 "complete": self.state == "complete", "state": self.state,
                 "end_reason": None if self.end is None else self.end.get("reason"),
                 "cut_off": not self.complete, "partial_line": self.partial_line,
@@ -217,6 +231,12 @@ def iter_records(path: str | Path) -> Iterator[tuple[int, dict]]:
     A last line with no newline that is not valid JSON is a run cut off mid-write: it is
     dropped, and ``("partial", None)`` is yielded in its place as ``(line, None)``.
     """
+    for lineno, rec, _ in _iter_lines(path):
+        yield lineno, rec
+
+
+def _iter_lines(path: str | Path) -> Iterator[tuple[int, dict | None, str | None]]:
+    """:func:`iter_records`, each record with its line's text."""
     path = Path(path)
     try:
         f = open(path, "rb")  # noqa: SIM115
@@ -235,7 +255,7 @@ def iter_records(path: str | Path) -> Iterator[tuple[int, dict]]:
                 text = raw.decode("utf-8")
             except UnicodeDecodeError:
                 if last:
-                    yield lineno, None
+                    yield lineno, None, None
                     return
                 raise InputError("not UTF-8 text", path=path, line=lineno) from None
             if not text.strip():
@@ -246,7 +266,7 @@ def iter_records(path: str | Path) -> Iterator[tuple[int, dict]]:
                 rec = json.loads(text)
             except json.JSONDecodeError as exc:
                 if last:
-                    yield lineno, None
+                    yield lineno, None, None
                     return
                 raise InputError(f"malformed JSON: {exc.msg} (column {exc.colno})",
                                  path=path, line=lineno) from None
@@ -269,7 +289,7 @@ def iter_records(path: str | Path) -> Iterator[tuple[int, dict]]:
             elif kind == "scan":
                 _check_ranges(rec, path, lineno, max_range)
             seen_end = kind == "end"
-            yield lineno, rec
+            yield lineno, rec, text
         if lineno == 0:
             raise InputError("empty file: no header", path=path, line=1)
 
@@ -278,7 +298,8 @@ def read_trace(path: str | Path) -> Trace:
     """Read and validate a whole trace (a cut-off one included)."""
     path = Path(path)
     tr: Trace | None = None
-    for lineno, rec in iter_records(path):
+    shared: dict = {}  # bearings -> one read-only angles array (the scans share it)
+    for lineno, rec, text in _iter_lines(path):
         if rec is None:  # a partial last line; if it was line 1, no header: below
             if tr is not None:
                 tr.partial_line = True
@@ -289,17 +310,29 @@ def read_trace(path: str | Path) -> Trace:
             tr = Trace(path, rec)
         elif kind == "scan":
             assert tr is not None
-            tr.scans.append(_scan(rec, lineno))
+            tr.scans.append(_scan(rec, lineno, shared))
         elif kind == "move":
-            tr.moves.append(rec)
+            tr.move_texts.append(text.strip())
         elif kind == "goal":
-            tr.goals.append(rec)
+            tr.goal_texts.append(text.strip())
         elif kind == "end":
             tr.end = rec
         tr.lines = lineno
     if tr is None:  # only a partial first line
         raise InputError("no complete header line", path=path, line=1)
     return tr
+
+
+def iter_scans(path: str | Path) -> Iterator[Scan]:
+    """Stream the scans of a trace, validated as :func:`read_trace` validates them, in
+    memory bounded by one record (a cut-off last line is dropped). For a mapper that
+    needs the scans once, in order, over a trace of any length."""
+    shared: dict = {}
+    for lineno, rec in iter_records(path):
+        if rec is None:
+            return
+        if rec["record"] == "scan":
+            yield _scan(rec, lineno, shared)
 
 
 def complete_prefix_length(path: str | Path) -> int:
@@ -309,14 +342,25 @@ def complete_prefix_length(path: str | Path) -> int:
     return 0 if cut < 0 else cut + 1
 
 
-def _scan(rec: dict, line: int) -> Scan:
+def _scan(rec: dict, line: int, shared: dict | None = None) -> Scan:
+    """A :class:`Scan` from a validated record. With ``shared`` (a dict kept across one
+    trace's scans), scans with the same bearings share one read-only ``angles`` array."""
     def arr(v):
         return None if v is None else np.asarray(v, dtype=float)
 
     ranges = np.array([np.nan if r is None else r for r in rec["ranges"]], dtype=float)
+    if shared is None:
+        angles = np.asarray(rec["angles"], dtype=float)
+    else:
+        key = tuple(rec["angles"])
+        angles = shared.get(key)
+        if angles is None:
+            angles = np.asarray(rec["angles"], dtype=float)
+            angles.flags.writeable = False
+            if len(shared) < 64:  # a trace has a few sonar layouts, not one per scan
+                shared[key] = angles
     return Scan(rec["step"], float(rec["t"]), arr(rec["odometry"]), arr(rec.get("pose")),
-                arr(rec.get("true_pose")), np.asarray(rec["angles"], dtype=float), ranges,
-                line)
+                arr(rec.get("true_pose")), angles, ranges, line)
 
 
 def _record_kind(rec, path, line) -> str:
@@ -383,14 +427,34 @@ def _v_scan(rec, path, line):
     _pose(rec, "odometry", path, line, nullable=False)
     _pose(rec, "pose", path, line, nullable=True)
     _pose(rec, "true_pose", path, line, nullable=True)
-    angles = number_list(require(rec, "angles", list, path=path, line=line, field=""), None,
-                         path=path, line=line, field="angles")
-    ranges = number_list(require(rec, "ranges", list, path=path, line=line, field=""),
-                         len(angles), path=path, line=line, field="ranges", allow_null=True)
+    angles = require(rec, "angles", list, path=path, line=line, field="")
+    if not _finite_numbers(angles, False):
+        number_list(angles, None, path=path, line=line, field="angles")
+    ranges = require(rec, "ranges", list, path=path, line=line, field="")
+    if len(ranges) != len(angles) or not _finite_numbers(ranges, True):
+        number_list(ranges, len(angles), path=path, line=line, field="ranges", allow_null=True)
     for i, r in enumerate(ranges):
         if r is not None and r < 0:
             raise InputError(f"negative range {r}", path=path, line=line,
                              field=f"ranges[{i}]")
+
+
+_NUMBER_TYPES = frozenset((float, int))
+_NUMBER_OR_NULL_TYPES = frozenset((float, int, type(None)))
+
+
+def _finite_numbers(values: list, allow_null: bool) -> bool:
+    """A quick check that ``values`` are finite numbers (or nulls where allowed), as
+    :func:`~thesis_lib.jsonio.number_list` checks them; False means "ask number_list",
+    which names the first bad entry."""
+    kinds = _NUMBER_OR_NULL_TYPES if allow_null else _NUMBER_TYPES
+    if not set(map(type, values)) <= kinds:
+        return False
+    try:
+        return all(map(math.isfinite, [v for v in values if v is not None]
+                                       if allow_null else values))
+    except OverflowError:  # an integer beyond float
+        return False
 
 
 def _check_ranges(rec, path, line, max_range: float | None) -> None:

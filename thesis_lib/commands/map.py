@@ -91,7 +91,7 @@ def write_poses(src, out, scans, poses, extra: dict | None = None) -> None:
                 continue
             if rec["record"] == "scan":
                 p = by_line.get(lineno)
-                rec["pose"] = None if p is None else trace._r(p)
+                rec["pose"] = None if p is None else trace.rounded(p)
             writer.write(rec)
     finally:
         if writer is not None:

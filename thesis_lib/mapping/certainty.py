@@ -42,6 +42,11 @@ description (7.1, 7.4) we reconstruct the update as:
 Occupied Lim and Cho cells are output as one-cell wall segments along their most
 probable orientation (7.4). All readings of one scan share the sensor's position, so a
 scan's updates are applied together (log-odds add; orientation likelihoods multiply).
+
+Speed (issue 21): each reading is evaluated only on the cells of its beam (found by
+bearing in the scan's window, :func:`_beam_pairs`), since every other cell gets exactly
+``logit(0.5) = 0`` and a likelihood factor of exactly 1; the sums over the readings keep
+their order, so the grids are bit for bit those of evaluating every (reading, cell) pair.
 """
 
 from __future__ import annotations
@@ -146,13 +151,47 @@ class _Window:
         self.bearing = np.arctan2(y, x)
 
 
-def _scan_geometry(win: _Window, heading: float, angles, ranges, max_range: float):
+_MARGIN = 1e-6  # rad and m: candidate cells are chosen this much wider than the beam
+
+
+def _beam_pairs(win: _Window, heading: float, angles, ranges, p: ElfesParams):
+    """The (reading, window cell) pairs a scan can give evidence to, reading by reading.
+
+    Every other pair has ``E = O = 0`` exactly (outside the beam's half-width, or beyond
+    both the empty region and the occupied arc), so it adds exactly ``logit(0.5) = 0`` to
+    the log-odds and a factor 1 to the orientation likelihoods: leaving it out changes no
+    bit of the sums, which still run over the readings in order (``np.bincount``).
+
+    Returns ``(k, cell, d, dphi, r, echo, ranges)``: reading index, window cell index, and
+    the quantities :func:`beam_profiles` takes, one entry per pair (readings in order);
+    and each reading's range (m, ``max_range`` for no echo).
+    """
     a = np.asarray(angles, dtype=float).ravel()
     r = np.asarray(ranges, dtype=float).ravel()
-    echo = np.isfinite(r) & (r < max_range - 1e-9)
-    rr = np.where(echo, r, max_range)
-    dphi = geometry.wrap_angle(win.bearing[None, :] - (heading + a)[:, None])
-    return win.dist[None, :], dphi, rr[:, None], echo[:, None]
+    echo = np.isfinite(r) & (r < p.max_range - 1e-9)
+    rr = np.where(echo, r, p.max_range)
+    beam = heading + a  # as _scan_geometry: bearing - (heading + a)
+    eps = p.arc_half_width
+    reach = np.maximum(np.where(echo, rr - eps, p.max_range if p.no_echo_free else 0.0), 1e-9)
+    limit = np.maximum(reach, np.where(echo, rr + eps, 0.0)) + _MARGIN
+    order = np.argsort(win.bearing, kind="stable")
+    sb = win.bearing[order]
+    half = p.beam_half_width + _MARGIN
+    parts = []
+    for k in range(len(a)):
+        lo = float(geometry.wrap_angle(beam[k] - half))
+        hi = lo + 2.0 * half
+        idx = order[np.searchsorted(sb, lo):np.searchsorted(sb, hi, side="right")]
+        if hi > np.pi:
+            idx = np.concatenate([idx, order[:np.searchsorted(sb, hi - 2.0 * np.pi,
+                                                              side="right")]])
+        idx = idx[win.dist[idx] <= limit[k]]
+        parts.append(idx)
+    counts = np.array([len(x) for x in parts])
+    cell = np.concatenate(parts) if parts else np.zeros(0, dtype=int)
+    k = np.repeat(np.arange(len(a)), counts)
+    dphi = geometry.wrap_angle(win.bearing[cell] - beam[k])
+    return k, cell, win.dist[cell], dphi, rr[k], echo[k], rr
 
 
 def elfes_update(logodds, grid: Grid, pose, angles, ranges,
@@ -160,14 +199,16 @@ def elfes_update(logodds, grid: Grid, pose, angles, ranges,
     """Fold one scan at ``pose`` into the Elfes / Moravec log-odds grid (in place).
 
     ``logodds`` is a flat array over ``grid``'s cells (row-major); see the module notes.
+    Only the (reading, cell) pairs inside a beam are evaluated (:func:`_beam_pairs`); the
+    result is bit for bit that of evaluating every pair of the window.
     """
     p = params or ElfesParams()
     pose = np.asarray(pose, dtype=float)
     win = _Window(grid, pose[:2], p.max_range + p.arc_half_width + grid.resolution)
-    d, dphi, r, echo = _scan_geometry(win, float(pose[2]), angles, ranges, p.max_range)
+    _, cell, d, dphi, r, echo, _ = _beam_pairs(win, float(pose[2]), angles, ranges, p)
     e, o = beam_profiles(d, dphi, r, echo, p)
-    dl = (logit(0.5 - (0.5 - p.p_empty) * e) + logit(0.5 + (p.p_occupied - 0.5) * o)).sum(0)
-    logodds[win.flat] += dl
+    v = logit(0.5 - (0.5 - p.p_empty) * e) + logit(0.5 + (p.p_occupied - 0.5) * o)
+    logodds[win.flat] += np.bincount(cell, weights=v, minlength=len(win.flat))
 
 
 def limcho_update(logodds, orient, grid: Grid, pose, angles, ranges,
@@ -175,28 +216,32 @@ def limcho_update(logodds, orient, grid: Grid, pose, angles, ranges,
     """Fold one scan at ``pose`` into Lim and Cho's grid (in place; module notes).
 
     ``logodds`` is flat over ``grid``'s cells; ``orient`` is ``(K, cells)``, each column a
-    cell's orientation probabilities.
+    cell's orientation probabilities. As :func:`elfes_update`, only pairs inside a beam
+    are evaluated, bit for bit as if every pair were.
     """
     p = params or LimChoParams()
     pose = np.asarray(pose, dtype=float)
     win = _Window(grid, pose[:2], p.max_range + p.arc_half_width + grid.resolution)
-    d, dphi, r, echo = _scan_geometry(win, float(pose[2]), angles, ranges, p.max_range)
+    k, cell, d, dphi, r, echo, rr = _beam_pairs(win, float(pose[2]), angles, ranges, p)
     e, o = beam_profiles(d, dphi, r, echo, p)
-    rho = range_confidence_factor(r, p.max_range, p.range_weight, p.rcf_exponent)
+    rho_k = range_confidence_factor(rr, p.max_range, p.range_weight, p.rcf_exponent)[k]
     n = normal_bin(win.bearing, p.orientations)  # one bin per cell: one sensor position
     cols = np.arange(len(n))
-    # orientation: bin n's likelihood C + rho O against C for every other bin
-    gain = np.prod(1.0 + rho * o / p.c, axis=0)
+    # orientation: bin n's likelihood C + rho O against C for every other bin; the
+    # product over readings runs in reading order (np.multiply.at), factors of 1 left out
+    arc = o > 0
+    gain = np.ones(len(n))
+    np.multiply.at(gain, cell[arc], 1.0 + rho_k[arc] * o[arc] / p.c)
     q = orient[:, win.flat]
     q[n, cols] *= gain
     q /= q.sum(axis=0, keepdims=True)
     np.maximum(q, p.q_floor, out=q)
     q /= q.sum(axis=0, keepdims=True)
     orient[:, win.flat] = q
-    h = np.minimum(1.0, p.orientations * q[n, cols])[None, :]
-    dl = (logit(0.5 - (0.5 - p.p_empty) * rho * e * h)
-          + logit(0.5 + (p.p_occupied - 0.5) * rho * o * h)).sum(0)
-    logodds[win.flat] += dl
+    h = np.minimum(1.0, p.orientations * q[n, cols])[cell]
+    v = (logit(0.5 - (0.5 - p.p_empty) * rho_k * e * h)
+         + logit(0.5 + (p.p_occupied - 0.5) * rho_k * o * h))
+    logodds[win.flat] += np.bincount(cell, weights=v, minlength=len(win.flat))
 
 
 # ---- output -------------------------------------------------------------------------------

@@ -44,6 +44,12 @@ Our choices where the thesis is silent (see :class:`NeuralParams`):
 - a neuron fires when its potential is at least the threshold (Theta(0) = 1);
 - a cell's map output is one wall segment (one cell long) along its most active firing
   orientation.
+
+Speed (issue 21): a step touches only the blocks of cells its input can reach (the
+returns' line windows, the sonar's reach, a kernel's reach round the firing neurons),
+the free-space field is evaluated only within each beam, and the recurrent box sums are
+counted in integers (exact). Every potential is bit for bit what the whole-grid formulas
+give (``tests/test_scaling.py``).
 """
 
 from __future__ import annotations
@@ -160,6 +166,43 @@ def free_space_receptive_field(reflection, neuron, params: NeuralParams | None =
     return np.where(inside, value, 0.0)
 
 
+def _free_space_sum(q, cells, p: NeuralParams) -> np.ndarray:
+    """``free_space_receptive_field(q[:, None, None, :], cells[None], p).sum(axis=0)``.
+
+    Only the (return, cell) pairs within the beam's half-width of a return's bearing and
+    nearer than the return are evaluated; every other pair gives exactly 0, so leaving it
+    out of the sum over the returns (which still runs in order, ``np.bincount``) changes
+    no bit. Bearings, distances and ``F_RCF`` are computed on the same arrays as there.
+    """
+    qv = q[:, None, None, :]
+    nv = cells[None]
+    rng = np.hypot(qv[..., 0], qv[..., 1])  # (F, 1, 1)
+    dist = np.hypot(nv[..., 0], nv[..., 1]).ravel()  # (L * L,)
+    bq = np.arctan2(qv[..., 1], qv[..., 0]).ravel()
+    bn = np.arctan2(nv[..., 1], nv[..., 0]).ravel()
+    rcf = _rcf(rng, p).ravel()
+    rng = rng.ravel()
+    order = np.argsort(bn, kind="stable")
+    sb = bn[order]
+    half = p.beam_half_width + 1e-6
+    parts = []
+    for f in range(len(q)):
+        lo = float(geometry.wrap_angle(bq[f] - half))
+        hi = lo + 2.0 * half
+        idx = order[np.searchsorted(sb, lo):np.searchsorted(sb, hi, side="right")]
+        if hi > np.pi:
+            idx = np.concatenate([idx, order[:np.searchsorted(sb, hi - 2.0 * np.pi,
+                                                              side="right")]])
+        parts.append(idx[(dist[idx] < rng[f]) & (dist[idx] > 0)])
+    cell = np.concatenate(parts)
+    f = np.repeat(np.arange(len(q)), [len(x) for x in parts])
+    dphi = geometry.wrap_angle(bq[f] - bn[cell])
+    inside = np.abs(dphi) < p.beam_half_width
+    value = p.c_fs * (1.0 - dphi ** 2 / p.beam_half_width ** 2) * rcf[f]
+    out = np.bincount(cell[inside], weights=value[inside], minlength=len(dist))
+    return out.reshape(cells.shape[:2])
+
+
 # ---- the grid -----------------------------------------------------------------------------
 def cell_positions(params: NeuralParams | None = None) -> np.ndarray:
     """Cell centres relative to the centre cell, ``(size, size, 2)`` [x, y] (m, grid axes).
@@ -172,6 +215,51 @@ def cell_positions(params: NeuralParams | None = None) -> np.ndarray:
     v = (np.arange(p.size) - c) * p.resolution
     x, y = np.meshgrid(v, v)
     return np.stack([x, y], axis=-1)
+
+
+_GROUP = 2  # returns whose line fields are evaluated together (measured: 1-2 best)
+
+
+def _add_line_fields(z_line, corner, n: int, q, ci, cj, off, o, p: NeuralParams) -> None:
+    """Add each return's line-neuron input over its ``W x W`` window of cells to ``z_line``,
+    the block of the ``n x n`` grid whose first cell is ``corner = (i, j)``.
+
+    The same arithmetic, element by element, as :func:`line_receptive_field` evaluated on
+    every (return, orientation, cell) at once and summed per neuron over the returns in
+    order; it is done one return at a time (a window fits in cache) and added block by
+    block, so each neuron's sum runs over the returns in the same order, bit for bit.
+    The per-return factors (beam direction, ``F_ang``, ``F_RCF``) are computed for all
+    returns together, exactly as :func:`line_receptive_field` computes them.
+    """
+    c = n // 2
+    res = p.resolution
+    qv = q[:, None, None, None, :]
+    theta = p.orientation_angles[None, :, None, None]
+    cos_t, sin_t = np.cos(theta), np.sin(theta)
+    beam = np.arctan2(qv[..., 1], qv[..., 0])
+    dtheta = _orientation_difference(beam, theta + np.pi / 2)
+    f_ang = np.exp(-dtheta ** 2 / (2 * p.beam_half_width ** 2))  # (E, K, 1, 1)
+    rcf = _rcf(np.hypot(qv[..., 0], qv[..., 1]), p)  # (E, 1, 1, 1)
+    two_par, two_perp = 2 * p.sigma_par ** 2, 2 * p.sigma_perp ** 2
+    ii = ci[:, None] + off  # (E, W) rows of each return's window
+    jj = cj[:, None] + off  # (E, W) its columns
+    xs = (jj - c) * res - o[0]  # cell centres from the robot, as feedforward_input
+    ys = (ii - c) * res - o[1]
+    dx_all = (q[:, 0:1] - xs)[:, None, None, :]  # (E, 1, 1, W): d = q - centre
+    dy_all = (q[:, 1:2] - ys)[:, None, :, None]  # (E, 1, W, 1)
+    for g in range(0, len(q), _GROUP):  # a few returns at a time: the arrays fit in cache
+        dx, dy = dx_all[g:g + _GROUP], dy_all[g:g + _GROUP]
+        d_par = dx * cos_t + dy * sin_t  # (G, K, W, W)
+        d_perp = -dx * sin_t + dy * cos_t
+        arg = d_par ** 2 / two_par + d_perp ** 2 / two_perp
+        np.negative(arg, out=arg)
+        z = p.c_line * np.exp(arg) * f_ang[g:g + _GROUP] * rcf[g:g + _GROUP]
+        for e in range(g, min(g + _GROUP, len(q))):
+            i0, i1 = max(ii[e, 0], 0), min(ii[e, -1] + 1, n)
+            j0, j1 = max(jj[e, 0], 0), min(jj[e, -1] + 1, n)
+            if i0 < i1 and j0 < j1:
+                z_line[:, i0 - corner[0]:i1 - corner[0], j0 - corner[1]:j1 - corner[1]] += \
+                    z[e - g, :, i0 - ii[e, 0]:i1 - ii[e, 0], j0 - jj[e, 0]:j1 - jj[e, 0]]
 
 
 def feedforward_input(angles, ranges, params: NeuralParams | None = None, robot=(0.0, 0.0),
@@ -203,13 +291,27 @@ def feedforward_input(angles, ranges, params: NeuralParams | None = None, robot=
         Input to the free-space neurons.
     """
     p = params or NeuralParams()
+    n = p.size
+    z_line = np.zeros((p.orientations, n, n))
+    z_fs = np.zeros((n, n))
+    (lr, lc, zl), (fr, fc, zf) = _feedforward_blocks(angles, ranges, p, robot, heading)
+    if zl is not None:
+        z_line[:, lr, lc] = zl
+    if zf is not None:
+        z_fs[fr, fc] = zf
+    return z_line, z_fs
+
+
+def _feedforward_blocks(angles, ranges, p: NeuralParams, robot, heading):
+    """:func:`feedforward_input` on the blocks of cells it can reach (0 elsewhere):
+    ``((rows, cols, z_line), (rows, cols, z_fs))``, a block None when it is empty."""
     n, kk, res = p.size, p.orientations, p.resolution
     c = n // 2
     o = np.asarray(robot, dtype=float).reshape(2)
     a = np.asarray(angles, dtype=float).ravel() + float(heading)  # beam bearings, grid axes
     r = np.asarray(ranges, dtype=float).ravel()
     echo = np.isfinite(r) & (r < p.max_range - 1e-9)
-    z_line = np.zeros(kk * n * n)
+    line = (slice(0, 0), slice(0, 0), None)
     if echo.any():
         ra, rr = a[echo], r[echo]
         q = rr[:, None] * geometry.unit(ra)  # (E, 2) reflection points, from the robot
@@ -218,32 +320,25 @@ def feedforward_input(angles, ranges, params: NeuralParams | None = None, robot=
         qg = q + o  # from the centre cell
         ci = np.rint(qg[:, 1] / res).astype(int) + c  # (E,) cell nearest the point
         cj = np.rint(qg[:, 0] / res).astype(int) + c
-        ii = ci[:, None, None] + off[None, :, None]  # (E, W, 1)
-        jj = cj[:, None, None] + off[None, None, :]  # (E, 1, W)
-        ii, jj = np.broadcast_arrays(ii, jj)
-        centre = np.stack([(jj - c) * res - o[0], (ii - c) * res - o[1]], axis=-1)  # from robot
-        theta = p.orientation_angles
-        z = line_receptive_field(q[:, None, None, None, :], centre[:, None],
-                                 theta[None, :, None, None], p)  # (E, K, W, W)
-        ok = (ii >= 0) & (ii < n) & (jj >= 0) & (jj < n)  # (E, W, W)
-        flat = (np.arange(kk)[None, :, None, None] * n * n + (ii * n + jj)[:, None])
-        okk = np.broadcast_to(ok[:, None], z.shape)
-        z_line = np.bincount(flat[okk], weights=z[okk], minlength=kk * n * n)
-    z_line = z_line.reshape(kk, n, n)
+        i0, i1 = max(int(ci.min()) - w, 0), min(int(ci.max()) + w + 1, n)
+        j0, j1 = max(int(cj.min()) - w, 0), min(int(cj.max()) + w + 1, n)
+        if i0 < i1 and j0 < j1:
+            zl = np.zeros((kk, i1 - i0, j1 - j0))
+            _add_line_fields(zl, (i0, j0), n, q, ci, cj, off, o, p)
+            line = (slice(i0, i1), slice(j0, j1), zl)
     fs_r = r.copy()
     fs_ok = echo.copy()
     if p.no_echo_free_space:
         fs_r[~echo] = p.max_range
         fs_ok[:] = True
-    z_fs = np.zeros((n, n))
+    fs = (slice(0, 0), slice(0, 0), None)
     if fs_ok.any():
         q = fs_r[fs_ok, None] * geometry.unit(a[fs_ok])
         reach = int(np.ceil(p.max_range / res)) + 2
         lo, hi = max(c - reach, 0), min(c + reach + 1, n)
         cells = cell_positions(p)[lo:hi, lo:hi] - o  # from the robot
-        z_fs[lo:hi, lo:hi] = free_space_receptive_field(
-            q[:, None, None, :], cells[None], p).sum(axis=0)
-    return z_line, z_fs
+        fs = (slice(lo, hi), slice(lo, hi), _free_space_sum(q, cells, p))
+    return line, fs
 
 
 # ---- recurrent connections (7.3.5, figure 7.3) --------------------------------------------
@@ -270,6 +365,36 @@ def connection_kernels(params: NeuralParams | None = None) -> np.ndarray:
     return np.stack([connection_box(t, p) for t in p.orientation_angles]).astype(float)
 
 
+def _is_binary(a) -> bool:
+    return bool(np.all((a == 0) | (a == 1)))
+
+
+def _correlate_each(y, kernels) -> np.ndarray:
+    """``ndimage.correlate(y[m], kernels[m])`` (zero outside the grid) for every m."""
+    return np.stack([ndimage.correlate(np.asarray(y[m], dtype=float), kernels[m],
+                                       mode="constant", cval=0.0)
+                     for m in range(len(kernels))])
+
+
+def _box_counts(y, kernels) -> np.ndarray:
+    """:func:`_correlate_each` for 0/1 firing patterns ``y`` (from boolean arrays) and 0/1
+    ``kernels``.
+
+    Each output is a count of firing neurons (a small integer), which floating point
+    holds exactly whatever the order of the sum: so the counts are made in integers, one
+    shifted slice per kernel cell, and equal the correlation bit for bit.
+    """
+    kk, n_i, n_j = y.shape
+    h = kernels.shape[-1] // 2
+    pad = np.zeros((kk, n_i + 2 * h, n_j + 2 * h), dtype=np.int16)
+    pad[:, h:h + n_i, h:h + n_j] = y
+    out = np.zeros((kk, n_i, n_j), dtype=np.int16)
+    for m in range(kk):
+        for u, v in np.argwhere(kernels[m] != 0):
+            out[m] += pad[m, u:u + n_i, v:v + n_j]
+    return out.astype(float)
+
+
 def recurrent_input(y_line, y_fs, kernels, params: NeuralParams | None = None
                     ) -> tuple[np.ndarray, np.ndarray]:
     """Recurrent input ``sum_j w_ij y_j`` to every neuron from the firing pattern (7.3.5).
@@ -293,19 +418,55 @@ def recurrent_input(y_line, y_fs, kernels, params: NeuralParams | None = None
         Input to the line and the free-space neurons.
     """
     p = params or NeuralParams()
+    kernels = np.asarray(kernels)
+    if (np.asarray(y_line).dtype == bool and np.asarray(y_fs).dtype == bool
+            and _is_binary(kernels)):
+        line_in = np.zeros(np.shape(y_line))
+        fs_in = np.zeros(np.shape(y_fs))
+        block = _recurrent_block(y_line, y_fs, kernels, p)
+        if block is not None:
+            rows, cols, dl, df = block
+            line_in[:, rows, cols] = dl
+            fs_in[rows, cols] = df
+        return line_in, fs_in
     yl = np.asarray(y_line, dtype=float)
     yf = np.asarray(y_fs, dtype=float)
-    boxed = np.stack([ndimage.correlate(yl[m], kernels[m], mode="constant", cval=0.0)
-                      for m in range(len(kernels))])  # firing orientation-m neurons' boxes
+    boxed = _correlate_each(yl, kernels)  # firing orientation-m neurons' boxes
     total = boxed.sum(axis=0)
     same = boxed - yl  # no self-connection
     line_in = p.w_same * same + p.w_other * (total - boxed)
     if yf.any():
-        line_in += p.w_fs_to_line * np.stack(
-            [ndimage.correlate(yf, kernels[m], mode="constant", cval=0.0)
-             for m in range(len(kernels))])
+        line_in += p.w_fs_to_line * _correlate_each(np.broadcast_to(yf, yl.shape), kernels)
     fs_in = p.w_line_to_fs * total
     return line_in, fs_in
+
+
+def _recurrent_block(y_line, y_fs, kernels, p: NeuralParams):
+    """:func:`recurrent_input` for boolean firing patterns and 0/1 kernels, on the block of
+    cells within a kernel's reach of a firing neuron (elsewhere the input is exactly 0).
+
+    Returns ``(rows, cols, line_in, fs_in)`` (slices, and the input on that block), or
+    None when no neuron fires. Bit for bit the same numbers as the whole-grid formula.
+    """
+    fire = y_line.any(axis=0) | y_fs
+    i_any = np.flatnonzero(fire.any(axis=1))
+    if len(i_any) == 0:
+        return None
+    j_any = np.flatnonzero(fire.any(axis=0))
+    h = kernels.shape[-1] // 2
+    n_i, n_j = fire.shape
+    rows = slice(max(int(i_any[0]) - h, 0), min(int(i_any[-1]) + h + 1, n_i))
+    cols = slice(max(int(j_any[0]) - h, 0), min(int(j_any[-1]) + h + 1, n_j))
+    yl_b = y_line[:, rows, cols]
+    yf_b = y_fs[rows, cols]
+    boxed = _box_counts(yl_b, kernels)
+    total = boxed.sum(axis=0)
+    same = boxed - yl_b  # no self-connection
+    line_in = p.w_same * same + p.w_other * (total - boxed)
+    if yf_b.any():
+        line_in += p.w_fs_to_line * _box_counts(np.broadcast_to(yf_b, yl_b.shape), kernels)
+    fs_in = p.w_line_to_fs * total
+    return rows, cols, line_in, fs_in
 
 
 # ---- following the robot (7.3.6) -----------------------------------------------------------
@@ -399,14 +560,18 @@ class NeuralMapper:
 
     def step(self, angles, ranges) -> None:
         """One time step (7.3.6): integrate the scan's input, fire, recurrent connections once."""
-        z_line, z_fs = feedforward_input(angles, ranges, self.params, self.offset,
-                                         float(self.pose[2]))
-        self.line += z_line
-        self.fs += z_fs
+        (lr, lc, zl), (fr, fc, zf) = _feedforward_blocks(
+            angles, ranges, self.params, self.offset, float(self.pose[2]))
+        if zl is not None:  # feedforward_input, on the only cells it reaches
+            self.line[:, lr, lc] += zl
+        if zf is not None:
+            self.fs[fr, fc] += zf
         y_line, y_fs = self.firing()
-        dl, df = recurrent_input(y_line, y_fs, self.kernels, self.params)
-        self.line += dl
-        self.fs += df
+        block = _recurrent_block(y_line, y_fs, self.kernels, self.params)
+        if block is not None:  # recurrent_input, on the only cells it can change
+            rows, cols, dl, df = block
+            self.line[:, rows, cols] += dl
+            self.fs[rows, cols] += df
         self.steps += 1
 
     def run(self, scans) -> np.ndarray | None:
