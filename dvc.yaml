@@ -65,7 +65,31 @@ stages:
   calibration_physical:
     cmd: thesis simulate calibration --world physical --out data/raw/calibration-physical --seed ${calibration.seed} --quiet
     deps:
+      - thesis_lib/__init__.py
+      - thesis_lib/cli.py
+      - thesis_lib/commands/__init__.py
+      - thesis_lib/commands/_simulate_calibration.py
+      - thesis_lib/commands/simulate.py
+      - thesis_lib/errors.py
+      - thesis_lib/geometry.py
+      - thesis_lib/jsonio.py
+      - thesis_lib/mapping/__init__.py
+      - thesis_lib/mapping/grid.py
+      - thesis_lib/outputs.py
+      - thesis_lib/paths.py
+      - thesis_lib/precision.py
+      - thesis_lib/robot/__init__.py
+      - thesis_lib/robot/arne.py
+      - thesis_lib/robot/explore.py
+      - thesis_lib/robot/runs.py
+      - thesis_lib/robot/units.py
+      - thesis_lib/sonar/__init__.py
+      - thesis_lib/sonar/calibration.py
+      - thesis_lib/sonar/model.py
       - thesis_lib/sonar/physics.py
+      - thesis_lib/sonar/simulate.py
+      - thesis_lib/trace.py
+      - thesis_lib/world.py
     params:
       - calibration.seed
     outs:
@@ -74,7 +98,31 @@ stages:
   calibration_physical_r15:
     cmd: thesis simulate calibration --world physical --sonar radius=${calibration.small_radius} --out data/raw/calibration-physical-r15 --seed ${calibration.seed} --quiet
     deps:
+      - thesis_lib/__init__.py
+      - thesis_lib/cli.py
+      - thesis_lib/commands/__init__.py
+      - thesis_lib/commands/_simulate_calibration.py
+      - thesis_lib/commands/simulate.py
+      - thesis_lib/errors.py
+      - thesis_lib/geometry.py
+      - thesis_lib/jsonio.py
+      - thesis_lib/mapping/__init__.py
+      - thesis_lib/mapping/grid.py
+      - thesis_lib/outputs.py
+      - thesis_lib/paths.py
+      - thesis_lib/precision.py
+      - thesis_lib/robot/__init__.py
+      - thesis_lib/robot/arne.py
+      - thesis_lib/robot/explore.py
+      - thesis_lib/robot/runs.py
+      - thesis_lib/robot/units.py
+      - thesis_lib/sonar/__init__.py
+      - thesis_lib/sonar/calibration.py
+      - thesis_lib/sonar/model.py
       - thesis_lib/sonar/physics.py
+      - thesis_lib/sonar/simulate.py
+      - thesis_lib/trace.py
+      - thesis_lib/world.py
     params:
       - calibration.seed
       - calibration.small_radius
@@ -86,20 +134,48 @@ stages:
     deps:
       - data/raw/calibration
       - thesis_lib/__init__.py
+      - thesis_lib/claims.py
       - thesis_lib/cli.py
       - thesis_lib/commands/__init__.py
       - thesis_lib/commands/fit_sensor.py
       - thesis_lib/errors.py
+      - thesis_lib/experiments/__init__.py
+      - thesis_lib/experiments/ch9.py
+      - thesis_lib/experiments/ch9_checks.py
+      - thesis_lib/experiments/real.py
+      - thesis_lib/experiments/tables.py
       - thesis_lib/geometry.py
       - thesis_lib/jsonio.py
       - thesis_lib/mapping/__init__.py
+      - thesis_lib/mapping/bayes.py
+      - thesis_lib/mapping/bayes_bounds.py
+      - thesis_lib/mapping/bayes_kernels.py
+      - thesis_lib/mapping/bayes_localise.py
+      - thesis_lib/mapping/bayes_map_kernels.py
+      - thesis_lib/mapping/bayes_search.py
+      - thesis_lib/mapping/certainty.py
+      - thesis_lib/mapping/ekf.py
+      - thesis_lib/mapping/features.py
       - thesis_lib/mapping/grid.py
+      - thesis_lib/mapping/leerecce.py
+      - thesis_lib/mapping/mapfile.py
+      - thesis_lib/mapping/neural.py
+      - thesis_lib/mapping/planning.py
+      - thesis_lib/mapping/quality.py
+      - thesis_lib/mapping/warmup.py
       - thesis_lib/outputs.py
       - thesis_lib/paths.py
+      - thesis_lib/plotting.py
       - thesis_lib/precision.py
+      - thesis_lib/robot/__init__.py
+      - thesis_lib/robot/arne.py
+      - thesis_lib/robot/explore.py
+      - thesis_lib/robot/runs.py
+      - thesis_lib/robot/units.py
       - thesis_lib/sonar/__init__.py
       - thesis_lib/sonar/fit.py
       - thesis_lib/sonar/model.py
+      - thesis_lib/sonar/simulate.py
       - thesis_lib/trace.py
       - thesis_lib/world.py
     outs:
@@ -119,6 +195,8 @@ stages:
       - thesis_lib/commands/__init__.py
       - thesis_lib/commands/notebook.py
       - thesis_lib/errors.py
+      - thesis_lib/experiments/__init__.py
+      - thesis_lib/experiments/ch8.py
       - thesis_lib/figures/__init__.py
       - thesis_lib/figures/ch8.py
       - thesis_lib/geometry.py
@@ -131,8 +209,10 @@ stages:
       - thesis_lib/plotting.py
       - thesis_lib/precision.py
       - thesis_lib/sonar/__init__.py
+      - thesis_lib/sonar/calibration.py
       - thesis_lib/sonar/fit.py
       - thesis_lib/sonar/model.py
+      - thesis_lib/sonar/physics.py
       - thesis_lib/sonar/simulate.py
       - thesis_lib/trace.py
       - thesis_lib/world.py
@@ -265,6 +345,7 @@ stages:
       - thesis_lib/jsonio.py
       - thesis_lib/mapping/__init__.py
       - thesis_lib/mapping/bayes.py
+      - thesis_lib/mapping/bayes_bounds.py
       - thesis_lib/mapping/bayes_kernels.py
       - thesis_lib/mapping/bayes_map_kernels.py
       - thesis_lib/mapping/bayes_search.py
@@ -310,6 +391,7 @@ stages:
       - thesis_lib/jsonio.py
       - thesis_lib/mapping/__init__.py
       - thesis_lib/mapping/bayes.py
+      - thesis_lib/mapping/bayes_bounds.py
       - thesis_lib/mapping/bayes_kernels.py
       - thesis_lib/mapping/bayes_map_kernels.py
       - thesis_lib/mapping/bayes_search.py
@@ -357,14 +439,18 @@ stages:
       - thesis_lib/experiments/__init__.py
       - thesis_lib/experiments/ch9.py
       - thesis_lib/experiments/ch9_checks.py
+      - thesis_lib/experiments/ch9_localise.py
       - thesis_lib/experiments/tables.py
       - thesis_lib/geometry.py
       - thesis_lib/jsonio.py
       - thesis_lib/mapping/__init__.py
       - thesis_lib/mapping/bayes.py
+      - thesis_lib/mapping/bayes_bounds.py
       - thesis_lib/mapping/bayes_kernels.py
+      - thesis_lib/mapping/bayes_localise.py
       - thesis_lib/mapping/bayes_map_kernels.py
       - thesis_lib/mapping/bayes_search.py
+      - thesis_lib/mapping/ekf.py
       - thesis_lib/mapping/features.py
       - thesis_lib/mapping/grid.py
       - thesis_lib/mapping/leerecce.py
@@ -374,8 +460,12 @@ stages:
       - thesis_lib/outputs.py
       - thesis_lib/paths.py
       - thesis_lib/precision.py
+      - thesis_lib/robot/__init__.py
+      - thesis_lib/robot/arne.py
+      - thesis_lib/robot/units.py
       - thesis_lib/sonar/__init__.py
       - thesis_lib/sonar/model.py
+      - thesis_lib/sonar/simulate.py
       - thesis_lib/trace.py
       - thesis_lib/world.py
     params:
@@ -443,14 +533,18 @@ stages:
       - thesis_lib/experiments/__init__.py
       - thesis_lib/experiments/ch9.py
       - thesis_lib/experiments/ch9_checks.py
+      - thesis_lib/experiments/ch9_localise.py
       - thesis_lib/experiments/tables.py
       - thesis_lib/geometry.py
       - thesis_lib/jsonio.py
       - thesis_lib/mapping/__init__.py
       - thesis_lib/mapping/bayes.py
+      - thesis_lib/mapping/bayes_bounds.py
       - thesis_lib/mapping/bayes_kernels.py
+      - thesis_lib/mapping/bayes_localise.py
       - thesis_lib/mapping/bayes_map_kernels.py
       - thesis_lib/mapping/bayes_search.py
+      - thesis_lib/mapping/ekf.py
       - thesis_lib/mapping/features.py
       - thesis_lib/mapping/grid.py
       - thesis_lib/mapping/leerecce.py
@@ -460,8 +554,12 @@ stages:
       - thesis_lib/outputs.py
       - thesis_lib/paths.py
       - thesis_lib/precision.py
+      - thesis_lib/robot/__init__.py
+      - thesis_lib/robot/arne.py
+      - thesis_lib/robot/units.py
       - thesis_lib/sonar/__init__.py
       - thesis_lib/sonar/model.py
+      - thesis_lib/sonar/simulate.py
       - thesis_lib/trace.py
       - thesis_lib/world.py
     params:
@@ -485,14 +583,18 @@ stages:
       - thesis_lib/experiments/__init__.py
       - thesis_lib/experiments/ch9.py
       - thesis_lib/experiments/ch9_checks.py
+      - thesis_lib/experiments/ch9_localise.py
       - thesis_lib/experiments/tables.py
       - thesis_lib/geometry.py
       - thesis_lib/jsonio.py
       - thesis_lib/mapping/__init__.py
       - thesis_lib/mapping/bayes.py
+      - thesis_lib/mapping/bayes_bounds.py
       - thesis_lib/mapping/bayes_kernels.py
+      - thesis_lib/mapping/bayes_localise.py
       - thesis_lib/mapping/bayes_map_kernels.py
       - thesis_lib/mapping/bayes_search.py
+      - thesis_lib/mapping/ekf.py
       - thesis_lib/mapping/features.py
       - thesis_lib/mapping/grid.py
       - thesis_lib/mapping/leerecce.py
@@ -502,8 +604,12 @@ stages:
       - thesis_lib/outputs.py
       - thesis_lib/paths.py
       - thesis_lib/precision.py
+      - thesis_lib/robot/__init__.py
+      - thesis_lib/robot/arne.py
+      - thesis_lib/robot/units.py
       - thesis_lib/sonar/__init__.py
       - thesis_lib/sonar/model.py
+      - thesis_lib/sonar/simulate.py
       - thesis_lib/trace.py
       - thesis_lib/world.py
     params:
@@ -511,12 +617,63 @@ stages:
     outs:
       - data/derived/ch9_baselines.csv:
           cache: false
+  # beyond the thesis (9.7.1, issue 25): odometry, EKF, joint estimation and true poses,
+  # each mapped by both methods at 60 scans
+  ch9_localise:
+    cmd: thesis ch9 localise --runs data/derived/localised --out data/derived/ch9_localise --counts 60 --runs-per-room ${ch9.runs_per_room} --model data/derived/sensor_model.json --quiet
+    deps:
+      - data/derived/localised
+      - data/derived/sensor_model.json
+      - thesis_lib/__init__.py
+      - thesis_lib/claims.py
+      - thesis_lib/cli.py
+      - thesis_lib/commands/__init__.py
+      - thesis_lib/commands/ch9.py
+      - thesis_lib/errors.py
+      - thesis_lib/experiments/__init__.py
+      - thesis_lib/experiments/ch9.py
+      - thesis_lib/experiments/ch9_checks.py
+      - thesis_lib/experiments/ch9_localise.py
+      - thesis_lib/experiments/tables.py
+      - thesis_lib/geometry.py
+      - thesis_lib/jsonio.py
+      - thesis_lib/mapping/__init__.py
+      - thesis_lib/mapping/bayes.py
+      - thesis_lib/mapping/bayes_bounds.py
+      - thesis_lib/mapping/bayes_kernels.py
+      - thesis_lib/mapping/bayes_localise.py
+      - thesis_lib/mapping/bayes_map_kernels.py
+      - thesis_lib/mapping/bayes_search.py
+      - thesis_lib/mapping/ekf.py
+      - thesis_lib/mapping/features.py
+      - thesis_lib/mapping/grid.py
+      - thesis_lib/mapping/leerecce.py
+      - thesis_lib/mapping/mapfile.py
+      - thesis_lib/mapping/planning.py
+      - thesis_lib/mapping/quality.py
+      - thesis_lib/outputs.py
+      - thesis_lib/paths.py
+      - thesis_lib/precision.py
+      - thesis_lib/robot/__init__.py
+      - thesis_lib/robot/arne.py
+      - thesis_lib/robot/units.py
+      - thesis_lib/sonar/__init__.py
+      - thesis_lib/sonar/model.py
+      - thesis_lib/sonar/simulate.py
+      - thesis_lib/trace.py
+      - thesis_lib/world.py
+    params:
+      - ch9.runs_per_room
+    outs:
+      - data/derived/ch9_localise:
+          cache: false
   ch9_notebook:
     cmd: thesis notebook run 03_ch9_bayesian_mapping
     deps:
       - notebooks/03_ch9_bayesian_mapping.ipynb
       - data/derived/ch9
       - data/derived/ch9-knife-edge
+      - data/derived/ch9_localise
       - data/derived/localised
       - data/derived/sensor_model.json
       - thesis_lib/__init__.py
@@ -527,6 +684,7 @@ stages:
       - thesis_lib/errors.py
       - thesis_lib/experiments/__init__.py
       - thesis_lib/experiments/ch9.py
+      - thesis_lib/experiments/ch9_localise.py
       - thesis_lib/experiments/tables.py
       - thesis_lib/figures/__init__.py
       - thesis_lib/figures/ch9.py
@@ -534,9 +692,12 @@ stages:
       - thesis_lib/jsonio.py
       - thesis_lib/mapping/__init__.py
       - thesis_lib/mapping/bayes.py
+      - thesis_lib/mapping/bayes_bounds.py
       - thesis_lib/mapping/bayes_kernels.py
+      - thesis_lib/mapping/bayes_localise.py
       - thesis_lib/mapping/bayes_map_kernels.py
       - thesis_lib/mapping/bayes_search.py
+      - thesis_lib/mapping/ekf.py
       - thesis_lib/mapping/features.py
       - thesis_lib/mapping/grid.py
       - thesis_lib/mapping/leerecce.py
@@ -548,8 +709,12 @@ stages:
       - thesis_lib/paths.py
       - thesis_lib/plotting.py
       - thesis_lib/precision.py
+      - thesis_lib/robot/__init__.py
+      - thesis_lib/robot/arne.py
+      - thesis_lib/robot/units.py
       - thesis_lib/sonar/__init__.py
       - thesis_lib/sonar/model.py
+      - thesis_lib/sonar/simulate.py
       - thesis_lib/trace.py
       - thesis_lib/world.py
     outs:
@@ -797,29 +962,84 @@ stages:
       - data/raw/real/imperial-nxt:
           cache: false
           persist: true
-  real_notebook:
-    cmd: thesis notebook run 05_real_data
+  # learn the NXT sensor from the recording (9.7.2), score it on held-out scans, map with
+  # every method (issue 20, experiments/real.py)
+  real:
+    cmd: thesis real run --trace data/raw/real/imperial-nxt/scans-360.jsonl --env data/raw/real/imperial-nxt/imperial-nxt.json --out data/derived/real/imperial-nxt --quiet
     deps:
-      - notebooks/05_real_data.ipynb
       - data/raw/real/imperial-nxt
       - thesis_lib/__init__.py
       - thesis_lib/claims.py
       - thesis_lib/cli.py
       - thesis_lib/commands/__init__.py
-      - thesis_lib/commands/map.py
+      - thesis_lib/commands/real.py
+      - thesis_lib/errors.py
+      - thesis_lib/experiments/__init__.py
+      - thesis_lib/experiments/ch9.py
+      - thesis_lib/experiments/ch9_checks.py
+      - thesis_lib/experiments/real.py
+      - thesis_lib/experiments/tables.py
+      - thesis_lib/geometry.py
+      - thesis_lib/jsonio.py
+      - thesis_lib/mapping/__init__.py
+      - thesis_lib/mapping/bayes.py
+      - thesis_lib/mapping/bayes_bounds.py
+      - thesis_lib/mapping/bayes_kernels.py
+      - thesis_lib/mapping/bayes_localise.py
+      - thesis_lib/mapping/bayes_map_kernels.py
+      - thesis_lib/mapping/bayes_search.py
+      - thesis_lib/mapping/certainty.py
+      - thesis_lib/mapping/ekf.py
+      - thesis_lib/mapping/features.py
+      - thesis_lib/mapping/grid.py
+      - thesis_lib/mapping/leerecce.py
+      - thesis_lib/mapping/mapfile.py
+      - thesis_lib/mapping/neural.py
+      - thesis_lib/mapping/planning.py
+      - thesis_lib/mapping/quality.py
+      - thesis_lib/mapping/warmup.py
+      - thesis_lib/outputs.py
+      - thesis_lib/paths.py
+      - thesis_lib/plotting.py
+      - thesis_lib/precision.py
+      - thesis_lib/robot/__init__.py
+      - thesis_lib/robot/arne.py
+      - thesis_lib/robot/explore.py
+      - thesis_lib/robot/runs.py
+      - thesis_lib/robot/units.py
+      - thesis_lib/sonar/__init__.py
+      - thesis_lib/sonar/fit.py
+      - thesis_lib/sonar/model.py
+      - thesis_lib/sonar/simulate.py
+      - thesis_lib/trace.py
+      - thesis_lib/world.py
+    outs:
+      - data/derived/real/imperial-nxt:
+          cache: false
+  real_notebook:
+    cmd: thesis notebook run 05_real_data
+    deps:
+      - notebooks/05_real_data.ipynb
+      - data/raw/real/imperial-nxt
+      - data/derived/real/imperial-nxt
+      - thesis_lib/__init__.py
+      - thesis_lib/claims.py
+      - thesis_lib/cli.py
+      - thesis_lib/commands/__init__.py
       - thesis_lib/commands/notebook.py
       - thesis_lib/errors.py
       - thesis_lib/experiments/__init__.py
       - thesis_lib/experiments/ch9.py
       - thesis_lib/experiments/ch9_checks.py
+      - thesis_lib/experiments/real.py
       - thesis_lib/experiments/tables.py
       - thesis_lib/geometry.py
-      - thesis_lib/importers/__init__.py
-      - thesis_lib/importers/imperial_nxt.py
       - thesis_lib/jsonio.py
       - thesis_lib/mapping/__init__.py
       - thesis_lib/mapping/bayes.py
+      - thesis_lib/mapping/bayes_bounds.py
       - thesis_lib/mapping/bayes_kernels.py
+      - thesis_lib/mapping/bayes_localise.py
       - thesis_lib/mapping/bayes_map_kernels.py
       - thesis_lib/mapping/bayes_search.py
       - thesis_lib/mapping/certainty.py
@@ -837,7 +1057,6 @@ stages:
       - thesis_lib/paths.py
       - thesis_lib/plotting.py
       - thesis_lib/precision.py
-      - thesis_lib/realdata.py
       - thesis_lib/robot/__init__.py
       - thesis_lib/robot/arne.py
       - thesis_lib/robot/explore.py

@@ -70,7 +70,6 @@ def rounded(x, nd: int = 6):
     return round(x, nd) + 0.0  # + 0.0 turns -0.0 into 0.0
 
 
-
 def scan_record(step: int, t: float, odometry, angles, ranges, *, pose=None,
                 true_pose=None, **extra) -> dict:
     """A ``scan`` record; ``ranges`` use NaN or None for no echo."""
