@@ -498,3 +498,31 @@ def _v_end(rec, path, line):
 
 _VALIDATORS = {"header": _v_header, "scan": _v_scan, "move": _v_move, "goal": _v_goal,
                "end": _v_end}
+
+
+def write_with_poses(src, out, poses_by_line: dict, localised: dict) -> None:
+    """Write trace ``src`` again to ``out`` with each scan's ``pose`` set from
+    ``poses_by_line`` (the scan's line number -> ``[x, y, theta]``, m and rad; a scan not
+    in it gets a null ``pose``) and the header's ``localised`` set to ``localised``. A partial
+    last line is dropped, as every reader does. Written to ``out``'s temporary sibling and
+    moved into place, so a failure leaves no half trace."""
+    out = Path(out)
+    tmp = out.with_name(out.name + ".tmp")
+    writer = None
+    try:
+        for lineno, rec in iter_records(src):
+            if rec is None:
+                break
+            rec = dict(rec)
+            if rec["record"] == "header":
+                rec["localised"] = localised
+                writer = TraceWriter(tmp, rec)
+                continue
+            if rec["record"] == "scan":
+                p = poses_by_line.get(lineno)
+                rec["pose"] = None if p is None else rounded(p)
+            writer.write(rec)
+    finally:
+        if writer is not None:
+            writer.close()
+    tmp.replace(out)

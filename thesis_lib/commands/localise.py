@@ -38,27 +38,8 @@ def localise_trace(src: str | Path, out: str | Path) -> dict:
     tr = trace.read_trace(src)
     result = localise(tr.scans)
     poses = {sc.line: pose for sc, pose in zip(tr.scans, result.poses, strict=True)}
-    out = Path(out)
-    tmp = out.with_name(out.name + ".tmp")
-    writer = None
-    try:
-        for lineno, rec in trace.iter_records(src):
-            if rec is None:  # a partial last line: dropped, as every reader does
-                break
-            if rec["record"] == "header":
-                rec = dict(rec)
-                rec["localised"] = {"method": "ekf", "software": SOFTWARE,
-                                    "features": len(result.mapper.features)}
-                writer = trace.TraceWriter(tmp, rec)
-                continue
-            if rec["record"] == "scan":
-                rec = dict(rec)
-                rec["pose"] = trace.rounded(poses[lineno])
-            writer.write(rec)
-    finally:
-        if writer is not None:
-            writer.close()
-    tmp.replace(out)
+    trace.write_with_poses(src, out, poses, {"method": "ekf", "software": SOFTWARE,
+                                             "features": len(result.mapper.features)})
     summary = {"trace": str(out), "scans": len(tr.scans),
                "features": len(result.mapper.features),
                "readings_used": int(sum(c.used for c in result.corrections))}

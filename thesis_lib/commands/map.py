@@ -71,32 +71,11 @@ def write_poses(src, out, scans, poses, extra: dict | None = None) -> None:
     from ``src``) set to the matching row of ``poses`` (N, 3) and every other scan's
     ``pose`` null; the header gains ``localised`` (``extra``). Written to a temporary file
     and moved into place, so a failure leaves no half trace."""
-    from pathlib import Path
-
     from thesis_lib import SOFTWARE, trace
 
     by_line = {sc.line: p for sc, p in zip(scans, poses, strict=True)}
-    out = Path(out)
-    tmp = out.with_name(out.name + ".tmp")
-    writer = None
-    try:
-        for lineno, rec in trace.iter_records(src):
-            if rec is None:  # a partial last line: dropped, as every reader does
-                break
-            rec = dict(rec)
-            if rec["record"] == "header":
-                rec["localised"] = {"method": "bayes-joint", "software": SOFTWARE,
-                                    "scans": len(scans), **(extra or {})}
-                writer = trace.TraceWriter(tmp, rec)
-                continue
-            if rec["record"] == "scan":
-                p = by_line.get(lineno)
-                rec["pose"] = None if p is None else trace.rounded(p)
-            writer.write(rec)
-    finally:
-        if writer is not None:
-            writer.close()
-    tmp.replace(out)
+    trace.write_with_poses(src, out, by_line, {"method": "bayes-joint", "software": SOFTWARE,
+                                               "scans": len(scans), **(extra or {})})
 
 
 def _run(args) -> int:
