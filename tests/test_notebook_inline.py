@@ -78,8 +78,7 @@ def test_running_a_notebook_by_hand_changes_no_tracked_file(monkeypatch):
     before = _tracked_digests()
     out = notebooks_run.scratch("test-runs") / "05_real_data.ipynb"
     pm.execute_notebook(str(paths.NOTEBOOKS / "05_real_data.ipynb"), str(out),
-                        parameters={"methods": ["leerecce"]}, kernel_name="python3",
-                        progress_bar=False, cwd=str(paths.ROOT))
+                        kernel_name="python3", progress_bar=False, cwd=str(paths.ROOT))
     assert _tracked_digests() == before
     assert (notebooks_run.SCRATCH / "figures" / "real" / "maps.png").stat().st_size > 0
     assert (notebooks_run.SCRATCH / "metrics" / "real.json").exists()
@@ -88,4 +87,4 @@ def test_running_a_notebook_by_hand_changes_no_tracked_file(monkeypatch):
     executed = json.loads(out.read_text(encoding="utf-8"))
     images = sum("image/png" in o.get("data", {}) for c in executed["cells"]
                  for o in c.get("outputs", []))
-    assert images == 3  # scans, model, maps: inline
+    assert images == 4  # scans, model, maps, sensitivity: inline
