@@ -186,3 +186,18 @@ def crossing(p, q, a, b):
         v = (ap[..., 0] * d[..., 1] - ap[..., 1] * d[..., 0]) / denom
     ok = (np.abs(denom) > 1e-12) & (u >= 0) & (u <= 1) & (v >= 0) & (v <= 1)
     return ok, np.where(np.abs(denom) > 1e-12, u, np.nan)
+
+
+def within_bearing(order, sorted_bearings, centre: float, half: float) -> np.ndarray:
+    """Indices of the bearings (rad, in ``[-pi, pi)``) that lie within ``half`` of ``centre``,
+    the window wrapping round at +-pi. ``order`` is ``np.argsort(bearings, kind="stable")``
+    and ``sorted_bearings`` is ``bearings[order]``; the indices are into ``bearings``, in
+    sorted order (the part past +pi last)."""
+    lo = float(wrap_angle(centre - half))
+    hi = lo + 2.0 * half
+    idx = order[np.searchsorted(sorted_bearings, lo):np.searchsorted(sorted_bearings, hi,
+                                                                      side="right")]
+    if hi > np.pi:
+        idx = np.concatenate([idx, order[:np.searchsorted(sorted_bearings, hi - 2.0 * np.pi,
+                                                          side="right")]])
+    return idx

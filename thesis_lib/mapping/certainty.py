@@ -179,12 +179,7 @@ def _beam_pairs(win: _Window, heading: float, angles, ranges, p: ElfesParams):
     half = p.beam_half_width + _MARGIN
     parts = []
     for k in range(len(a)):
-        lo = float(geometry.wrap_angle(beam[k] - half))
-        hi = lo + 2.0 * half
-        idx = order[np.searchsorted(sb, lo):np.searchsorted(sb, hi, side="right")]
-        if hi > np.pi:
-            idx = np.concatenate([idx, order[:np.searchsorted(sb, hi - 2.0 * np.pi,
-                                                              side="right")]])
+        idx = geometry.within_bearing(order, sb, beam[k], half)
         idx = idx[win.dist[idx] <= limit[k]]
         parts.append(idx)
     counts = np.array([len(x) for x in parts])

@@ -187,12 +187,7 @@ def _free_space_sum(q, cells, p: NeuralParams) -> np.ndarray:
     half = p.beam_half_width + 1e-6
     parts = []
     for f in range(len(q)):
-        lo = float(geometry.wrap_angle(bq[f] - half))
-        hi = lo + 2.0 * half
-        idx = order[np.searchsorted(sb, lo):np.searchsorted(sb, hi, side="right")]
-        if hi > np.pi:
-            idx = np.concatenate([idx, order[:np.searchsorted(sb, hi - 2.0 * np.pi,
-                                                              side="right")]])
+        idx = geometry.within_bearing(order, sb, bq[f], half)
         parts.append(idx[(dist[idx] < rng[f]) & (dist[idx] > 0)])
     cell = np.concatenate(parts)
     f = np.repeat(np.arange(len(q)), [len(x) for x in parts])
