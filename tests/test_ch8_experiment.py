@@ -89,3 +89,11 @@ def test_example_ping_reads_the_wall_distance(sessions):
     assert ping["threshold"] > 0 and len(ping["t"]) == len(ping["envelope"])
     with pytest.raises(InputError):
         ch8.example_ping(sessions["model"], np.random.default_rng(0))
+
+
+def test_the_headline_claims_test_the_models_against_physics(sessions):
+    """The README's chapter 8 rows are claims against the physical world, not a fit that
+    recovers its own simulator's inputs (issue 18)."""
+    claims = ch8.claims(sessions["model"], sessions["physical"], sessions["physical_r15"])
+    heads = [c.id for c in claims if c.headline]
+    assert heads == ["ch8.physics-ka", "ch8.physics-specular-p"]

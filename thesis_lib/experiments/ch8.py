@@ -326,7 +326,7 @@ def physics_claims(large: Session, small: Session | None = None,
         f"fitted {ka.value:.4g} [{ka.low:.4g}, {ka.high:.4g}] against the transducer's "
         f"{phys.ka:.4g} (off by {rel:.1%})",
         f"|fitted - true| / true at most {checks.ka_tolerance:.0%} (our tolerance)",
-        verdict(rel <= checks.ka_tolerance), simulated=sim, notes=world)]
+        verdict(rel <= checks.ka_tolerance), simulated=sim, notes=world, headline=True)]
     if small is not None:
         ka_s = small.result.model.ka
         ratio = ka_s / ka.value
@@ -369,7 +369,7 @@ def physics_claims(large: Session, small: Session | None = None,
             f"residual deviance {a['deviance']:.1f} on {a['df']} df (p = {a['p_value']:.2g})",
             f"deviance goodness-of-fit test of the grouped-binomial GLM, holds if p >= "
             f"{checks.gof_alpha}", verdict(a["p_value"] >= checks.gof_alpha), simulated=sim,
-            notes=world))
+            notes=world, headline=kind == F.SPECULAR))
     zeta = iv["specular.zeta"]
     eta = iv["specular.eta"]
     out.append(Claim(
