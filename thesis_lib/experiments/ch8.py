@@ -359,12 +359,13 @@ def physics_claims(large: Session, small: Session | None = None,
         verdict(band >= checks.band), simulated=sim, notes=world))
     for kind, cid, section, stat in (
             (F.SPECULAR, "ch8.physics-specular-p", "8.3.3, 8.5.1, figure 8.10A",
-             "p logistic in log P(theta)"),
+             "log P(theta)"),
             (F.EDGE, "ch8.physics-edge-p", "8.4, figure 8.11",
-             "p logistic in log received power log(lambda / d) + log P(theta)")):
+             "the log received power log(lambda / d) + log P(theta)")):
         a = glm_adequacy(res, kind)
         out.append(Claim(
-            cid, f"The return probability is {stat} (a logistic regression fits it)", section,
+            cid, f"The return probability p is logistic in {stat} (the logistic regression "
+            "fits the data)", section,
             "fitted, adequacy not reported",
             f"residual deviance {a['deviance']:.1f} on {a['df']} df (p = {a['p_value']:.2g})",
             f"deviance goodness-of-fit test of the grouped-binomial GLM, holds if p >= "
