@@ -87,6 +87,13 @@ def test_example_ping_reads_the_wall_distance(sessions):
     ping = ch8.example_ping(sessions["physical"], np.random.default_rng(0))
     assert abs(ping["range"] - ping["d"]) <= 0.01 + 1e-9
     assert ping["threshold"] > 0 and len(ping["t"]) == len(ping["envelope"])
+    # the figure's range axis: the envelope after the gain first crosses the threshold,
+    # after the blanking, where c t / 2 is the reading
+    n = min(len(ping["t"]), len(ping["gain_ratio"]))
+    t = np.asarray(ping["t"][:n])
+    amp = np.abs(np.asarray(ping["envelope"][:n])) * np.asarray(ping["gain_ratio"][:n])
+    first = t[(t > ping["blanking"]) & (amp >= ping["threshold"])][0]
+    assert abs(ping["counter_speed"] * first / 2 - ping["range"]) <= 0.01
     with pytest.raises(InputError):
         ch8.example_ping(sessions["model"], np.random.default_rng(0))
 

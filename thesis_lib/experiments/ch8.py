@@ -187,7 +187,7 @@ def example_ping(session: Session, rng: np.random.Generator, distance: float = 1
     ``distance`` (m) from the specular wall, aimed at the wall at ``incidence`` (rad) from its
     normal: the envelope, gain, threshold and crossing of
     :meth:`~thesis_lib.sonar.physics.PhysicalSonar.one_ping`, plus the wall's perpendicular
-    distance ``d`` (m) and a ``title``."""
+    distance ``d`` (m), the counter's ``counter_speed`` (m/s) and a ``title``."""
     from thesis_lib import geometry
     from thesis_lib.sonar.physics import PhysicalSonar
 
@@ -200,18 +200,18 @@ def example_ping(session: Session, rng: np.random.Generator, distance: float = 1
             continue
         i = int(np.flatnonzero(env.wall_specular)[0])
         a, b = env.wall_a[i][None], env.wall_b[i][None]
-        for scan in tr.scans[:1]:
-            xy = np.asarray(scan.true_pose[:2], float)
-            foot = geometry.perpendicular_foot(xy[None], a, b)[0][0, 0]
-            d = float(np.hypot(*(foot - xy)))
-            if best is None or abs(d - distance) < abs(best[0] - distance):
-                best = (d, env, xy, foot)
+        xy = np.asarray(tr.scans[0].true_pose[:2], float)
+        foot = geometry.perpendicular_foot(xy[None], a, b)[0][0, 0]
+        d = float(np.hypot(*(foot - xy)))
+        if best is None or abs(d - distance) < abs(best[0] - distance):
+            best = (d, env, xy, foot)
     if best is None:
         raise InputError("no calibration room has a specular wall", path=str(session.directory))
     d, env, xy, foot = best
     heading = float(np.arctan2(*(foot - xy)[::-1])) + incidence
     ping = PhysicalSonar(env, session.physics).one_ping([xy[0], xy[1], heading], rng)
     ping["d"] = d
+    ping["counter_speed"] = session.physics.counter_speed
     ping["title"] = (f"one ping: specular wall at {d:.2f} m, {np.degrees(incidence):.0f} deg "
                      "incidence (physical world)")
     return ping

@@ -252,8 +252,9 @@ def virtual_features(sonar, pose=None):
 def one_ping(ping: dict, title: str = ""):
     """One physical-world ping (issue 18): the echo envelope after the time-varying gain,
     the noise level, the fixed threshold and the first crossing (the reading), against the
-    range the counter converts time into (``c t / 2``, m)."""
-    c = 343.2  # m/s: the counter's conversion (8.4), for the range axis only
+    range the counter converts time into (``c t / 2``, m, ``c`` the ping's
+    ``counter_speed``)."""
+    c = ping["counter_speed"]  # m/s: the counter's conversion of time to range (8.4)
     t = np.asarray(ping["t"])
     n = min(len(t), len(ping["gain_ratio"]))
     x = c * t[:n] / 2
