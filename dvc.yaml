@@ -667,6 +667,62 @@ stages:
     outs:
       - data/derived/ch9_localise:
           cache: false
+  # beyond the thesis (9.6.6): exploration strategies x step lengths, both mappers (dask)
+  ch9_strategies:
+    cmd: thesis strategies --rooms empty,walls,columns --strategies ${strategies.strategies} --steps ${strategies.steps} --runs ${strategies.runs} --scans ${strategies.scans} --mappers bayes,leerecce --model data/derived/sensor_model.json --out data/derived/ch9_strategies --workers 2 --quiet
+    deps:
+      - data/raw/environments/empty.json
+      - data/raw/environments/walls.json
+      - data/raw/environments/columns.json
+      - data/derived/sensor_model.json
+      - thesis_lib/__init__.py
+      - thesis_lib/claims.py
+      - thesis_lib/cli.py
+      - thesis_lib/commands/__init__.py
+      - thesis_lib/commands/strategies.py
+      - thesis_lib/errors.py
+      - thesis_lib/experiments/__init__.py
+      - thesis_lib/experiments/strategies.py
+      - thesis_lib/experiments/tables.py
+      - thesis_lib/geometry.py
+      - thesis_lib/jsonio.py
+      - thesis_lib/mapping/__init__.py
+      - thesis_lib/mapping/bayes.py
+      - thesis_lib/mapping/bayes_bounds.py
+      - thesis_lib/mapping/bayes_kernels.py
+      - thesis_lib/mapping/bayes_map_kernels.py
+      - thesis_lib/mapping/bayes_search.py
+      - thesis_lib/mapping/ekf.py
+      - thesis_lib/mapping/features.py
+      - thesis_lib/mapping/grid.py
+      - thesis_lib/mapping/leerecce.py
+      - thesis_lib/mapping/mapfile.py
+      - thesis_lib/mapping/planning.py
+      - thesis_lib/mapping/quality.py
+      - thesis_lib/outputs.py
+      - thesis_lib/paths.py
+      - thesis_lib/precision.py
+      - thesis_lib/robot/__init__.py
+      - thesis_lib/robot/arne.py
+      - thesis_lib/robot/explore.py
+      - thesis_lib/robot/runs.py
+      - thesis_lib/robot/strategies.py
+      - thesis_lib/robot/units.py
+      - thesis_lib/sonar/__init__.py
+      - thesis_lib/sonar/calibration.py
+      - thesis_lib/sonar/model.py
+      - thesis_lib/sonar/physics.py
+      - thesis_lib/sonar/simulate.py
+      - thesis_lib/trace.py
+      - thesis_lib/world.py
+    params:
+      - strategies.strategies
+      - strategies.steps
+      - strategies.runs
+      - strategies.scans
+    outs:
+      - data/derived/ch9_strategies:
+          cache: false
   ch9_notebook:
     cmd: thesis notebook run 03_ch9_bayesian_mapping
     deps:
@@ -674,6 +730,7 @@ stages:
       - data/derived/ch9
       - data/derived/ch9-knife-edge
       - data/derived/ch9_localise
+      - data/derived/ch9_strategies
       - data/derived/localised
       - data/derived/sensor_model.json
       - thesis_lib/__init__.py
@@ -685,6 +742,7 @@ stages:
       - thesis_lib/experiments/__init__.py
       - thesis_lib/experiments/ch9.py
       - thesis_lib/experiments/ch9_localise.py
+      - thesis_lib/experiments/strategies.py
       - thesis_lib/experiments/tables.py
       - thesis_lib/figures/__init__.py
       - thesis_lib/figures/ch9.py
@@ -711,9 +769,14 @@ stages:
       - thesis_lib/precision.py
       - thesis_lib/robot/__init__.py
       - thesis_lib/robot/arne.py
+      - thesis_lib/robot/explore.py
+      - thesis_lib/robot/runs.py
+      - thesis_lib/robot/strategies.py
       - thesis_lib/robot/units.py
       - thesis_lib/sonar/__init__.py
+      - thesis_lib/sonar/calibration.py
       - thesis_lib/sonar/model.py
+      - thesis_lib/sonar/physics.py
       - thesis_lib/sonar/simulate.py
       - thesis_lib/trace.py
       - thesis_lib/world.py

@@ -16,6 +16,11 @@ ch7:
 ch9:
   counts: all        # figure 9.13's scan counts: every one, 1-100 ('default' is a 21-count subset)
   runs_per_room: 10
+strategies:          # beyond the thesis (9.6.6): the exploration-strategy sweep (thesis strategies)
+  strategies: wall,random,frontier,hybrid
+  steps: 0.3,0.6,0.9   # m
+  runs: 4            # start poses 0-3 of each room: 12 paired (room, run) per configuration
+  scans: 100
 ch6:
   seed: 1
   watermaze: {train_steps: 120, max_steps: 60, extra_starts: 24}

@@ -283,7 +283,8 @@ def spurious_positions(spurious, envs: dict, method: str = "bayes"):
 
 
 __all__ = ["four_cases", "score_surface", "long_wall", "example_maps", "quality_curves",
-           "decimation_curves", "spurious_map", "spurious_positions", "draw_environment"]
+           "decimation_curves", "spurious_map", "spurious_positions", "draw_environment",
+           "localise_comparison", "strategy_curves"]
 
 
 POSE_NAMES = {"odometry": "odometry", "ekf": "EKF (Lee and Recce)", "joint": "joint (9.7.1)",
@@ -321,4 +322,46 @@ def localise_comparison(df, scans: int = 60):
     n = int(d[["room", "run"]].drop_duplicates().shape[0])
     fig.suptitle(f"Poses given to the mappers, {scans} scans, {n} runs", fontsize=10)
     _legend_below(fig, ax[1], ncol=2)
+    return fig, ax
+
+
+def strategy_curves(df, reference: float | None = None):
+    """Beyond the thesis (9.6.6, ``thesis strategies``): map quality against the distance
+    the robot drove, mean +- s.e.m. over rooms and runs, one panel per mapper (rows) and
+    strategy (columns), one line per step length, drawn as far as every run drove (so the
+    mean never changes its runs); ``reference`` (m) is marked: the distance at which the
+    claims compare the configurations."""
+    from thesis_lib.experiments.strategies import MAPPER_NAMES, distance_curves
+    from thesis_lib.robot.strategies import STRATEGIES
+
+    curves = distance_curves(df)
+    mappers = [m for m in ("bayes", "leerecce") if m in set(df["mapper"])]
+    strategies = [s for s in STRATEGIES if s in set(df["strategy"])]
+    steps = sorted(set(df["step"]))
+    shades = plt.get_cmap("viridis")(np.linspace(0.0, 0.85, max(len(steps), 1)))
+    fig, ax = plt.subplots(len(mappers), len(strategies), figsize=(3.3 * len(strategies),
+                           2.9 * len(mappers)), sharex=True, sharey=True, squeeze=False)
+    for i, m in enumerate(mappers):
+        for j, s in enumerate(strategies):
+            a = ax[i, j]
+            for k, st in enumerate(steps):
+                c = curves[(curves["mapper"] == m) & (curves["strategy"] == s)
+                           & np.isclose(curves["step"], st)]
+                c = c[c["runs"] == c["runs"].max()]  # only where every run got to
+                a.plot(c["distance"], c["mean"], color=shades[k], lw=1.6,
+                       label=f"{st * 100:.0f} cm steps")
+                a.fill_between(c["distance"], c["mean"] - c["sem"], c["mean"] + c["sem"],
+                               color=shades[k], alpha=0.2, lw=0)
+            if reference is not None:
+                a.axvline(reference, color="#888888", ls="--", lw=0.8)
+            a.set_ylim(0, 1)
+            a.set_title(f"{s}: {MAPPER_NAMES[m]}", fontsize=9, loc="left")
+            if i == len(mappers) - 1:
+                a.set_xlabel("distance travelled (m)")
+            if j == 0:
+                a.set_ylabel("map quality")
+    n = int(df[["room", "run"]].drop_duplicates().shape[0])
+    fig.suptitle(f"Exploration strategies (9.6.6): map quality against distance travelled, "
+                 f"{n} runs over {df['room'].nunique()} rooms", fontsize=10)
+    _legend_below(fig, ax[0, 0], ncol=len(steps))
     return fig, ax

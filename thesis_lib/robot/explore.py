@@ -140,8 +140,12 @@ class WallFollower:
         return d if d <= self.p.lost_distance else None
 
     # ---- deciding ------------------------------------------------------------------------
-    def observe(self, angles, ranges) -> list[Command]:
-        """Take a scan (bearings rad, ranges m, NaN = no echo); the next step's plan."""
+    def observe(self, angles, ranges, odometry=None) -> list[Command]:
+        """Take a scan (bearings rad, ranges m, NaN = no echo); the next step's plan.
+
+        ``odometry`` (the pose the scan was taken at, by dead reckoning) is part of every
+        strategy's interface (:mod:`thesis_lib.robot.strategies`); the wall follower,
+        purely reactive, does not use it."""
         p = self.p
         pts = self.points(angles, ranges)
         side = self.side_distance(pts)
@@ -237,17 +241,21 @@ def dead_reckon(odometry, kind: str, measured: float) -> np.ndarray:
 
 
 class Explorer:
-    """Runs the wall follower on a robot and emits the trace's scan and move records.
+    """Runs the wall follower (or another strategy) on a robot and emits the trace's scan
+    and move records.
 
     Parameters
     ----------
     odometry : (3,) start of dead reckoning (the start pose, when it is known)
-    params : WallFollowParams
+    params : WallFollowParams (its ``readings`` and ``spacing`` set every strategy's scan)
+    policy : the strategy deciding the moves, with the wall follower's interface
+        (``observe(angles, ranges, odometry)``, ``next_command()``, ``outcome(...)``);
+        default the wall follower of ``params``
     """
 
-    def __init__(self, odometry, params: WallFollowParams | None = None):
+    def __init__(self, odometry, params: WallFollowParams | None = None, *, policy=None):
         self.params = params or WallFollowParams()
-        self.follower = WallFollower(self.params)
+        self.follower = policy if policy is not None else WallFollower(self.params)
         self.odometry = np.asarray(odometry, dtype=float).reshape(3)
         self.next_step = 0  # step number of the next scan
         self.t = 0.0  # the last record's time (s)
@@ -277,7 +285,8 @@ class Explorer:
     def _take_scan(self, rec: dict) -> None:
         ranges = np.array([np.nan if r is None else r for r in rec["ranges"]], dtype=float)
         self.odometry = np.asarray(rec["odometry"], dtype=float)
-        self.follower.observe(np.asarray(rec["angles"], dtype=float), ranges)
+        self.follower.observe(np.asarray(rec["angles"], dtype=float), ranges,
+                              odometry=self.odometry.copy())
         self.next_step = rec["step"] + 1
         self.t = float(rec["t"])
 

@@ -28,19 +28,21 @@ def start_pose(env, k: int):
 
 def simulate_run(env, start: int, steps: int, seed: int, out: str | Path, *, model=None,
                  arne: ArneParams | None = None, follow: WallFollowParams | None = None,
-                 sonar=None, on_step=None, header_extra: dict | None = None) -> dict:
+                 sonar=None, on_step=None, header_extra: dict | None = None,
+                 policy=None) -> dict:
     """Write a simulated wall-following run of ``steps`` scans from start ``start``.
 
     Odometry begins at the true start pose (the operator puts the robot down there).
     ``sonar`` replaces the model world's sonar (e.g. ``sonar.physics.PhysicalSonar``), and
-    ``header_extra`` adds header fields (the physical world records ``world`` and ``sonar``).
+    ``header_extra`` adds header fields (the physical world records ``world`` and ``sonar``),
+    and ``policy`` replaces the wall follower (:mod:`thesis_lib.robot.strategies`).
     Returns a summary: steps, moves, bumps, readings.
     """
     if steps < 1:
         raise InputError("must be at least 1", field="--steps")
     pose = start_pose(env, start)
     robot = SimulatedArne(env, pose, seed, arne, sonar=sonar, model=model)
-    explorer = Explorer(pose, follow)
+    explorer = Explorer(pose, follow, policy=policy)
     header = trace.make_header("simulated", environment=env.name, seed=int(seed),
                                start=int(start), steps_planned=int(steps),
                                firmware=robot_firmware(), **(header_extra or {}))
