@@ -141,6 +141,30 @@ def test_frontier_explorer_turns_towards_the_frontier_not_the_open_space():
     assert fx.target is not None and math.isclose(fx.target[0], 0.65, abs_tol=1e-9)
 
 
+def test_a_frontier_it_cannot_get_nearer_to_is_given_up():
+    """Yamauchi's inaccessible frontiers: a robot that stays put (as if every move were
+    blocked) gives up its frontier after ``patience`` steps and aims at another."""
+    from thesis_lib.robot.strategies import FrontierExplorer
+
+    fx = FrontierExplorer(FrontierParams(step=0.3, patience=3))
+    grid = _grid_with_unknown_east()
+    fx.loc.mapper.grid = lambda: grid
+    pose = np.array([0.15, 0.55, 0.0])
+
+    def fake_scan(angles, ranges, odometry):
+        fx.loc.x = pose.copy()
+        return pose.copy()  # viewpoints are not recorded: nothing is ever "visited"
+
+    fx.loc.add_scan = fake_scan
+    targets = []
+    for _ in range(5):
+        fx.observe(np.zeros(0), np.zeros(0), odometry=pose)
+        targets.append(fx.target.copy())
+    assert np.allclose(targets[0], targets[2])  # aimed at three times ...
+    assert len(fx.inaccessible) == 1 and np.allclose(fx.inaccessible[0], targets[0])
+    assert np.hypot(*(targets[3] - targets[0])) > 0.3  # ... then another frontier
+
+
 def test_frontier_exploration_covers_more_than_the_random_walk(tmp_path):
     """From the same start, frontier exploration covers more of the walls room in 40 scans
     than the random walk does."""

@@ -26,8 +26,10 @@ from the true room:
     a free cell next to an unknown one, in a frontier region of at least ``min_region``
     cells, at least ``min_distance`` along the path and not within ``visited_radius`` of
     a viewpoint already used. It then turns towards the path point one step along and
-    drives up to one step. With no frontier left (or none reachable) it drives towards
-    the most open direction of its last scan.
+    drives up to one step. A frontier it keeps aiming at without getting nearer (for
+    ``patience`` steps) is marked inaccessible, as Yamauchi does, and no longer a target.
+    With no frontier left (or none reachable) it drives towards the most open direction
+    of its last scan.
 ``hybrid``
     :class:`HybridExplorer`: our reconstruction of the hybrid strategies Lee and Recce
     found most promising ("the robustness of reactive navigation and the directive power
@@ -91,6 +93,8 @@ class FrontierParams:
     safety: float = 0.10  # m kept clear in front after a step
     min_step: float = 0.05  # m: a shorter forward move is not worth making
     search_step: float = math.radians(18.0)  # rad: blocked headings are tried in these steps
+    same_target: float = 0.3  # m: a target this near the last one is the same frontier
+    patience: int = 4  # steps aiming at one frontier without getting nearer: inaccessible
     ekf: ekf.EkfParams = field(default_factory=ekf.EkfParams)
 
 
@@ -239,6 +243,8 @@ class FrontierExplorer:
         self.plan: list[Command] = []
         self.pose: np.ndarray | None = None
         self.target: np.ndarray | None = None  # the frontier cell aimed at (m), or None
+        self.inaccessible: list[np.ndarray] = []  # frontiers given up (m)
+        self._aimed: list[list] = []  # [frontier (m), shortest path (m), steps stalled]
 
     def observe(self, angles, ranges, odometry=None, *, localised: bool = False
                 ) -> list[Command]:
@@ -249,8 +255,15 @@ class FrontierExplorer:
             self.loc.add_scan(angles, ranges, odometry)
         self.pose = self.loc.x.copy()
         pts = WallFollower.points(angles, ranges)
-        path = frontier_target(self.loc.mapper.grid(), self.pose, self.loc.viewpoints,
+        grid = self.loc.mapper.grid()
+        path = frontier_target(grid, self.pose, self.loc.viewpoints + self.inaccessible,
                                self.p)
+        if path is not None and self._no_progress(path):
+            self.inaccessible.append(path[-1].copy())
+            path = frontier_target(grid, self.pose, self.loc.viewpoints + self.inaccessible,
+                                   self.p)
+            if path is not None:
+                self._no_progress(path)
         self.target = None if path is None else path[-1]
         if path is None:
             heading = self._most_open(pts)
@@ -258,6 +271,25 @@ class FrontierExplorer:
             heading = self._aim(path)
         self.plan = self._go(pts, heading)
         return list(self.plan)
+
+    def _no_progress(self, path: np.ndarray) -> bool:
+        """Track the progress towards ``path``'s frontier (each frontier aimed at keeps its
+        own record, so alternating between two frontiers is no way out); True once it has
+        been aimed at ``patience`` times without a shorter path (it is then inaccessible)."""
+        length = float(np.hypot(*np.diff(path, axis=0).T).sum())
+        end = path[-1]
+        for k, rec in enumerate(self._aimed):
+            if float(np.hypot(*(end - rec[0]))) <= self.p.same_target:
+                if length < rec[1] - 1e-9:
+                    rec[1], rec[2] = length, 0
+                    return False
+                rec[2] += 1
+                if rec[2] >= self.p.patience:
+                    del self._aimed[k]
+                    return True
+                return False
+        self._aimed.append([end.copy(), length, 0])
+        return False
 
     def _aim(self, path: np.ndarray) -> float:
         """Bearing (robot frame) of the path point about one step along the path."""
