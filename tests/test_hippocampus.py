@@ -200,9 +200,10 @@ def test_provisional_elements_are_never_sent_to_the_hippocampus():
     seen = []
     real_scores, real_at = hip.scores, hip.scores_at
     hip.scores = lambda local: (seen.append(local.lines.copy()), real_scores(local))[1]
-    hip.scores_at = lambda ln, g, xy, phis: (seen.append(np.array(ln)), real_at(ln, g, xy,
-                                                                               phis))[1]
-    system = control.ControlSystem(hip)
+    hip.scores_at = lambda ln, g, xy, phis, **kw: (seen.append(np.array(ln)),
+                                                   real_at(ln, g, xy, phis, **kw))[1]
+    # without the 2-line gate, so that the empty map is scored at all
+    system = control.ControlSystem(hip, control.ControlParams(gate_all_modes=False))
     system.overlay.lines = np.array([[[5.0, 5.0], [6.0, 5.0]]])
     system.overlay.cells = np.array([[50, 50]])
     system.overlay.marks = np.array([OCCUPIED], np.uint8)
@@ -264,9 +265,9 @@ def test_goal_commands_head_straight_for_a_goal_in_free_space():
 
 
 # ---- orientation that settles (6.3, issue 17) ---------------------------------------------
-def _system_with_units(n_units=3):
+def _system_with_units(n_units=3, params: HippocampusParams | None = None):
     env, lines, grid = room_map_of("room-a")
-    hip = Hippocampus()
+    hip = Hippocampus(params)
     for _ in range(n_units):
         hip.train(egocentric_map(lines, grid, None, np.array(env.starts[0][:2]), 0.0))
     system = control.ControlSystem(hip)
@@ -331,7 +332,9 @@ def test_a_disproved_goal_may_be_recalled_again_later():
 
 # ---- the order of storing and scoring, and recognition in exploration (issue 17) ---------
 def _exploring_system(store_before_scoring=True, explore_search=True, n_units=0):
-    system, lines, grid = _system_with_units(n_units)
+    # the thesis's score at the given pose, of the (mocked) local map
+    system, lines, grid = _system_with_units(n_units, HippocampusParams(
+        angle_subdivisions=1, shift_cells=0))
     system.params = control.ControlParams(store_before_scoring=store_before_scoring,
                                           explore_search=explore_search)
     system.mode = EXPLORATION

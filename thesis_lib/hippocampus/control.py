@@ -3,8 +3,9 @@
 Every time step: a sonar scan; Lee and Recce's localisation and map-maker fold it into
 the map (4.5); provisional elements the scan contradicts are deleted (6.2.1); the
 confirmed map is converted to robot-centred coordinates and rotated by the head-direction
-angle (6.1.3); in exploration mode it is stored in a naive place unit; every trained unit
-scores it (6.2.1; storing first, so a unit fires where it was trained: docs/decisions.md);
+angle (6.1.3); every trained unit scores it (6.2.1; over a neighbourhood of poses, and no
+unit fires while the map holds fewer than 2 lines: docs/decisions.md); in exploration mode
+it is then stored in a naive place unit;
 the running averages and the mode transitions of 6.3 follow (exploration and recall still
 track every angle's firing: a known room found at another angle starts recall there, and
 recall moves to an angle where more units fire, dropping what it recalled); recall merges
@@ -70,10 +71,12 @@ class ControlParams:
     min_line_points: int = 6  # reflection points ascribed to the line
     min_line_length: float = 0.5  # m
     corner_overhang: float = 0.7  # m: a line's end this far past a corner is cut there
-    # exploration mode stores this step's map before the units are scored (issue 17: a
-    # unit then fires at the position that trained it; docs/decisions.md, chapter 6).
-    # False: score first, a unit first scored one step (30 cm) later.
-    store_before_scoring: bool = True
+    # exploration mode stores this step's map before the units are scored (True: a unit
+    # then fires at the position that trained it, and is counted in that step's recall
+    # quality). False (the thesis's order, the default again since issue 17's third pass,
+    # when units scored over a neighbourhood of poses re-fire a step on): score first,
+    # a unit first scored one step (30 cm) later; docs/decisions.md, chapter 6.
+    store_before_scoring: bool = False
     # exploration mode keeps the head-direction search's running averages (the stored maps'
     # angle stays fixed); when the best angle's average exceeds the exploration -> recall
     # threshold, recall starts at that angle (issue 17: a known room entered in exploration
@@ -85,6 +88,18 @@ class ControlParams:
     # otherwise kept for good; docs/decisions.md, chapter 6)
     recall_search: bool = True
     revise_margin: float = 0.5
+    # orientation mode goes to recall only once the chosen angle's running average exceeds
+    # that of every angle more than one search step from it by this much: two angles tied
+    # (a corner matches a corner of the room turned by 90 or 180 degrees) do not yet give
+    # "the angle for which the maximum number of place units fire" (6.3), so the robot keeps
+    # wall following until the map tells them apart (issue 17; docs/decisions.md, chapter
+    # 6). 0: the thesis's transition.
+    orientation_margin: float = 0.5
+    # no unit fires, in any mode, while the map holds fewer than 2 established lines (6.3's
+    # problem 3: "a small map consisting of, say, one line feature will be a fragment of
+    # many stored maps"; issue 17: a map that fell back to one line in recall mode made 9-18
+    # units fire, most of them another room's). False: only orientation mode is gated.
+    gate_all_modes: bool = True
 
 
 @dataclass
@@ -257,8 +272,10 @@ class ControlSystem:
             trained = self._store(grid)
         if self.mode == ORIENTATION:
             scores = self._orient(hlines, grid) if counting else np.zeros(hip.trained)
-        else:
-            scores = hip.scores(self.local_map(grid=grid))
+        elif counting or not prm.gate_all_modes:
+            scores = self._scores_now(hlines, grid)
+        else:  # a map of fewer than 2 lines is a fragment of many stored maps (6.3, 3)
+            scores = np.zeros(hip.trained)
         firing = np.flatnonzero(scores > hip.params.fire_threshold)
         mq = self.map_avg.update(fraction)
         if self.mode == ORIENTATION:
@@ -274,7 +291,7 @@ class ControlSystem:
                 self.phi = float(2.0 * np.pi * best / n)  # recall at the recognised angle
                 self._best = best
                 rq = self.recall_avg.value = float(self.angle_avg[best])
-                firing = np.flatnonzero(hip.scores(self.local_map(grid=grid))
+                firing = np.flatnonzero(self._scores_now(hlines, grid)
                                         > hip.params.fire_threshold)
         elif self.mode == RECALL and prm.recall_search and counting and hip.trained:
             # the angle locked on entering recall is revised when another angle's running
@@ -291,12 +308,16 @@ class ControlSystem:
                 self.overlay.drop_recalled()
                 self.revisions += 1
                 rq = self.recall_avg.value = float(self.angle_avg[best])
-                firing = np.flatnonzero(hip.scores(self.local_map(grid=grid))
+                firing = np.flatnonzero(self._scores_now(hlines, grid)
                                         > hip.params.fire_threshold)
         if self.mode == ORIENTATION and counting:
             self._counted += 1
         if self.mode != ORIENTATION or self._counted >= prm.modes.min_counted_steps:
-            self.mode = next_mode(self.mode, mq, rq, len(hlines), prm.modes)
+            mode = next_mode(self.mode, mq, rq, len(hlines), prm.modes)
+            if (self.mode == ORIENTATION and mode == RECALL and prm.orientation_margin > 0
+                    and not self._angle_settled(prm.orientation_margin)):
+                mode = ORIENTATION
+            self.mode = mode
         if self.mode != ORIENTATION and len(firing):
             self._recall(firing, lines, grid)
         if self.mode == EXPLORATION and not prm.store_before_scoring:
@@ -307,6 +328,14 @@ class ControlSystem:
         self._decide(info)
         self.steps += 1
         return info
+
+    def _scores_now(self, hlines, grid) -> np.ndarray:
+        """Every unit's score for this step's map at the current angle (6.2.1): the thesis's
+        score of :meth:`local_map`, or with a neighbourhood of poses the best over it."""
+        hip = self.hippocampus
+        if hip.params.faithful:
+            return hip.scores(self.local_map(grid=grid))
+        return hip.score_map(hlines, grid, self.x[:2], self.phi)
 
     def _store(self, grid) -> int:
         """Exploration mode: train a naive unit on this step's map (6.2.1, 6.3); its index,
@@ -326,6 +355,16 @@ class ControlSystem:
         self._last_search = sc
         return int(np.lexsort((np.arange(n), -sc.sum(axis=1), -self.angle_avg))[0])
 
+    def _angle_settled(self, margin: float) -> bool:
+        """Whether the chosen angle's running average exceeds that of every angle more than
+        one search step away by ``margin`` (``orientation_margin``)."""
+        n = len(self.angle_avg)
+        k = np.arange(n)
+        d = np.abs(k - self._best)
+        far = np.minimum(d, n - d) > 1
+        rival = float(self.angle_avg[far].max()) if far.any() else 0.0
+        return bool(self.angle_avg[self._best] >= rival + margin)
+
     def _orient(self, lines, grid) -> np.ndarray:
         """Orientation mode's head-direction search (6.3), settled by running averages.
 
@@ -344,11 +383,21 @@ class ControlSystem:
 
     def _recall(self, firing, lines, grid) -> None:
         """Merge the stored maps of the firing units as provisional elements (6.2.1)."""
-        res = self.hippocampus.params.resolution
+        hip = self.hippocampus
+        res = hip.params.resolution
+        offs = disp = None
+        if not hip.params.faithful:
+            # each unit's map returns from the pose at which it matched (its best angle and
+            # shift of the neighbourhood: docs/decisions.md, chapter 6)
+            _, offs, disp = hip.scores_at(self.hippocampus_lines(), grid, self.x[:2],
+                                          [self.phi], poses=True)
         all_l, all_c, all_m, goals = [], [], [], []
         for k in firing:
-            stored = self.hippocampus.units[int(k)].stored
-            ln, c, m, g = room_map(stored, self.x[:2], self.phi, res)
+            stored = hip.units[int(k)].stored
+            xy, phi = self.x[:2], self.phi
+            if offs is not None:
+                xy, phi = hip.matched_pose(xy, phi, offs[0, int(k)], disp[0, int(k)])
+            ln, c, m, g = room_map(stored, xy, phi, res)
             all_l.append(ln)
             all_c.append(c)
             all_m.append(m)

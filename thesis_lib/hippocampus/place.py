@@ -13,6 +13,15 @@ again. Its score for an input map ``I`` against its stored map ``L`` is the mean
 
 A trained unit fires when its score exceeds 0.6. Units do not inhibit each other.
 
+Scoring over a neighbourhood of poses (issue 17, a departure; ``HippocampusParams``
+``angle_subdivisions`` and ``shift_cells``; docs/decisions.md, chapter 6): a unit's score is
+the best of that score over the input map presented at 3 angles 3.75 degrees apart round the
+given one (one search step, 1/32 revolution, split in 3) and rigidly shifted by -0.1, 0 or
++0.1 m in x and y. On a revisit the robot is never exactly where a unit was trained, and its
+heading estimate has drifted by a few degrees; at the exact pose a wall 1.5 m away moved by
+4 degrees already costs most of its overlap (figure 6.1's D = 200 mm on d1 + d2). A recalled
+map returns from the pose at which it matched (:meth:`Hippocampus.matched_pose`).
+
 Every unit's free-space map lives in one dense ``(units, 2W, 2W)`` lattice stack, so the
 scores of all units for an input map are one vectorised lookup, and the 32 rotations of
 the head-direction search are 32 such lookups.
@@ -42,6 +51,25 @@ class HippocampusParams:
     resolution: float = 0.1  # m, the free-space map's cells (4.5.4)
     window: float = 6.0  # m, half-width of the robot-centred square stored: our choice
     capacity: int = 2000  # naive units available: our choice (the thesis sets no limit)
+    # Scoring over a neighbourhood of poses (issue 17, departure; docs/decisions.md,
+    # chapter 6): a unit's score is the best of the thesis's score over the input map
+    # presented at ``angle_subdivisions`` angles spread evenly over one search step (1/32
+    # revolution) round each angle, and rigidly shifted by up to ``shift_cells`` lattice
+    # cells (0.1 m each) in x and y. The comparison itself is the thesis's. 1 and 0: the
+    # thesis's score at exactly the angle and position given.
+    angle_subdivisions: int = 3  # 3: -3.75, 0, +3.75 degrees round each angle
+    shift_cells: int = 1  # 1: shifts of -0.1, 0, +0.1 m in x and in y (9 positions)
+
+    def __post_init__(self):
+        if self.angle_subdivisions < 1 or self.angle_subdivisions % 2 == 0:
+            raise ValueError("angle_subdivisions must be an odd number >= 1")
+        if self.shift_cells < 0:
+            raise ValueError("shift_cells must be >= 0")
+
+    @property
+    def faithful(self) -> bool:
+        """Whether scores are the thesis's at exactly the angle and position given."""
+        return self.angle_subdivisions == 1 and self.shift_cells == 0
 
 
 # ---- the overlap function of figure 6.1, vectorised ---------------------------------------
@@ -84,6 +112,40 @@ def _overlap_pairs(l, m, theta, params: OverlapParams) -> np.ndarray:
     norm = np.sqrt(inv)
     d = np.abs(relx * (-ey * norm)[:, None] + rely * (ex * norm)[:, None]).sum(axis=1)
     return omega * np.exp(-theta ** 2 / params.C ** 2 - d ** 2 / params.D ** 2)
+
+
+def _shifted_overlaps(l, m, disp, params: OverlapParams = _OVERLAP) -> np.ndarray:
+    """``overlap(l_a, m_b + disp_t)`` ``(A, B, T)``: :func:`overlap_matrix` of ``l`` against
+    every segment of ``m`` moved by each displacement ``disp`` ``(T, 2)`` (m). A move leaves
+    the angle between two lines unchanged, so the pairs kept are found once."""
+    l = np.asarray(l, dtype=float).reshape(-1, 2, 2)
+    m = np.asarray(m, dtype=float).reshape(-1, 2, 2)
+    disp = np.asarray(disp, float).reshape(-1, 2)
+    out = np.zeros((len(l), len(m), len(disp)))
+    if len(l) == 0 or len(m) == 0:
+        return out
+    ex, ey = m[:, 1, 0] - m[:, 0, 0], m[:, 1, 1] - m[:, 0, 1]
+    diff = (np.arctan2(l[:, 1, 1] - l[:, 0, 1], l[:, 1, 0] - l[:, 0, 0])[:, None]
+            - np.arctan2(ey, ex)[None, :])
+    theta = np.abs((diff + np.pi) % (2 * np.pi) - np.pi)
+    theta = np.minimum(theta, np.pi - theta)
+    near = theta < params.C * np.sqrt(-np.log(1e-12))  # as overlap_matrix
+    near &= (ex * ex + ey * ey)[None, :] > 0
+    ia, ib = np.nonzero(near)
+    # pairs whose offset factor is below 1e-12 at every displacement are left at 0 too:
+    # d1 + d2 >= 2 |offset of l's midpoint from m's line|, which a move changes by |disp|
+    ln = np.sqrt(ex * ex + ey * ey)[ib]
+    mid = l[ia].mean(axis=1) - m[ib, 0]
+    off = np.abs(mid[:, 0] * ey[ib] - mid[:, 1] * ex[ib]) / ln
+    reach = float(np.hypot(disp[:, 0], disp[:, 1]).max()) if len(disp) else 0.0
+    keep = 2.0 * (off - reach) < params.D * np.sqrt(-np.log(1e-12))
+    ia, ib = ia[keep], ib[keep]
+    t = len(disp)
+    mm = m[ib][:, None] + disp[None, :, None, :]  # (K, T, 2, 2)
+    vals = _overlap_pairs(np.repeat(l[ia], t, axis=0), mm.reshape(-1, 2, 2),
+                          np.repeat(theta[ia, ib], t), params)
+    out[ia, ib] = vals.reshape(-1, t)
+    return out
 
 
 def free_space_score(stored_marks: np.ndarray, input_marks: np.ndarray) -> np.ndarray:
@@ -219,32 +281,98 @@ class Hippocampus:
         best = int(order[0])
         return float(phis[best]), scores[best], fire
 
-    def scores_at(self, lines, grid, xy, phis) -> np.ndarray:
-        """Scores ``(P, U)`` of every unit for the map rotated by each angle of ``phis``."""
+    def score_map(self, lines, grid, xy, phi: float) -> np.ndarray:
+        """Scores ``(U,)`` of every unit for the map-maker's map seen from ``xy`` (map frame)
+        at rotational angle ``phi``: the thesis's score of the converted map (6.1.3,
+        6.2.1), or with a neighbourhood (``angle_subdivisions``, ``shift_cells``) the best
+        over it."""
+        hp = self.params
+        if hp.faithful:
+            from thesis_lib.hippocampus.frames import egocentric_map
+
+            return self.scores(egocentric_map(lines, grid, None, xy, phi, hp.resolution,
+                                              hp.window))
+        return self.scores_at(lines, grid, xy, [phi])[0]
+
+    def neighbourhood(self) -> tuple[np.ndarray, np.ndarray]:
+        """The poses a unit is scored over round a given angle and position: angle offsets
+        ``(S,)`` (rad) and lattice shifts ``(T, 2)`` (cells ``(di, dj)``)."""
+        hp = self.params
+        s = hp.angle_subdivisions
+        step = 2.0 * np.pi / hp.head_directions / s
+        offs = (np.arange(s) - (s - 1) / 2.0) * step
+        k = np.arange(-hp.shift_cells, hp.shift_cells + 1)
+        di, dj = np.meshgrid(k, k, indexing="ij")
+        return offs, np.column_stack([di.ravel(), dj.ravel()]).astype(np.int64)
+
+    def scores_at(self, lines, grid, xy, phis, *, poses: bool = False):
+        """Scores ``(P, U)`` of every unit for the map rotated by each angle of ``phis``.
+
+        With a neighbourhood (``angle_subdivisions`` > 1 or ``shift_cells`` > 0) each
+        unit's score at an angle is its best over the angles and shifts round it; the
+        input map is rigidly rotated and shifted (cells by whole lattice cells, lines by
+        the same displacement), so each pose is scored exactly as 6.2.1 describes.
+        With ``poses``, also returns where each unit's best was found: the angle offset
+        ``(P, U)`` (rad) and the displacement of the input map ``(P, U, 2)`` (m, robot
+        frame) -- what :meth:`matched_pose` turns into the pose a recalled map returns at.
+        """
         hp = self.params
         u = self.trained
-        sets = egocentric_cells(grid, xy, phis, hp.resolution, hp.window)
-        sizes = np.array([len(m) for _, m in sets])
-        free = np.zeros((len(phis), u))
-        if sizes.sum():
-            cells = np.concatenate([c for c, _ in sets])
-            marks = np.concatenate([m for _, m in sets])
-            ii, jj, ok = self._lattice(cells)
-            stored = np.zeros((u, len(ii)), np.uint8)
-            stored[:, ok] = self._stack[:u, ii[ok], jj[ok]]
-            same = stored == marks[None, :]
-            starts = np.cumsum(sizes) - sizes
-            for k in np.flatnonzero(sizes):
-                free[k] = same[:, starts[k]:starts[k] + sizes[k]].mean(axis=1)
+        phis = np.asarray(phis, float).ravel()
+        offs, shifts = self.neighbourhood()
+        angles = (phis[:, None] + offs[None, :]).ravel()  # (P*S,)
+        n_pose = len(angles) * len(shifts)
+        sets = egocentric_cells(grid, xy, angles, hp.resolution, hp.window)
+        free = np.zeros((len(angles), len(shifts), u))
+        lim = 2 * self._half
+        flat = self._stack[:u].reshape(u, lim * lim)
+        for k, (cells, marks) in enumerate(sets):
+            if len(marks) == 0:
+                continue
+            c = np.asarray(cells, np.int64).reshape(-1, 2) + self._half
+            ii = c[:, 0, None] + shifts[None, :, 0]  # (K, T)
+            jj = c[:, 1, None] + shifts[None, :, 1]
+            ok = (ii >= 0) & (ii < lim) & (jj >= 0) & (jj < lim)
+            lin = np.where(ok, ii * lim + jj, 0).T.ravel()  # (T*K,)
+            got = flat.take(lin, axis=1).reshape(u, len(shifts), len(marks))  # (U, T, K)
+            same = (got == marks[None, None, :]) & ok.T[None]
+            free[k] = np.add.reduce(same.view(np.uint8), axis=2, dtype=np.int32).T \
+                / len(marks)
         lines = np.asarray(lines, float).reshape(-1, 2, 2)
-        line = np.zeros((len(phis), u))
+        line = np.zeros((len(angles), len(shifts), u))
         if len(lines) and len(self._lines):
             rot = np.stack([to_egocentric(lines.reshape(-1, 2), xy, float(p)).reshape(-1, 2, 2)
-                            for p in phis])  # (P, L, 2, 2)
-            ov = overlap_matrix(self._lines, rot.reshape(-1, 2, 2), hp.overlap)  # (N, P*L)
+                            for p in angles])  # (A, L, 2, 2)
+            disp = shifts[:, ::-1].astype(float) * hp.resolution  # (T, 2): (dx, dy)
+            ov = _shifted_overlaps(self._lines, rot.reshape(-1, 2, 2), disp, hp.overlap)
+            ov = ov.reshape(len(self._lines), len(angles), len(lines), len(shifts)) \
+                .transpose(0, 1, 3, 2).reshape(len(self._lines), -1)  # (N, A*T*L)
             per_unit = np.zeros((u, ov.shape[1]))
             have = np.flatnonzero(np.bincount(self._owner, minlength=u))
             first = np.searchsorted(self._owner, have)  # units own contiguous rows
             per_unit[have] = np.add.reduceat(ov, first, axis=0)
-            line = per_unit.reshape(u, len(phis), len(lines)).sum(axis=2).T / len(lines)
-        return 0.5 * (free + line)
+            line = per_unit.reshape(u, len(angles), len(shifts), len(lines)).sum(axis=3) \
+                .transpose(1, 2, 0) / len(lines)
+        total = 0.5 * (free + line)  # (A, T, U)
+        if n_pose == len(phis) and not poses:
+            return total.reshape(len(phis), u)
+        per = total.reshape(len(phis), len(offs) * len(shifts), u)
+        best = per.max(axis=1)
+        if not poses:
+            return best
+        k = per.argmax(axis=1)  # (P, U), first maximum: the centre pose wins ties ...
+        centre = (len(offs) // 2) * len(shifts) + len(shifts) // 2
+        k = np.where(per[:, centre] >= best, centre, k)  # ... and so does the given pose
+        disp = shifts[k % len(shifts)][..., ::-1].astype(float) * hp.resolution
+        return best, offs[k // len(shifts)], disp
+
+    @staticmethod
+    def matched_pose(xy, phi: float, angle_offset: float, disp) -> tuple[np.ndarray, float]:
+        """The robot position and rotational angle at which a unit's stored map matched
+        the input (:meth:`scores_at` with ``poses``): the stored map returns to the room
+        frame as from a robot there (``from_egocentric(stored, xy', phi')``)."""
+        from thesis_lib.hippocampus.frames import from_egocentric
+
+        phi2 = float(phi) + float(angle_offset)
+        xy2 = from_egocentric(-np.asarray(disp, float).reshape(1, 2), xy, phi2)[0]
+        return xy2, phi2
