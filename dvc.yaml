@@ -679,6 +679,8 @@ stages:
       - thesis_lib/claims.py
       - thesis_lib/cli.py
       - thesis_lib/commands/__init__.py
+      - thesis_lib/commands/_simulate_calibration.py
+      - thesis_lib/commands/simulate.py
       - thesis_lib/commands/strategies.py
       - thesis_lib/errors.py
       - thesis_lib/experiments/__init__.py

@@ -11,13 +11,15 @@ from thesis_lib import paths
 FIGURES = ["fig9_2_four_cases", "fig9_4_edge_landscape", "fig9_5_closeup_end",
            "fig9_6_closeup_corner", "fig9_10_long_wall", "fig9_12_example_maps",
            "fig9_13_quality_vs_scans", "fig9_14_decimation", "fig9_15_column_crater",
-           "fig9_spurious_features", "fig9_spurious_positions", "fig9_localise"]
+           "fig9_spurious_features", "fig9_spurious_positions", "fig9_localise",
+           "fig9_strategies"]
 CLAIMS = ["ch9.early-quality", "ch9.asymptotic-empty-walls", "ch9.asymptotic-columns",
           "ch9.walls-slower", "ch9.walls-lowest", "ch9.first-scan", "ch9.decimation-bayes",
           "ch9.decimation-leerecce", "ch9.spurious-edge", "ch9.four-cases", "ch9.long-wall",
           "ch9.crater", "ch9.decimation-bayes-no-drop", "ch9.columns-mislocated",
           "ch9.localise-pose-error", "ch9.localise-walls-covered", "ch9.localise-walls-true",
-          "ch9.localise-verdicts"]
+          "ch9.localise-verdicts", "ch9.strategies-better", "ch9.strategies-long-steps",
+          "ch9.strategies-different", "ch9.strategies-localisation"]
 
 
 def test_committed_notebook_is_stripped_and_parametrised():
@@ -48,7 +50,9 @@ def test_notebook_runs_on_a_tiny_grid(tmp_path):
                  {"data_dir": str(data), "runs_dir": str(runs), "fig_dir": str(figs),
                   "metrics_path": str(metrics), "landscape_scans": 6, "early": [1, 3],
                   "late": [4, 6], "mid": [1, 6], "knife_dir": "",
-                  "localise_dir": str(loc), "localise_scans": 6},
+                  "localise_dir": str(loc), "localise_scans": 6,
+                  # the pipeline's own sweep (committed): the section reads only its table
+                  "strategies_dir": str(paths.ROOT / "data" / "derived" / "ch9_strategies")},
                  out_dir=tmp_path / "out", html=False)
     assert sorted(p.stem for p in figs.glob("*.png")) == sorted(FIGURES)
     obj = json.loads(metrics.read_text())

@@ -14,6 +14,7 @@ import sys
 import time
 
 from thesis_lib.cli import add_common, print_json, progress_enabled, subparser
+from thesis_lib.commands.simulate import world_options
 from thesis_lib.errors import UsageError
 
 EXAMPLE = ("thesis strategies --rooms empty,walls,columns --strategies wall,random,frontier "
@@ -44,11 +45,7 @@ def register(sub) -> None:
     p.add_argument("--model", default=None, metavar="MODEL",
                    help="the mappers' sensor model file (default data/derived/"
                         "sensor_model.json if it exists, else the thesis's values)")
-    p.add_argument("--world", choices=("model", "physical"), default="model",
-                   help="model: echoes drawn from chapter 8's models (default, as the "
-                        "chapter 9 runs); physical: echoes computed from acoustics")
-    p.add_argument("--sonar", default=None, metavar="KEY=VALUE,...",
-                   help="the physical world's settings (only with --world physical)")
+    world_options(p)
     p.add_argument("--out", required=True, metavar="DIR", help="output folder")
     p.add_argument("--scheduler", default=None, metavar="ADDRESS",
                    help="a running dask scheduler, e.g. tcp://127.0.0.1:8786 (default: a "

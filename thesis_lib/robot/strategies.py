@@ -112,14 +112,34 @@ def _turn(a: float) -> Command:
     return Command.turn(float(geometry.wrap_angle(a)))
 
 
-class RandomWalk:
+class PlannedMoves:
+    """The plan a policy hands out motion by motion (the wall follower's protocol): a bump
+    drops the forward moves still planned and sets ``bumped`` for the next decision."""
+
+    def __init__(self):
+        self.plan: list[Command] = []
+        self.bumped = False
+
+    def next_command(self) -> Command | None:
+        return self.plan[0] if self.plan else None
+
+    def outcome(self, cmd: Command, measured: float, bumped: bool = False) -> None:
+        """Report what ``cmd`` (the head of the plan) measured, and the bumper."""
+        if not self.plan or self.plan[0] != cmd:
+            raise ValueError(f"{cmd} is not the next planned motion")
+        self.plan.pop(0)
+        if cmd.kind == "forward" and bumped:
+            self.bumped = True
+            self.plan = [c for c in self.plan if c.kind != "forward"]
+
+
+class RandomWalk(PlannedMoves):
     """A random walk with the bumper (see the module docstring)."""
 
     def __init__(self, params: RandomWalkParams, rng: np.random.Generator):
+        super().__init__()
         self.p = params
         self.rng = rng
-        self.plan: list[Command] = []
-        self.bumped = False
 
     def observe(self, angles, ranges, odometry=None) -> list[Command]:
         p = self.p
@@ -132,17 +152,6 @@ class RandomWalk:
         self.plan = [c for c in self.plan if c.value != 0.0]
         self.bumped = False
         return list(self.plan)
-
-    def next_command(self) -> Command | None:
-        return self.plan[0] if self.plan else None
-
-    def outcome(self, cmd: Command, measured: float, bumped: bool = False) -> None:
-        if not self.plan or self.plan[0] != cmd:
-            raise ValueError(f"{cmd} is not the next planned motion")
-        self.plan.pop(0)
-        if cmd.kind == "forward" and bumped:
-            self.bumped = True
-            self.plan = [c for c in self.plan if c.kind != "forward"]
 
 
 class OnlineLocaliser:
@@ -234,13 +243,13 @@ def frontier_target(grid, pose, viewpoints, params: FrontierParams):
     return centres[cells]
 
 
-class FrontierExplorer:
+class FrontierExplorer(PlannedMoves):
     """Yamauchi's frontier exploration on the robot's own map (see the module docstring)."""
 
     def __init__(self, params: FrontierParams, localiser: OnlineLocaliser | None = None):
+        super().__init__()
         self.p = params
         self.loc = localiser or OnlineLocaliser(params.ekf)
-        self.plan: list[Command] = []
         self.pose: np.ndarray | None = None
         self.target: np.ndarray | None = None  # the frontier cell aimed at (m), or None
         self.inaccessible: list[np.ndarray] = []  # frontiers given up (m)
@@ -328,16 +337,6 @@ class FrontierExplorer:
             plan.append(_turn(math.pi / 2))
         return plan
 
-    def next_command(self) -> Command | None:
-        return self.plan[0] if self.plan else None
-
-    def outcome(self, cmd: Command, measured: float, bumped: bool = False) -> None:
-        if not self.plan or self.plan[0] != cmd:
-            raise ValueError(f"{cmd} is not the next planned motion")
-        self.plan.pop(0)
-        if cmd.kind == "forward" and bumped:
-            self.plan = [c for c in self.plan if c.kind != "forward"]
-
 
 class HybridExplorer:
     """Wall following with frontier excursions after closed loops (module docstring)."""
@@ -399,5 +398,5 @@ def make_policy(name: str, step: float, rng: np.random.Generator):
 
 
 __all__ = ["STRATEGIES", "DESCRIPTIONS", "RandomWalkParams", "FrontierParams", "HybridParams",
-           "RandomWalk", "OnlineLocaliser", "FrontierExplorer", "HybridExplorer", "clearance",
-           "frontier_target", "make_policy"]
+           "PlannedMoves", "RandomWalk", "OnlineLocaliser", "FrontierExplorer", "HybridExplorer",
+           "clearance", "frontier_target", "make_policy"]
