@@ -684,6 +684,7 @@ stages:
       - thesis_lib/commands/strategies.py
       - thesis_lib/errors.py
       - thesis_lib/experiments/__init__.py
+      - thesis_lib/experiments/ch9.py
       - thesis_lib/experiments/strategies.py
       - thesis_lib/experiments/tables.py
       - thesis_lib/geometry.py

@@ -46,6 +46,7 @@ import numpy as np
 from thesis_lib import SOFTWARE
 from thesis_lib.claims import Claim, verdict
 from thesis_lib.errors import InputError
+from thesis_lib.experiments.ch9 import paired_test
 from thesis_lib.experiments.tables import write_csv
 from thesis_lib.jsonio import dumps, load_json, write_json
 
@@ -479,21 +480,6 @@ def distance_curves(df, measure: str = "quality", spacing: float = 1.0):
     return pd.concat(out, ignore_index=True) if out else pd.DataFrame()
 
 
-def paired(a, b) -> dict:
-    """One-sided paired Wilcoxon a > b (and a < b), with the mean difference."""
-    from scipy import stats
-
-    a = np.asarray(a, float)
-    b = np.asarray(b, float)
-    d = a - b
-    res = {"n": int(len(d)), "mean_a": float(a.mean()), "mean_b": float(b.mean()),
-           "mean_diff": float(d.mean())}
-    if len(d) < 2 or np.allclose(d, 0):
-        return res | {"p_greater": 1.0, "p_less": 1.0}
-    return res | {"p_greater": float(stats.wilcoxon(a, b, alternative="greater").pvalue),
-                  "p_less": float(stats.wilcoxon(a, b, alternative="less").pvalue)}
-
-
 def comparisons(df, distance: float, mapper: str, measure: str = "quality"):
     """Every configuration against the baseline at ``distance``: paired over (room, run),
     with Holm's correction over the configurations. A DataFrame, best first."""
@@ -508,7 +494,7 @@ def comparisons(df, distance: float, mapper: str, measure: str = "quality"):
             continue
         g = g.set_index(["room", "run"])
         common = base.index.intersection(g.index)
-        t = paired(g.loc[common, "value"], base.loc[common, "value"])
+        t = paired_test(g.loc[common, "value"], base.loc[common, "value"])
         rows.append({"strategy": s, "step": st, "mapper": mapper, "reached": int(
             g.loc[common, "reached"].sum()), **t})
     out = pd.DataFrame(rows)
@@ -516,7 +502,7 @@ def comparisons(df, distance: float, mapper: str, measure: str = "quality"):
         return out
     for side in ("p_greater", "p_less"):
         out[side + "_holm"] = _holm(out[side].to_numpy(float))
-    return out.sort_values("mean_diff", ascending=False, kind="stable").reset_index(drop=True)
+    return out.sort_values("diff", ascending=False, kind="stable").reset_index(drop=True)
 
 
 def _long_step_tests(df, distance: float, mapper: str) -> list[dict]:
@@ -530,21 +516,17 @@ def _long_step_tests(df, distance: float, mapper: str) -> list[dict]:
             continue
         g = v[np.isclose(v["step"], st)].set_index(["room", "run"])["value"]
         common = base.index.intersection(g.index)
-        tests.append({"step": st, **paired(g.loc[common], base.loc[common])})
+        tests.append({"step": st, **paired_test(g.loc[common], base.loc[common])})
     for t, p in zip(tests, _holm(np.array([t["p_less"] for t in tests])), strict=True):
         t["p_less_holm"] = float(p)
     return tests
 
 
-def _holm(p: np.ndarray) -> np.ndarray:
-    order = np.argsort(p, kind="stable")
-    m = len(p)
-    adj = np.empty(m)
-    running = 0.0
-    for rank, i in enumerate(order):
-        running = max(running, min(1.0, (m - rank) * p[i]))
-        adj[i] = running
-    return adj
+def _holm(p) -> np.ndarray:
+    """Holm's step-down adjustment of the p-values ``p``."""
+    from statsmodels.stats.multitest import multipletests
+
+    return multipletests(np.asarray(p, float), method="holm")[1]
 
 
 def summary_table(df, distance: float):
@@ -601,9 +583,9 @@ def claims(df, simulated: bool = True) -> list[Claim]:
         long = {m: _long_step_tests(df, dist, m) for m in ("bayes", "leerecce")}
         if all(len(v) for v in long.values()):
             worse_l = sum(t["p_less_holm"] < ALPHA for t in long["leerecce"])
-            kept_b = all(t["mean_diff"] > -LONG_STEP_MARGIN for t in long["bayes"])
+            kept_b = all(t["diff"] > -LONG_STEP_MARGIN for t in long["bayes"])
             parts = [f"{name}: " + ", ".join(
-                f"{t['step']:.1f} m {t['mean_diff']:+.3f} (p {t['p_less_holm']:.3g})"
+                f"{t['step']:.1f} m {t['diff']:+.3f} (p {t['p_less_holm']:.3g})"
                 for t in long[m]) for m, name in (("bayes", "Bayes"), ("leerecce", "L&R"))]
             out.append(Claim(
                 "ch9.strategies-long-steps",
@@ -640,13 +622,13 @@ def claims(df, simulated: bool = True) -> list[Claim]:
 
             a, b = config(top[m]), config(top[other])
             idx = a.index.intersection(b.index)
-            sep[m] = paired(a.loc[idx], b.loc[idx]) if not same else None
+            sep[m] = paired_test(a.loc[idx], b.loc[idx]) if not same else None
         if same:
             ok, seps = False, "the same configuration"
         else:
             ok = all(t["p_greater"] < ALPHA for t in sep.values())
             seps = "; ".join(f"under {MAPPER_NAMES[m]} its best beats the other's best by "
-                             f"{t['mean_diff']:+.3f} (p {t['p_greater']:.3g})"
+                             f"{t['diff']:+.3f} (p {t['p_greater']:.3g})"
                              for m, t in sep.items())
         out.append(Claim(
             "ch9.strategies-different",
@@ -671,7 +653,7 @@ def claims(df, simulated: bool = True) -> list[Claim]:
         a = w[np.isclose(w["step"], hi)].set_index(["room", "run"])["pose_error"]
         b = w[np.isclose(w["step"], lo)].set_index(["room", "run"])["pose_error"]
         common = a.index.intersection(b.index)
-        t = paired(a.loc[common], b.loc[common])
+        t = paired_test(a.loc[common], b.loc[common])
         out.append(Claim(
             "ch9.strategies-localisation",
             "Large step sizes can lead to localisation errors: the EKF's mean position "
@@ -690,5 +672,5 @@ __all__ = ["SweepParams", "ROOMS", "MAPPERS", "COLUMNS", "DEFAULT_COUNTS", "BASE
            "task_keys", "task_name", "task_spec", "run_task", "policy_seed", "check_settings",
            "TaskStore",
            "SweepOutcome", "run_sweep", "write_outputs", "summarise", "load_results",
-           "reference_distance", "at_distance", "distance_curves", "paired", "comparisons",
+           "reference_distance", "at_distance", "distance_curves", "comparisons",
            "summary_table", "claims"]
