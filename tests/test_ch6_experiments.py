@@ -166,7 +166,7 @@ def test_a_unit_refires_on_a_revisit_and_not_in_the_wrong_room_or_angle(tmp_path
 
 @pytest.fixture(scope="module")
 def short_water_maze(tmp_path_factory):
-    p = ch6.WaterMazeParams(max_steps=25, extra_starts=0)
+    p = ch6.WaterMazeParams(max_steps=40, extra_starts=0)
     return ch6.water_maze("watermaze", 1, tmp_path_factory.mktemp("wm"), p, extra=False)
 
 
@@ -186,3 +186,18 @@ def test_every_water_maze_success_has_its_angle_locked_within_one_step(short_wat
     details = [t for t in short_water_maze["trial_details"] if t["reached"]]
     assert details and all(t["locked_angle_error"] is not None and t["locked_angle_error"] <=
                            np.radians(11.25) for t in details)
+
+
+@pytest.mark.slow
+def test_a_trial_locked_at_a_twin_angle_finds_the_goal_after_the_twin_goal_is_disproved(
+        short_water_maze):
+    """Issue 17: in a room with rotational twins a trial may lock the angle turned by 180
+    degrees and head for the twin's goal; the camera sees nothing there, the angle is
+    discredited, and the trial still ends under the camera by a goal-directed move."""
+    details = short_water_maze["trial_details"]
+    assert sum(t["reached"] for t in details) >= 5
+    twins = [t for t in details if t["locked_angle_error"] is not None
+             and t["locked_angle_error"] > np.radians(150)]
+    assert twins  # seed 1 locks a 180 degree twin at some start
+    assert all(t["reached"] and t["goal_directed_arrival"] for t in twins)
+    assert any(t["final_angle_error"] <= np.radians(11.25) for t in twins)

@@ -373,8 +373,16 @@ def test_exploration_in_a_known_room_at_a_wrong_angle_turns_to_recall_at_the_rig
     modes = []
     for _ in range(8):
         modes.append(_one_step(system).mode)
-    assert modes[0] == EXPLORATION  # the average needs several steps to exceed 3.0
-    assert modes[-1] == RECALL and system.phi == pytest.approx(7 * STEP)
+    # 4 units of an earlier visit at another angle: recall mode's revision rule (an average
+    # of at least 1.0, 0.5 above the current angle's) holds after one step
+    assert modes[0] == RECALL and system.phi == pytest.approx(7 * STEP)
+    # units stored on this visit do not count: they were stored at this visit's angle
+    system = _exploring_system(n_units=4)
+    system._units_before = 0
+    system.hippocampus.scores = lambda local: np.zeros(system.hippocampus.trained)
+    system.hippocampus.scores_at = fake_scores
+    assert all(_one_step(system).mode == EXPLORATION for _ in range(8))
+    assert system.phi == 0.0
     system = _exploring_system(n_units=4, explore_search=False)
     system.hippocampus.scores = lambda local: np.zeros(system.hippocampus.trained)
     system.hippocampus.scores_at = fake_scores
@@ -413,3 +421,47 @@ def test_recall_at_a_wrong_angle_moves_to_the_angle_where_units_fire():
     system.hippocampus.scores_at = fake_scores
     assert all(_one_step(system).phi == 0.0 for _ in range(4))  # the thesis alone
     assert system.overlay.goal is not None
+
+
+def test_a_disproved_goal_moves_the_angle_to_the_rival_where_units_fired():
+    """Issue 17: at a rotational twin the robot reaches the twin's goal and the camera sees
+    nothing; the angle that recalled that goal is discredited and the angle moves to the
+    rival at which most units fired this visit (not to a neighbour of the wrong one)."""
+    def arriving(revises):
+        system = _exploring_system(n_units=4)
+        system.params = control.ControlParams(disproved_goal_revises=revises)
+        system.mode = RECALL
+        system.x = np.array([1.0, 1.0, 0.0])
+        system.overlay.goal = np.array([1.05, 1.0])  # within goal_reached: arrived
+        system.overlay.lines = np.array([[[0.0, 0.0], [1.0, 0.0]]])  # recalled with it
+        system.angle_evidence[[0, 1, 31]] = [9.0, 8.0, 7.0]  # the wrong angle and its band
+        system.angle_evidence[16] = 3.0  # the correct one, 180 degrees away
+        system.angle_evidence[12] = 2.0
+        return system
+
+    system = arriving(True)
+    info = control.StepInfo(0, RECALL, 0.0, 0.0, 0.0, np.zeros(0, int), 0.0, 2, -1,
+                            system.x.copy())
+    system._decide(info)
+    assert system.phi == pytest.approx(16 * STEP) and system.revisions == 1
+    assert system.overlay.goal is None and len(system.overlay.lines) == 0
+    assert system.discredited[[31, 0, 1]].all() and not system.discredited[16]
+    # a second disproved goal at 16 moves on to the next rival, 12
+    system.overlay.goal = system.x[:2].copy()
+    system._decide(info)
+    assert system.phi == pytest.approx(12 * STEP) and system.revisions == 2
+    # a discredit lasts discredit_steps time steps: then the angle may be revised to again
+    system.steps += system.params.discredit_steps
+    assert not system.discredited.any()
+    # the thesis alone: the goal is deleted, the angle stays
+    system = arriving(False)
+    system._decide(info)
+    assert system.phi == 0.0 and system.revisions == 0 and system.overlay.goal is None
+
+
+def test_discrediting_every_angle_with_firing_clears_the_marks_and_keeps_the_angle():
+    system = _exploring_system(n_units=4)
+    system.mode = RECALL
+    system.angle_evidence[[0, 1]] = [5.0, 1.0]  # only the current angle's band fired
+    assert system._discredit_angle() is False
+    assert system.phi == 0.0 and not system.discredited.any()

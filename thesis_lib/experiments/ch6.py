@@ -850,8 +850,9 @@ def claims(wm: dict | None, q: dict | None, pu: dict | None) -> list:
             "ch6.placeunits-silent", "every trained place unit fired (94 + 90 + 2 = 186)",
             "6.4", "0 of 186 silent",
             f"{pu.get('silent_apart_from_training_step', pu['silent'])} of {pu['trained']} "
-            "fired at no step but the one that trained them (where a unit's own map scores "
-            f"1.0 by construction; {pu['silent']} never fired at all)",
+            "fired at no step but the one that trained them (where a unit's own map would "
+            f"score 1.0 by construction; {pu['silent']} never fired at all: units are scored "
+            "before storing, so none is scored at its training step)",
             "holds if at most 10 % fired at no step but the one that trained them",
             verdict(pu["trained"] > 0 and pu.get("silent_apart_from_training_step",
                                                    pu["silent"]) <= 0.10 * pu["trained"])))

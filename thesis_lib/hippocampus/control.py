@@ -7,8 +7,10 @@ angle (6.1.3); every trained unit scores it (6.2.1; over a neighbourhood of pose
 unit fires while the map holds fewer than 2 lines: docs/decisions.md); in exploration mode
 it is then stored in a naive place unit;
 the running averages and the mode transitions of 6.3 follow (exploration and recall still
-track every angle's firing: a known room found at another angle starts recall there, and
-recall moves to an angle where more units fire, dropping what it recalled); recall merges
+track every angle's firing by the units of earlier visits: a known room found at another
+angle starts recall there, recall moves to an angle where more units fire, dropping what it
+recalled, and a recalled goal disproved on arrival discredits the angle that recalled it);
+recall merges
 the maps of the firing units as provisional elements; then the robot moves: wall following in
 orientation and exploration mode, and in recall mode straight along the shortest path
 through free space to a provisional goal, or wall following when there is none.
@@ -79,8 +81,11 @@ class ControlParams:
     store_before_scoring: bool = False
     # exploration mode keeps the head-direction search's running averages (the stored maps'
     # angle stays fixed); when the best angle's average exceeds the exploration -> recall
-    # threshold, recall starts at that angle (issue 17: a known room entered in exploration
-    # at a wrong angle is otherwise never recognised; docs/decisions.md, chapter 6)
+    # threshold, or another angle's reaches recall mode's revision rule (at least 1.0 and
+    # ``revise_margin`` above the current angle's), recall starts at that angle (issue 17:
+    # a known room entered in exploration at a wrong angle is otherwise never recognised;
+    # docs/decisions.md, chapter 6). The search counts only the units of earlier visits:
+    # those stored on this visit were stored at this visit's angle.
     explore_search: bool = True
     # recall mode keeps the search's running averages too, and moves to another angle when
     # that angle's average reaches recall mode's threshold (1.0) and exceeds the locked
@@ -88,6 +93,15 @@ class ControlParams:
     # otherwise kept for good; docs/decisions.md, chapter 6)
     recall_search: bool = True
     revise_margin: float = 0.5
+    # a provisional goal disproved on arrival (no camera signal) discredits the angle that
+    # recalled it: the angle moves to the rival (more than one search step away, not yet
+    # discredited) at which most units have fired this visit, dropping what it recalled
+    # (issue 17: in a room with rotational twins -- a corner matches a corner turned by 90
+    # or 180 degrees -- the robot otherwise returns to the twin's goal for good; a rat
+    # that finds no platform at one quadrant searches another; docs/decisions.md,
+    # chapter 6). False: a disproved goal only deletes the goal (6.2.1).
+    disproved_goal_revises: bool = True
+    discredit_steps: int = 10  # time steps a discredit lasts (then the angle may return)
     # orientation mode goes to recall only once the chosen angle's running average exceeds
     # that of every angle more than one search step from it by this much: two angles tied
     # (a corner matches a corner of the room turned by 90 or 180 degrees) do not yet give
@@ -208,6 +222,11 @@ class ControlSystem:
         self._counted = 0  # orientation steps at which firing was counted
         self._last_search = np.zeros((self.hippocampus.params.head_directions, 0))
         self.revisions = 0  # recall-mode angle revisions (recall_search)
+        # units fired at each angle so far this visit (the head-direction search's counts,
+        # summed), and the angles a disproved goal discredited (disproved_goal_revises)
+        self.angle_evidence = np.zeros(self.hippocampus.params.head_directions)
+        self._units_before = self.hippocampus.trained  # units of earlier visits
+        self._discredited_at = np.full(self.hippocampus.params.head_directions, -np.inf)
 
     # -- the neocortex -------------------------------------------------------------------
     def confirmed_lines(self) -> np.ndarray:
@@ -283,16 +302,24 @@ class ControlSystem:
             rq = self.recall_avg.value = float(self.angle_avg[self._best])
         else:
             rq = self.recall_avg.update(len(firing))
+        recognised = False
         if self.mode == EXPLORATION and prm.explore_search and counting and hip.trained:
             best = self._search_averages(hlines, grid)
             n = hip.params.head_directions
-            if (self.angle_avg[best] > prm.modes.explored_recall_quality
-                    and self.angle_avg[best] > rq):
+            cur = self._angle_index()
+            # a known room at another angle: the units of earlier visits fire there as
+            # recall mode's revision asks (issue 17; docs/decisions.md, chapter 6)
+            known = (best != cur and not self.discredited[best]
+                     and self.angle_avg[best] >= prm.modes.recall_recall_quality
+                     and self.angle_avg[best] > self.angle_avg[cur] + prm.revise_margin)
+            if known or (self.angle_avg[best] > prm.modes.explored_recall_quality
+                         and self.angle_avg[best] > rq):
                 self.phi = float(2.0 * np.pi * best / n)  # recall at the recognised angle
                 self._best = best
                 rq = self.recall_avg.value = float(self.angle_avg[best])
                 firing = np.flatnonzero(self._scores_now(hlines, grid)
                                         > hip.params.fire_threshold)
+                recognised = known
         elif self.mode == RECALL and prm.recall_search and counting and hip.trained:
             # the angle locked on entering recall is revised when another angle's running
             # average of units firing rises above recall mode's entry threshold and above the
@@ -300,8 +327,9 @@ class ControlSystem:
             # recalled is dropped
             best = self._search_averages(hlines, grid)
             n = hip.params.head_directions
-            cur = int(round(self.phi * n / (2.0 * np.pi))) % n
-            if (best != cur and self.angle_avg[best] >= prm.modes.recall_recall_quality
+            cur = self._angle_index()
+            if (best != cur and not self.discredited[best]
+                    and self.angle_avg[best] >= prm.modes.recall_recall_quality
                     and self.angle_avg[best] > self.angle_avg[cur] + prm.revise_margin):
                 self.phi = float(2.0 * np.pi * best / n)
                 self._best = best
@@ -317,7 +345,7 @@ class ControlSystem:
             if (self.mode == ORIENTATION and mode == RECALL and prm.orientation_margin > 0
                     and not self._angle_settled(prm.orientation_margin)):
                 mode = ORIENTATION
-            self.mode = mode
+            self.mode = RECALL if recognised else mode
         if self.mode != ORIENTATION and len(firing):
             self._recall(firing, lines, grid)
         if self.mode == EXPLORATION and not prm.store_before_scoring:
@@ -349,9 +377,12 @@ class ControlSystem:
         n = hip.params.head_directions
         phis = 2.0 * np.pi * np.arange(n) / n
         sc = hip.scores_at(lines, grid, self.x[:2], phis)
-        fire = (sc > hip.params.fire_threshold).sum(axis=1)
+        # units stored on this visit were stored at this visit's angle: only the units of
+        # earlier visits say at which angle the remembered room matches (issue 17)
+        fire = (sc[:, :self._units_before] > hip.params.fire_threshold).sum(axis=1)
         keep = self.params.modes.keep
         self.angle_avg = keep * self.angle_avg + (1.0 - keep) * fire
+        self.angle_evidence += fire
         self._last_search = sc
         return int(np.lexsort((np.arange(n), -sc.sum(axis=1), -self.angle_avg))[0])
 
@@ -364,6 +395,43 @@ class ControlSystem:
         far = np.minimum(d, n - d) > 1
         rival = float(self.angle_avg[far].max()) if far.any() else 0.0
         return bool(self.angle_avg[self._best] >= rival + margin)
+
+    def _angle_index(self) -> int:
+        """The search step (0-31) of the current rotational angle."""
+        n = len(self.angle_avg)
+        return int(round(self.phi * n / (2.0 * np.pi))) % n
+
+    @property
+    def discredited(self) -> np.ndarray:
+        """Which angles a disproved goal discredited within the last ``discredit_steps``."""
+        return self.steps - self._discredited_at < self.params.discredit_steps
+
+    def _discredit_angle(self) -> bool:
+        """A disproved goal discredits the current angle (``disproved_goal_revises``).
+
+        The current angle and its two neighbours are marked; the angle moves to the
+        undiscredited rival more than one search step away at which most units have fired
+        this visit (ties: the smaller angle), and what the old angle recalled is dropped.
+        A mark lasts ``discredit_steps`` time steps (the goal may have been disproved by a
+        pose error, not by a wrong angle); when every angle with any firing is discredited,
+        the marks are cleared at once. Returns whether the angle moved.
+        """
+        n = len(self.angle_avg)
+        cur = self._angle_index()
+        k = np.arange(n)
+        d = np.abs(k - cur)
+        near = np.minimum(d, n - d) <= 1
+        self._discredited_at[near] = self.steps
+        ok = ~self.discredited & (self.angle_evidence > 0)
+        if not ok.any():
+            self._discredited_at[:] = -np.inf
+            return False
+        best = int(np.lexsort((k, -np.where(ok, self.angle_evidence, -1.0)))[0])
+        self.phi = float(2.0 * np.pi * best / n)
+        self._best = best
+        self.overlay.drop_recalled()
+        self.revisions += 1
+        return True
 
     def _orient(self, lines, grid) -> np.ndarray:
         """Orientation mode's head-direction search (6.3), settled by running averages.
@@ -416,6 +484,8 @@ class ControlSystem:
             return
         if np.hypot(*(goal - self.x[:2])) <= self.params.recall.goal_reached:
             self.overlay.disprove_goal()  # here, and the camera saw nothing
+            if self.params.disproved_goal_revises:
+                self._discredit_angle()
             return
         cmds = self.goal_commands(self.merged_grid(), goal)
         if cmds:
