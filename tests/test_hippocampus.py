@@ -33,6 +33,15 @@ from thesis_lib.world import load_environment
 STEP = 2 * np.pi / 32  # the head-direction search's step (6.3)
 
 
+def _posed(fake):
+    """A mock of ``Hippocampus.scores_at`` from one returning scores ``(P, U)`` only: with
+    ``poses``, every unit matched at the given pose (no angle offset, no shift)."""
+    def scores_at(ln, g, xy, phis, poses=False):
+        s = fake(ln, g, xy, phis)
+        return (s, np.zeros(s.shape), np.zeros(s.shape + (2,))) if poses else s
+    return scores_at
+
+
 def room_map_of(name: str):
     """A room's "perfect map-maker" map: its walls as lines and its ideal free-space map."""
     env = load_environment(name)
@@ -285,7 +294,7 @@ def test_orientation_keeps_the_angle_with_the_best_running_average():
         s[steps[-1]] = 0.9  # every unit fires at this step's angles only
         return s
 
-    system.hippocampus.scores_at = fake_scores
+    system.hippocampus.scores_at = _posed(fake_scores)
     for _ in range(2):
         steps.append([5])  # 3 units fire at angle 5
         system._orient(lines, grid)
@@ -305,7 +314,7 @@ def test_no_firing_is_counted_before_the_map_has_two_lines():
     system, _lines, _grid = _system_with_units(1)
     system.x = None  # a fresh visit
     called = []
-    system.hippocampus.scores_at = lambda *a: called.append(1) or np.ones((32, 1))
+    system.hippocampus.scores_at = _posed(lambda *a: called.append(1) or np.ones((32, 1)))
     for k in range(4):
         info = system.process_scan([0.3 * k, 0.0, 0.0], np.radians(np.arange(0, 360, 18)),
                                    np.full(20, np.nan))
@@ -369,7 +378,7 @@ def test_exploration_in_a_known_room_at_a_wrong_angle_turns_to_recall_at_the_rig
         s[7, :4] = 0.9  # the 4 units of the earlier visit fire at angle 7 only
         return s
 
-    system.hippocampus.scores_at = fake_scores
+    system.hippocampus.scores_at = _posed(fake_scores)
     modes = []
     for _ in range(8):
         modes.append(_one_step(system).mode)
@@ -380,12 +389,12 @@ def test_exploration_in_a_known_room_at_a_wrong_angle_turns_to_recall_at_the_rig
     system = _exploring_system(n_units=4)
     system._units_before = 0
     system.hippocampus.scores = lambda local: np.zeros(system.hippocampus.trained)
-    system.hippocampus.scores_at = fake_scores
+    system.hippocampus.scores_at = _posed(fake_scores)
     assert all(_one_step(system).mode == EXPLORATION for _ in range(8))
     assert system.phi == 0.0
     system = _exploring_system(n_units=4, explore_search=False)
     system.hippocampus.scores = lambda local: np.zeros(system.hippocampus.trained)
-    system.hippocampus.scores_at = fake_scores
+    system.hippocampus.scores_at = _posed(fake_scores)
     assert all(_one_step(system).mode == EXPLORATION for _ in range(8))  # the thesis alone
 
 
@@ -408,7 +417,7 @@ def test_recall_at_a_wrong_angle_moves_to_the_angle_where_units_fire():
         return s
 
     system = recalling(True)
-    system.hippocampus.scores_at = fake_scores
+    system.hippocampus.scores_at = _posed(fake_scores)
     phis = []
     for _ in range(4):
         info = _one_step(system)
@@ -418,7 +427,7 @@ def test_recall_at_a_wrong_angle_moves_to_the_angle_where_units_fire():
     assert phis[-1] == pytest.approx(8 * STEP) and system.revisions == 1
     assert system.overlay.goal is None  # recalled at the rejected angle: dropped
     system = recalling(False)
-    system.hippocampus.scores_at = fake_scores
+    system.hippocampus.scores_at = _posed(fake_scores)
     assert all(_one_step(system).phi == 0.0 for _ in range(4))  # the thesis alone
     assert system.overlay.goal is not None
 
@@ -445,6 +454,18 @@ def test_a_disproved_goal_moves_the_angle_to_the_rival_where_units_fired():
     system._decide(info)
     assert system.phi == pytest.approx(16 * STEP) and system.revisions == 1
     assert system.overlay.goal is None and len(system.overlay.lines) == 0
+    # the goal the rival angle's units recalled is taken up at once (not one within the
+    # exclusion radius of the goal just disproved)
+    for remembered, taken in (([3.0, 0.5], True), ([1.1, 1.0], False)):
+        system = arriving(True)
+        system._angle_goal[16] = np.array(remembered)
+        system._decide(info)
+        assert system.phi == pytest.approx(16 * STEP)
+        assert (system.overlay.goal is not None) == taken
+        if taken:
+            assert system.overlay.goal.tolist() == remembered
+    system = arriving(True)
+    system._decide(info)
     assert system.discredited[[31, 0, 1]].all() and not system.discredited[16]
     # a second disproved goal at 16 moves on to the next rival, 12
     system.overlay.goal = system.x[:2].copy()
@@ -465,3 +486,17 @@ def test_discrediting_every_angle_with_firing_clears_the_marks_and_keeps_the_ang
     system.angle_evidence[[0, 1]] = [5.0, 1.0]  # only the current angle's band fired
     assert system._discredit_angle() is False
     assert system.phi == 0.0 and not system.discredited.any()
+
+
+def test_each_angle_remembers_the_goal_its_firing_units_would_recall():
+    system, _lines, _grid = _system_with_units(2)
+    system.hippocampus.units[0].stored.goal = np.array([1.0, 0.0])  # 1 m ahead when stored
+    n = system.hippocampus.params.head_directions
+    phis = 2 * np.pi * np.arange(n) / n
+    older = np.zeros((n, 2), bool)
+    older[4] = True  # both units fire at angle 4; only unit 0 stored a goal
+    older[9, 1] = True  # only the goal-less unit fires at angle 9
+    system._note_angle_goals(older, phis, np.zeros((n, 2)), np.zeros((n, 2, 2)))
+    assert set(system._angle_goal) == {4}
+    expected = from_egocentric(np.array([[1.0, 0.0]]), system.x[:2], phis[4])[0]
+    assert system._angle_goal[4] == pytest.approx(expected)

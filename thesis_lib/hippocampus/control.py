@@ -27,7 +27,13 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from thesis_lib import geometry, trace
-from thesis_lib.hippocampus.frames import CameraParams, camera_sees, egocentric_map, room_map
+from thesis_lib.hippocampus.frames import (
+    CameraParams,
+    camera_sees,
+    egocentric_map,
+    from_egocentric,
+    room_map,
+)
 from thesis_lib.hippocampus.modes import (
     EXPLORATION,
     ORIENTATION,
@@ -227,6 +233,7 @@ class ControlSystem:
         self.angle_evidence = np.zeros(self.hippocampus.params.head_directions)
         self._units_before = self.hippocampus.trained  # units of earlier visits
         self._discredited_at = np.full(self.hippocampus.params.head_directions, -np.inf)
+        self._angle_goal: dict[int, np.ndarray] = {}  # the goal each angle last recalled
 
     # -- the neocortex -------------------------------------------------------------------
     def confirmed_lines(self) -> np.ndarray:
@@ -376,14 +383,17 @@ class ControlSystem:
         hip = self.hippocampus
         n = hip.params.head_directions
         phis = 2.0 * np.pi * np.arange(n) / n
-        sc = hip.scores_at(lines, grid, self.x[:2], phis)
+        sc, offs, disp = hip.scores_at(lines, grid, self.x[:2], phis, poses=True)
         # units stored on this visit were stored at this visit's angle: only the units of
         # earlier visits say at which angle the remembered room matches (issue 17)
-        fire = (sc[:, :self._units_before] > hip.params.fire_threshold).sum(axis=1)
+        older = sc[:, :self._units_before] > hip.params.fire_threshold
+        fire = older.sum(axis=1)
         keep = self.params.modes.keep
         self.angle_avg = keep * self.angle_avg + (1.0 - keep) * fire
         self.angle_evidence += fire
         self._last_search = sc
+        if self.params.disproved_goal_revises:
+            self._note_angle_goals(older, phis, offs, disp)
         return int(np.lexsort((np.arange(n), -sc.sum(axis=1), -self.angle_avg))[0])
 
     def _angle_settled(self, margin: float) -> bool:
@@ -395,6 +405,23 @@ class ControlSystem:
         far = np.minimum(d, n - d) > 1
         rival = float(self.angle_avg[far].max()) if far.any() else 0.0
         return bool(self.angle_avg[self._best] >= rival + margin)
+
+    def _note_angle_goals(self, older, phis, offs, disp) -> None:
+        """Remember, for every angle at which units of earlier visits fire, the goal they
+        would recall (map frame; the median over the units that stored one), so that a
+        disproved goal's rival angle can head for its own goal at once."""
+        goals = self.hippocampus.goals
+        for a in np.flatnonzero(older.any(axis=1)):
+            units = np.flatnonzero(older[a])
+            units = units[np.isfinite(goals[units]).all(axis=1)]
+            if not len(units):
+                continue
+            got = []
+            for u in units:
+                xy, phi = self.hippocampus.matched_pose(self.x[:2], phis[a], offs[a, u],
+                                                        disp[a, u])
+                got.append(from_egocentric(goals[u], xy, phi)[0])
+            self._angle_goal[int(a)] = np.median(np.array(got), axis=0)
 
     def _angle_index(self) -> int:
         """The search step (0-31) of the current rotational angle."""
@@ -431,6 +458,11 @@ class ControlSystem:
         self._best = best
         self.overlay.drop_recalled()
         self.revisions += 1
+        goal = self._angle_goal.get(best)
+        bad = self.overlay.disproved[-1] if self.overlay.disproved else None
+        if goal is not None and (bad is None or np.hypot(*(goal - bad))
+                                 > self.params.recall.goal_exclusion):
+            self.overlay.goal = goal.copy()  # the goal the new angle recalled last
         return True
 
     def _orient(self, lines, grid) -> np.ndarray:
