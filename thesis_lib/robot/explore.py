@@ -82,7 +82,28 @@ class Command:
         return Command("turn", cdeg_to_rad(rad_to_cdeg(float(geometry.wrap_angle(a)))))
 
 
-class WallFollower:
+class PlannedMoves:
+    """The plan a policy hands out motion by motion (the protocol of every policy): a bump
+    drops the forward moves still planned and sets ``bumped`` for the next decision."""
+
+    def __init__(self):
+        self.plan: list[Command] = []
+        self.bumped = False
+
+    def next_command(self) -> Command | None:
+        return self.plan[0] if self.plan else None
+
+    def outcome(self, cmd: Command, measured: float, bumped: bool = False) -> None:
+        """Report what ``cmd`` (the head of the plan) measured, and the bumper."""
+        if not self.plan or self.plan[0] != cmd:
+            raise ValueError(f"{cmd} is not the next planned motion")
+        self.plan.pop(0)
+        if cmd.kind == "forward" and bumped:
+            self.bumped = True
+            self.plan = [c for c in self.plan if c.kind != "forward"]
+
+
+class WallFollower(PlannedMoves):
     """Decides each step's motions from the last scan, odometry and the bumper.
 
     ``observe(angles, ranges)`` after every scan makes the plan of the next step;
@@ -92,14 +113,13 @@ class WallFollower:
     """
 
     def __init__(self, params: WallFollowParams | None = None):
+        super().__init__()
         self.p = params or WallFollowParams()
-        self.plan: list[Command] = []
         self.following = False  # a wall has been seen on the side
         self.lost = 0  # steps since the wall was last seen on the side
         self.prev_side: float | None = None  # side distance at the previous scan (m)
         self.forward_since_scan = 0.0  # m measured forward since the previous scan
         self.turned_after_forward = False
-        self.bumped = False
         self.bumps = 0  # consecutive steps ending in a bump
         self.turns: list[float] = []  # measured turn of each recent step (rad)
         self.turn_in_step = 0.0
@@ -213,19 +233,11 @@ class WallFollower:
             plan.append(Command.turn(-p.side * math.pi / 2))
         return plan
 
-    def next_command(self) -> Command | None:
-        return self.plan[0] if self.plan else None
-
     def outcome(self, cmd: Command, measured: float, bumped: bool = False) -> None:
         """Report what ``cmd`` (the head of the plan) measured, and the bumper."""
-        if not self.plan or self.plan[0] != cmd:
-            raise ValueError(f"{cmd} is not the next planned motion")
-        self.plan.pop(0)
+        super().outcome(cmd, measured, bumped)
         if cmd.kind == "forward":
             self.forward_since_scan += measured
-            if bumped:
-                self.bumped = True
-                self.plan = [c for c in self.plan if c.kind != "forward"]
         else:
             self.turn_in_step += measured
             if self.forward_since_scan:

@@ -58,7 +58,7 @@ from thesis_lib.mapping import ekf
 from thesis_lib.mapping.grid import FREE, UNKNOWN
 from thesis_lib.mapping.leerecce import LeeRecceMapper, extract_rcds
 from thesis_lib.mapping.planning import CellGraph, distance_transform, path_nodes
-from thesis_lib.robot.explore import Command, WallFollower, WallFollowParams
+from thesis_lib.robot.explore import Command, PlannedMoves, WallFollower, WallFollowParams
 
 STRATEGIES = ("wall", "random", "frontier", "hybrid")
 DESCRIPTIONS = {
@@ -110,27 +110,6 @@ class HybridParams:
 
 def _turn(a: float) -> Command:
     return Command.turn(float(geometry.wrap_angle(a)))
-
-
-class PlannedMoves:
-    """The plan a policy hands out motion by motion (the wall follower's protocol): a bump
-    drops the forward moves still planned and sets ``bumped`` for the next decision."""
-
-    def __init__(self):
-        self.plan: list[Command] = []
-        self.bumped = False
-
-    def next_command(self) -> Command | None:
-        return self.plan[0] if self.plan else None
-
-    def outcome(self, cmd: Command, measured: float, bumped: bool = False) -> None:
-        """Report what ``cmd`` (the head of the plan) measured, and the bumper."""
-        if not self.plan or self.plan[0] != cmd:
-            raise ValueError(f"{cmd} is not the next planned motion")
-        self.plan.pop(0)
-        if cmd.kind == "forward" and bumped:
-            self.bumped = True
-            self.plan = [c for c in self.plan if c.kind != "forward"]
 
 
 class RandomWalk(PlannedMoves):
@@ -398,5 +377,5 @@ def make_policy(name: str, step: float, rng: np.random.Generator):
 
 
 __all__ = ["STRATEGIES", "DESCRIPTIONS", "RandomWalkParams", "FrontierParams", "HybridParams",
-           "PlannedMoves", "RandomWalk", "OnlineLocaliser", "FrontierExplorer", "HybridExplorer",
+           "RandomWalk", "OnlineLocaliser", "FrontierExplorer", "HybridExplorer",
            "clearance", "frontier_target", "make_policy"]
