@@ -27,8 +27,10 @@ stages:
           cache: false
 
   # ---- chapter 8 -------------------------------------------------------------------------
+  # the calibration session of 8.2 in the model world (echoes drawn from the thesis's published
+  # model): what a fit recovers from its own simulator (chapter 8's model-world claims)
   calibration:
-    cmd: thesis simulate calibration --out data/raw/calibration --seed ${calibration.seed} --quiet
+    cmd: thesis simulate calibration --world model --out data/raw/calibration --seed ${calibration.seed} --quiet
     deps:
       - thesis_lib/__init__.py
       - thesis_lib/cli.py
@@ -53,6 +55,7 @@ stages:
       - thesis_lib/sonar/model.py
       - thesis_lib/sonar/physics.py
       - thesis_lib/sonar/simulate.py
+      - thesis_lib/sonar/worlds.py
       - thesis_lib/trace.py
       - thesis_lib/world.py
     params:
@@ -60,8 +63,9 @@ stages:
     outs:
       - data/raw/calibration:
           cache: false
-  # the same session in the physical world (issue 18: sonar/physics.py), with the thesis's
-  # 19.2 mm transducer and a smaller one: chapter 8's models tested against acoustics
+  # the same session in the physical world (issue 18: sonar/physics.py, the default world), with
+  # the thesis's 19.2 mm transducer and a smaller one: chapter 8's models tested against
+  # acoustics; the first is the calibration every mapper's sensor model is fitted to
   calibration_physical:
     cmd: thesis simulate calibration --world physical --out data/raw/calibration-physical --seed ${calibration.seed} --quiet
     deps:
@@ -88,6 +92,7 @@ stages:
       - thesis_lib/sonar/model.py
       - thesis_lib/sonar/physics.py
       - thesis_lib/sonar/simulate.py
+      - thesis_lib/sonar/worlds.py
       - thesis_lib/trace.py
       - thesis_lib/world.py
     params:
@@ -121,6 +126,7 @@ stages:
       - thesis_lib/sonar/model.py
       - thesis_lib/sonar/physics.py
       - thesis_lib/sonar/simulate.py
+      - thesis_lib/sonar/worlds.py
       - thesis_lib/trace.py
       - thesis_lib/world.py
     params:
@@ -130,9 +136,9 @@ stages:
       - data/raw/calibration-physical-r15:
           cache: false
   sensor_model:
-    cmd: thesis fit-sensor data/raw/calibration --out data/derived/sensor_model.json --quiet
+    cmd: thesis fit-sensor data/raw/calibration-physical --out data/derived/sensor_model.json --quiet
     deps:
-      - data/raw/calibration
+      - data/raw/calibration-physical
       - thesis_lib/__init__.py
       - thesis_lib/claims.py
       - thesis_lib/cli.py
@@ -230,7 +236,7 @@ stages:
   runs:
     foreach: [empty, walls, columns]
     do:
-      cmd: thesis simulate runs --env ${item} --steps ${runs.steps} --seed ${runs.seed} --out data/raw/runs --quiet
+      cmd: thesis simulate runs --env ${item} --steps ${runs.steps} --seed ${runs.seed} --world physical --out data/raw/runs --quiet
       deps:
         - data/raw/environments/${item}.json
         - thesis_lib/__init__.py
@@ -256,6 +262,7 @@ stages:
         - thesis_lib/sonar/model.py
         - thesis_lib/sonar/physics.py
         - thesis_lib/sonar/simulate.py
+        - thesis_lib/sonar/worlds.py
         - thesis_lib/trace.py
         - thesis_lib/world.py
       params:
@@ -265,7 +272,7 @@ stages:
         - data/raw/runs/${item}:
             cache: false
   runs_mixed:
-    cmd: thesis simulate runs --env mixed --steps ${ch7.steps} --seed ${ch7.seed} --out data/raw/runs --quiet
+    cmd: thesis simulate runs --env mixed --steps ${ch7.steps} --seed ${ch7.seed} --world physical --out data/raw/runs --quiet
     deps:
       - data/raw/environments/mixed.json
       - thesis_lib/__init__.py
@@ -291,6 +298,7 @@ stages:
       - thesis_lib/sonar/model.py
       - thesis_lib/sonar/physics.py
       - thesis_lib/sonar/simulate.py
+      - thesis_lib/sonar/worlds.py
       - thesis_lib/trace.py
       - thesis_lib/world.py
     params:
@@ -475,9 +483,11 @@ stages:
       - data/derived/ch9:
           cache: false
   # the column test under the other can model (9.6.3, issue 19): the same columns starts and
-  # seeds with knife-edge cans, localised and mapped as the ch9 grid is
+  # seeds with knife-edge cans, localised and mapped as the ch9 grid is; knife-edge cans are a
+  # model-world choice (the physical world computes its cylinders), so this test runs in the
+  # model world and maps with that world's fitted sensor model
   ch9_knife_runs:
-    cmd: thesis simulate runs --env columns --steps ${runs.steps} --seed ${runs.seed} --can-model knife-edge --out data/raw/runs-knife-edge --quiet && for f in data/raw/runs-knife-edge/columns/*.jsonl; do thesis localise "$f" --out data/derived/localised-knife-edge/columns/$(basename "$f") --quiet || exit 1; done
+    cmd: thesis simulate runs --env columns --steps ${runs.steps} --seed ${runs.seed} --world model --can-model knife-edge --out data/raw/runs-knife-edge --quiet && for f in data/raw/runs-knife-edge/columns/*.jsonl; do thesis localise "$f" --out data/derived/localised-knife-edge/columns/$(basename "$f") --quiet || exit 1; done
     deps:
       - data/raw/environments
       - thesis_lib/__init__.py
@@ -508,6 +518,7 @@ stages:
       - thesis_lib/sonar/model.py
       - thesis_lib/sonar/physics.py
       - thesis_lib/sonar/simulate.py
+      - thesis_lib/sonar/worlds.py
       - thesis_lib/trace.py
       - thesis_lib/world.py
     params:
@@ -519,10 +530,10 @@ stages:
       - data/derived/localised-knife-edge:
           cache: false
   ch9_knife_grid:
-    cmd: thesis ch9 grid --runs data/derived/localised-knife-edge --rooms columns --out data/derived/ch9-knife-edge --counts ${ch9.counts} --runs-per-room ${ch9.runs_per_room} --model data/derived/sensor_model.json --jobs 2 --quiet
+    cmd: thesis ch9 grid --runs data/derived/localised-knife-edge --rooms columns --out data/derived/ch9-knife-edge --counts ${ch9.counts} --runs-per-room ${ch9.runs_per_room} --model data/derived/model-world/sensor_model.json --jobs 2 --quiet
     deps:
       - data/derived/localised-knife-edge
-      - data/derived/sensor_model.json
+      - data/derived/model-world/sensor_model.json
       - data/raw/environments
       - thesis_lib/__init__.py
       - thesis_lib/claims.py
@@ -669,7 +680,7 @@ stages:
           cache: false
   # beyond the thesis (9.6.6): exploration strategies x step lengths, both mappers (dask)
   ch9_strategies:
-    cmd: thesis strategies --rooms empty,walls,columns --strategies ${strategies.strategies} --steps ${strategies.steps} --runs ${strategies.runs} --scans ${strategies.scans} --mappers bayes,leerecce --model data/derived/sensor_model.json --out data/derived/ch9_strategies --workers 2 --quiet
+    cmd: thesis strategies --world physical --rooms empty,walls,columns --strategies ${strategies.strategies} --steps ${strategies.steps} --runs ${strategies.runs} --scans ${strategies.scans} --mappers bayes,leerecce --model data/derived/sensor_model.json --out data/derived/ch9_strategies --workers 2 --quiet
     deps:
       - data/raw/environments/empty.json
       - data/raw/environments/walls.json
@@ -716,6 +727,7 @@ stages:
       - thesis_lib/sonar/model.py
       - thesis_lib/sonar/physics.py
       - thesis_lib/sonar/simulate.py
+      - thesis_lib/sonar/worlds.py
       - thesis_lib/trace.py
       - thesis_lib/world.py
     params:
@@ -793,15 +805,349 @@ stages:
       - reports/metrics/ch9.json:  # the full claims; `dvc metrics show` reads reports/headline
           cache: false
 
+  # ---- the model world (issue 18): chapters 7 and 9 again, with echoes drawn from chapter 8's
+  # own models (the thesis's published values) and mapped with the model fitted to that
+  # world's calibration; `thesis worlds` sets every claim's verdict beside the physical one
+  sensor_model_model_world:
+    cmd: thesis fit-sensor data/raw/calibration --out data/derived/model-world/sensor_model.json --quiet
+    deps:
+      - data/raw/calibration
+      - thesis_lib/__init__.py
+      - thesis_lib/claims.py
+      - thesis_lib/cli.py
+      - thesis_lib/commands/__init__.py
+      - thesis_lib/commands/fit_sensor.py
+      - thesis_lib/errors.py
+      - thesis_lib/experiments/__init__.py
+      - thesis_lib/experiments/ch9.py
+      - thesis_lib/experiments/ch9_checks.py
+      - thesis_lib/experiments/real.py
+      - thesis_lib/experiments/tables.py
+      - thesis_lib/geometry.py
+      - thesis_lib/jsonio.py
+      - thesis_lib/mapping/__init__.py
+      - thesis_lib/mapping/bayes.py
+      - thesis_lib/mapping/bayes_bounds.py
+      - thesis_lib/mapping/bayes_kernels.py
+      - thesis_lib/mapping/bayes_localise.py
+      - thesis_lib/mapping/bayes_map_kernels.py
+      - thesis_lib/mapping/bayes_search.py
+      - thesis_lib/mapping/certainty.py
+      - thesis_lib/mapping/ekf.py
+      - thesis_lib/mapping/features.py
+      - thesis_lib/mapping/grid.py
+      - thesis_lib/mapping/leerecce.py
+      - thesis_lib/mapping/mapfile.py
+      - thesis_lib/mapping/neural.py
+      - thesis_lib/mapping/planning.py
+      - thesis_lib/mapping/quality.py
+      - thesis_lib/mapping/warmup.py
+      - thesis_lib/outputs.py
+      - thesis_lib/paths.py
+      - thesis_lib/plotting.py
+      - thesis_lib/precision.py
+      - thesis_lib/robot/__init__.py
+      - thesis_lib/robot/arne.py
+      - thesis_lib/robot/explore.py
+      - thesis_lib/robot/runs.py
+      - thesis_lib/robot/units.py
+      - thesis_lib/sonar/__init__.py
+      - thesis_lib/sonar/fit.py
+      - thesis_lib/sonar/model.py
+      - thesis_lib/sonar/simulate.py
+      - thesis_lib/trace.py
+      - thesis_lib/world.py
+    outs:
+      - data/derived/model-world/sensor_model.json:
+          cache: false
+  runs_model_world:
+    foreach: [empty, walls, columns]
+    do:
+      cmd: thesis simulate runs --env ${item} --steps ${runs.steps} --seed ${runs.seed} --world model --out data/raw/runs-model-world --quiet && for f in data/raw/runs-model-world/${item}/*.jsonl; do thesis localise "$f" --out data/derived/model-world/localised/${item}/$(basename "$f") --quiet || exit 1; done
+      deps:
+        - data/raw/environments/${item}.json
+        - thesis_lib/__init__.py
+        - thesis_lib/cli.py
+        - thesis_lib/commands/__init__.py
+        - thesis_lib/commands/_simulate_calibration.py
+        - thesis_lib/commands/localise.py
+        - thesis_lib/commands/simulate.py
+        - thesis_lib/errors.py
+        - thesis_lib/geometry.py
+        - thesis_lib/jsonio.py
+        - thesis_lib/mapping/__init__.py
+        - thesis_lib/mapping/ekf.py
+        - thesis_lib/mapping/features.py
+        - thesis_lib/mapping/grid.py
+        - thesis_lib/mapping/leerecce.py
+        - thesis_lib/mapping/mapfile.py
+        - thesis_lib/outputs.py
+        - thesis_lib/paths.py
+        - thesis_lib/precision.py
+        - thesis_lib/robot/__init__.py
+        - thesis_lib/robot/arne.py
+        - thesis_lib/robot/explore.py
+        - thesis_lib/robot/runs.py
+        - thesis_lib/robot/units.py
+        - thesis_lib/sonar/__init__.py
+        - thesis_lib/sonar/calibration.py
+        - thesis_lib/sonar/model.py
+        - thesis_lib/sonar/physics.py
+        - thesis_lib/sonar/simulate.py
+        - thesis_lib/sonar/worlds.py
+        - thesis_lib/trace.py
+        - thesis_lib/world.py
+      params:
+        - runs.steps
+        - runs.seed
+      outs:
+        - data/raw/runs-model-world/${item}:
+            cache: false
+        - data/derived/model-world/localised/${item}:
+            cache: false
+  runs_mixed_model_world:
+    cmd: thesis simulate runs --env mixed --steps ${ch7.steps} --seed ${ch7.seed} --world model --out data/raw/runs-model-world --quiet
+    deps:
+      - data/raw/environments/mixed.json
+      - thesis_lib/__init__.py
+      - thesis_lib/cli.py
+      - thesis_lib/commands/__init__.py
+      - thesis_lib/commands/_simulate_calibration.py
+      - thesis_lib/commands/simulate.py
+      - thesis_lib/errors.py
+      - thesis_lib/geometry.py
+      - thesis_lib/jsonio.py
+      - thesis_lib/mapping/__init__.py
+      - thesis_lib/mapping/grid.py
+      - thesis_lib/outputs.py
+      - thesis_lib/paths.py
+      - thesis_lib/precision.py
+      - thesis_lib/robot/__init__.py
+      - thesis_lib/robot/arne.py
+      - thesis_lib/robot/explore.py
+      - thesis_lib/robot/runs.py
+      - thesis_lib/robot/units.py
+      - thesis_lib/sonar/__init__.py
+      - thesis_lib/sonar/calibration.py
+      - thesis_lib/sonar/model.py
+      - thesis_lib/sonar/physics.py
+      - thesis_lib/sonar/simulate.py
+      - thesis_lib/sonar/worlds.py
+      - thesis_lib/trace.py
+      - thesis_lib/world.py
+    params:
+      - ch7.steps
+      - ch7.seed
+    outs:
+      - data/raw/runs-model-world/mixed:
+          cache: false
+  ch7_compare_model_world:
+    cmd: thesis ch7 compare --runs data/raw/runs-model-world/mixed --env mixed --out data/derived/model-world/ch7 --steps-every ${ch7.steps_every} --rebuild-every ${ch7.rebuild_every} --model data/derived/model-world/sensor_model.json --jobs 2 --quiet
+    deps:
+      - data/raw/runs-model-world/mixed
+      - data/raw/environments/mixed.json
+      - data/derived/model-world/sensor_model.json
+      - thesis_lib/__init__.py
+      - thesis_lib/claims.py
+      - thesis_lib/cli.py
+      - thesis_lib/commands/__init__.py
+      - thesis_lib/commands/ch7.py
+      - thesis_lib/errors.py
+      - thesis_lib/experiments/__init__.py
+      - thesis_lib/experiments/ch7.py
+      - thesis_lib/experiments/tables.py
+      - thesis_lib/geometry.py
+      - thesis_lib/jsonio.py
+      - thesis_lib/mapping/__init__.py
+      - thesis_lib/mapping/bayes.py
+      - thesis_lib/mapping/bayes_bounds.py
+      - thesis_lib/mapping/bayes_kernels.py
+      - thesis_lib/mapping/bayes_map_kernels.py
+      - thesis_lib/mapping/bayes_search.py
+      - thesis_lib/mapping/certainty.py
+      - thesis_lib/mapping/ekf.py
+      - thesis_lib/mapping/features.py
+      - thesis_lib/mapping/grid.py
+      - thesis_lib/mapping/leerecce.py
+      - thesis_lib/mapping/mapfile.py
+      - thesis_lib/mapping/neural.py
+      - thesis_lib/mapping/planning.py
+      - thesis_lib/mapping/quality.py
+      - thesis_lib/outputs.py
+      - thesis_lib/paths.py
+      - thesis_lib/precision.py
+      - thesis_lib/sonar/__init__.py
+      - thesis_lib/sonar/model.py
+      - thesis_lib/trace.py
+      - thesis_lib/world.py
+    params:
+      - ch7.steps_every
+      - ch7.rebuild_every
+    outs:
+      - data/derived/model-world/ch7:
+          cache: false
+  ch9_grid_model_world:
+    cmd: thesis ch9 grid --runs data/derived/model-world/localised --out data/derived/model-world/ch9 --counts ${ch9.counts} --runs-per-room ${ch9.runs_per_room} --model data/derived/model-world/sensor_model.json --jobs 2 --quiet
+    deps:
+      - data/derived/model-world/localised
+      - data/derived/model-world/sensor_model.json
+      - thesis_lib/__init__.py
+      - thesis_lib/claims.py
+      - thesis_lib/cli.py
+      - thesis_lib/commands/__init__.py
+      - thesis_lib/commands/ch9.py
+      - thesis_lib/errors.py
+      - thesis_lib/experiments/__init__.py
+      - thesis_lib/experiments/ch9.py
+      - thesis_lib/experiments/ch9_checks.py
+      - thesis_lib/experiments/ch9_localise.py
+      - thesis_lib/experiments/tables.py
+      - thesis_lib/geometry.py
+      - thesis_lib/jsonio.py
+      - thesis_lib/mapping/__init__.py
+      - thesis_lib/mapping/bayes.py
+      - thesis_lib/mapping/bayes_bounds.py
+      - thesis_lib/mapping/bayes_kernels.py
+      - thesis_lib/mapping/bayes_localise.py
+      - thesis_lib/mapping/bayes_map_kernels.py
+      - thesis_lib/mapping/bayes_search.py
+      - thesis_lib/mapping/ekf.py
+      - thesis_lib/mapping/features.py
+      - thesis_lib/mapping/grid.py
+      - thesis_lib/mapping/leerecce.py
+      - thesis_lib/mapping/mapfile.py
+      - thesis_lib/mapping/planning.py
+      - thesis_lib/mapping/quality.py
+      - thesis_lib/outputs.py
+      - thesis_lib/paths.py
+      - thesis_lib/precision.py
+      - thesis_lib/robot/__init__.py
+      - thesis_lib/robot/arne.py
+      - thesis_lib/robot/units.py
+      - thesis_lib/sonar/__init__.py
+      - thesis_lib/sonar/model.py
+      - thesis_lib/sonar/simulate.py
+      - thesis_lib/trace.py
+      - thesis_lib/world.py
+    params:
+      - ch9.counts
+      - ch9.runs_per_room
+    outs:
+      - data/derived/model-world/ch9:
+          cache: false
+  ch9_localise_model_world:
+    cmd: thesis ch9 localise --runs data/derived/model-world/localised --out data/derived/model-world/ch9_localise --counts 60 --runs-per-room ${ch9.runs_per_room} --model data/derived/model-world/sensor_model.json --quiet
+    deps:
+      - data/derived/model-world/localised
+      - data/derived/model-world/sensor_model.json
+      - thesis_lib/__init__.py
+      - thesis_lib/claims.py
+      - thesis_lib/cli.py
+      - thesis_lib/commands/__init__.py
+      - thesis_lib/commands/ch9.py
+      - thesis_lib/errors.py
+      - thesis_lib/experiments/__init__.py
+      - thesis_lib/experiments/ch9.py
+      - thesis_lib/experiments/ch9_checks.py
+      - thesis_lib/experiments/ch9_localise.py
+      - thesis_lib/experiments/tables.py
+      - thesis_lib/geometry.py
+      - thesis_lib/jsonio.py
+      - thesis_lib/mapping/__init__.py
+      - thesis_lib/mapping/bayes.py
+      - thesis_lib/mapping/bayes_bounds.py
+      - thesis_lib/mapping/bayes_kernels.py
+      - thesis_lib/mapping/bayes_localise.py
+      - thesis_lib/mapping/bayes_map_kernels.py
+      - thesis_lib/mapping/bayes_search.py
+      - thesis_lib/mapping/ekf.py
+      - thesis_lib/mapping/features.py
+      - thesis_lib/mapping/grid.py
+      - thesis_lib/mapping/leerecce.py
+      - thesis_lib/mapping/mapfile.py
+      - thesis_lib/mapping/planning.py
+      - thesis_lib/mapping/quality.py
+      - thesis_lib/outputs.py
+      - thesis_lib/paths.py
+      - thesis_lib/precision.py
+      - thesis_lib/robot/__init__.py
+      - thesis_lib/robot/arne.py
+      - thesis_lib/robot/units.py
+      - thesis_lib/sonar/__init__.py
+      - thesis_lib/sonar/model.py
+      - thesis_lib/sonar/simulate.py
+      - thesis_lib/trace.py
+      - thesis_lib/world.py
+    params:
+      - ch9.runs_per_room
+    outs:
+      - data/derived/model-world/ch9_localise:
+          cache: false
+  worlds:
+    cmd: thesis worlds --out data/derived/worlds --quiet
+    deps:
+      - data/derived/ch7
+      - data/derived/ch9
+      - data/derived/ch9_localise
+      - data/derived/model-world/ch7
+      - data/derived/model-world/ch9
+      - data/derived/model-world/ch9_localise
+      - thesis_lib/__init__.py
+      - thesis_lib/claims.py
+      - thesis_lib/cli.py
+      - thesis_lib/commands/__init__.py
+      - thesis_lib/commands/worlds.py
+      - thesis_lib/errors.py
+      - thesis_lib/experiments/__init__.py
+      - thesis_lib/experiments/ch7.py
+      - thesis_lib/experiments/ch9.py
+      - thesis_lib/experiments/ch9_localise.py
+      - thesis_lib/experiments/tables.py
+      - thesis_lib/experiments/worlds.py
+      - thesis_lib/geometry.py
+      - thesis_lib/jsonio.py
+      - thesis_lib/mapping/__init__.py
+      - thesis_lib/mapping/bayes.py
+      - thesis_lib/mapping/bayes_bounds.py
+      - thesis_lib/mapping/bayes_kernels.py
+      - thesis_lib/mapping/bayes_localise.py
+      - thesis_lib/mapping/bayes_map_kernels.py
+      - thesis_lib/mapping/bayes_search.py
+      - thesis_lib/mapping/certainty.py
+      - thesis_lib/mapping/ekf.py
+      - thesis_lib/mapping/features.py
+      - thesis_lib/mapping/grid.py
+      - thesis_lib/mapping/leerecce.py
+      - thesis_lib/mapping/mapfile.py
+      - thesis_lib/mapping/neural.py
+      - thesis_lib/mapping/planning.py
+      - thesis_lib/mapping/quality.py
+      - thesis_lib/outputs.py
+      - thesis_lib/paths.py
+      - thesis_lib/precision.py
+      - thesis_lib/robot/__init__.py
+      - thesis_lib/robot/arne.py
+      - thesis_lib/robot/units.py
+      - thesis_lib/sonar/__init__.py
+      - thesis_lib/sonar/model.py
+      - thesis_lib/sonar/simulate.py
+      - thesis_lib/trace.py
+      - thesis_lib/world.py
+    outs:
+      - data/derived/worlds:
+          cache: false
+
   # ---- chapter 6 -------------------------------------------------------------------------
   ch6_watermaze:
-    cmd: thesis watermaze --env watermaze --seed ${ch6.seed} --train-steps ${ch6.watermaze.train_steps} --max-steps ${ch6.watermaze.max_steps} --extra-starts ${ch6.watermaze.extra_starts} --out data/derived/ch6/watermaze --quiet
+    cmd: thesis watermaze --env watermaze --world physical --seed ${ch6.seed} --train-steps ${ch6.watermaze.train_steps} --max-steps ${ch6.watermaze.max_steps} --extra-starts ${ch6.watermaze.extra_starts} --out data/derived/ch6/watermaze --quiet
     deps:
       - data/raw/environments
       - thesis_lib/__init__.py
       - thesis_lib/claims.py
       - thesis_lib/cli.py
       - thesis_lib/commands/__init__.py
+      - thesis_lib/commands/_simulate_calibration.py
+      - thesis_lib/commands/simulate.py
       - thesis_lib/commands/watermaze.py
       - thesis_lib/errors.py
       - thesis_lib/experiments/__init__.py
@@ -834,8 +1180,11 @@ stages:
       - thesis_lib/robot/runs.py
       - thesis_lib/robot/units.py
       - thesis_lib/sonar/__init__.py
+      - thesis_lib/sonar/calibration.py
       - thesis_lib/sonar/model.py
+      - thesis_lib/sonar/physics.py
       - thesis_lib/sonar/simulate.py
+      - thesis_lib/sonar/worlds.py
       - thesis_lib/trace.py
       - thesis_lib/world.py
     params:
@@ -845,14 +1194,16 @@ stages:
       - data/derived/ch6/watermaze:
           cache: false
   ch6_quality:
-    cmd: thesis ch6 quality --runs ${ch6.quality.runs} --steps ${ch6.quality.steps} --out data/derived/ch6/quality --seed ${ch6.seed} --quiet
+    cmd: thesis ch6 quality --world physical --runs ${ch6.quality.runs} --steps ${ch6.quality.steps} --out data/derived/ch6/quality --seed ${ch6.seed} --quiet
     deps:
       - data/raw/environments
       - thesis_lib/__init__.py
       - thesis_lib/claims.py
       - thesis_lib/cli.py
       - thesis_lib/commands/__init__.py
+      - thesis_lib/commands/_simulate_calibration.py
       - thesis_lib/commands/ch6.py
+      - thesis_lib/commands/simulate.py
       - thesis_lib/errors.py
       - thesis_lib/experiments/__init__.py
       - thesis_lib/experiments/ch6.py
@@ -884,8 +1235,11 @@ stages:
       - thesis_lib/robot/runs.py
       - thesis_lib/robot/units.py
       - thesis_lib/sonar/__init__.py
+      - thesis_lib/sonar/calibration.py
       - thesis_lib/sonar/model.py
+      - thesis_lib/sonar/physics.py
       - thesis_lib/sonar/simulate.py
+      - thesis_lib/sonar/worlds.py
       - thesis_lib/trace.py
       - thesis_lib/world.py
     params:
@@ -895,14 +1249,16 @@ stages:
       - data/derived/ch6/quality:
           cache: false
   ch6_placeunits:
-    cmd: thesis ch6 placeunits --out data/derived/ch6/placeunits --seed ${ch6.seed} --quiet
+    cmd: thesis ch6 placeunits --world physical --out data/derived/ch6/placeunits --seed ${ch6.seed} --quiet
     deps:
       - data/raw/environments
       - thesis_lib/__init__.py
       - thesis_lib/claims.py
       - thesis_lib/cli.py
       - thesis_lib/commands/__init__.py
+      - thesis_lib/commands/_simulate_calibration.py
       - thesis_lib/commands/ch6.py
+      - thesis_lib/commands/simulate.py
       - thesis_lib/errors.py
       - thesis_lib/experiments/__init__.py
       - thesis_lib/experiments/ch6.py
@@ -934,8 +1290,11 @@ stages:
       - thesis_lib/robot/runs.py
       - thesis_lib/robot/units.py
       - thesis_lib/sonar/__init__.py
+      - thesis_lib/sonar/calibration.py
       - thesis_lib/sonar/model.py
+      - thesis_lib/sonar/physics.py
       - thesis_lib/sonar/simulate.py
+      - thesis_lib/sonar/worlds.py
       - thesis_lib/trace.py
       - thesis_lib/world.py
     params:
@@ -987,8 +1346,11 @@ stages:
       - thesis_lib/robot/runs.py
       - thesis_lib/robot/units.py
       - thesis_lib/sonar/__init__.py
+      - thesis_lib/sonar/calibration.py
       - thesis_lib/sonar/model.py
+      - thesis_lib/sonar/physics.py
       - thesis_lib/sonar/simulate.py
+      - thesis_lib/sonar/worlds.py
       - thesis_lib/trace.py
       - thesis_lib/world.py
     outs:
@@ -1158,15 +1520,47 @@ stages:
       - data/derived/ch6/quality/quality.json
       - data/derived/sensor_model.json
       - thesis_lib/__init__.py
+      - thesis_lib/claims.py
       - thesis_lib/cli.py
       - thesis_lib/commands/__init__.py
       - thesis_lib/commands/report.py
       - thesis_lib/errors.py
+      - thesis_lib/experiments/__init__.py
+      - thesis_lib/experiments/ch7.py
+      - thesis_lib/experiments/ch9.py
+      - thesis_lib/experiments/ch9_localise.py
+      - thesis_lib/experiments/tables.py
+      - thesis_lib/experiments/worlds.py
+      - thesis_lib/geometry.py
       - thesis_lib/jsonio.py
+      - thesis_lib/mapping/__init__.py
+      - thesis_lib/mapping/bayes.py
+      - thesis_lib/mapping/bayes_bounds.py
+      - thesis_lib/mapping/bayes_kernels.py
+      - thesis_lib/mapping/bayes_localise.py
+      - thesis_lib/mapping/bayes_map_kernels.py
+      - thesis_lib/mapping/bayes_search.py
+      - thesis_lib/mapping/certainty.py
+      - thesis_lib/mapping/ekf.py
+      - thesis_lib/mapping/features.py
+      - thesis_lib/mapping/grid.py
+      - thesis_lib/mapping/leerecce.py
+      - thesis_lib/mapping/mapfile.py
+      - thesis_lib/mapping/neural.py
+      - thesis_lib/mapping/planning.py
+      - thesis_lib/mapping/quality.py
       - thesis_lib/outputs.py
       - thesis_lib/paths.py
       - thesis_lib/precision.py
       - thesis_lib/report.py
+      - thesis_lib/robot/__init__.py
+      - thesis_lib/robot/arne.py
+      - thesis_lib/robot/units.py
+      - thesis_lib/sonar/__init__.py
+      - thesis_lib/sonar/model.py
+      - thesis_lib/sonar/simulate.py
+      - thesis_lib/trace.py
+      - thesis_lib/world.py
     outs:
       - reports/README.md:
           cache: false

@@ -139,5 +139,5 @@ def test_cli_simulate_calibration(tmp_path, run_cli):
                                "--scans", "1"])
     assert code == 2 and "extra.jsonl" in stderr and len(stderr.strip().splitlines()) == 1
     code, _, stderr = run_cli(["simulate", "calibration", "--out", tmp_path / "x",
-                               "--model", tmp_path / "missing.json"])
+                               "--world", "model", "--model", tmp_path / "missing.json"])
     assert code == 2 and "missing.json" in stderr

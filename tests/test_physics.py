@@ -165,3 +165,17 @@ def test_pings_are_reproducible_from_the_generator():
     a = sonar.ping(poses, np.random.default_rng(7))
     b = sonar.ping(poses, np.random.default_rng(7))
     np.testing.assert_array_equal(a, b)
+
+
+@pytest.mark.parametrize("d", [0.20, 0.30])
+def test_arnes_blank_inhibit_reads_a_wall_nearer_than_the_modules_own_blanking(d):
+    """ARNE ranges below the 6500's 0.41 m (its calibration has 40 cm positions, 8.2): a
+    wall at 0.2-0.3 m reads its distance; with the module's own 2.38 ms blanking it does
+    not (the echo comes during the blanking)."""
+    rng = np.random.default_rng(3)
+    poses = np.tile([0.0, 0.0, np.pi / 2], (10, 1))
+    near = ph.PhysicalSonar(_wall_room("rough", y=d)).ping(poses, rng)
+    assert np.all(np.abs(near - d) <= 0.015)
+    module = replace(ph.PHYSICAL, blanking=2.38e-3)
+    blanked = ph.PhysicalSonar(_wall_room("rough", y=d), module).ping(poses, rng)
+    assert not np.any(np.abs(blanked - d) <= 0.015)

@@ -65,7 +65,7 @@ def test_the_fitted_sensor_model_equals_the_committed_file(tmp_path, other_cpu):
     before the fits were rounded, OpenBLAS's Haswell and Prescott kernels gave two
     different files, and neither equalled the committed one."""
     out = tmp_path / "sensor_model.json"
-    _thesis("fit-sensor", paths.CALIBRATION, "--out", out, other_cpu=other_cpu)
+    _thesis("fit-sensor", paths.RAW / "calibration-physical", "--out", out, other_cpu=other_cpu)
     assert out.read_bytes() == paths.SENSOR_MODEL.read_bytes()
 
 
@@ -120,18 +120,20 @@ def test_precision_module_rounds_in_decimal():
 @pytest.mark.slow
 def test_a_bayes_map_is_the_same_with_another_cpus_vector_loops(tmp_path):
     """numpy's AVX2/AVX-512 trigonometry differs from its baseline loops in the last bit;
-    the mapper once returned the wall on x = 0 of this run with its ends swapped there, so
-    its free-space cells (and the figure 9.13 row) changed. Found features are rounded and a
-    wall's ends ordered (``bayes.canonical_ends``), so the map file is byte-identical."""
-    trace = paths.LOCALISED / "empty" / "run-01.jsonl"
+    the mapper once returned a wall along x = const (on x = 0 of the model world's empty
+    run-01) with its ends swapped there, so its free-space cells (and the figure 9.13 row)
+    changed. Found features are rounded and a wall's ends ordered
+    (``bayes.canonical_ends``), so the map file is byte-identical. The case: a map with
+    such a wall (x = 4.6 after 4 scans of the physical world's empty run-04)."""
+    trace = paths.LOCALISED / "empty" / "run-04.jsonl"
     maps = []
     for other_cpu in (False, True):
         out = tmp_path / f"map-{other_cpu}.json"
-        _thesis("map", "bayes", trace, "--scans", 3, "--model", paths.SENSOR_MODEL,
+        _thesis("map", "bayes", trace, "--scans", 4, "--model", paths.SENSOR_MODEL,
                 "--out", out, other_cpu=other_cpu)
         maps.append(json.loads(out.read_text()))
     walls = [f for f in maps[0]["features"] if f["kind"] == "wall"]
-    assert any(f["a"][0] == f["b"][0] == 0.0 for f in walls)  # the wall that used to flip
+    assert any(f["a"][0] == f["b"][0] for f in walls)  # a wall whose ends' order could flip
     assert all(tuple(f["a"]) <= tuple(f["b"]) for f in walls)
     assert maps[0] == maps[1]
 

@@ -101,18 +101,84 @@ def test_bump_backs_off_and_turns():
     assert plan[0] == Command.forward(-0.1) and plan[1].kind == "turn"
 
 
+def test_a_bump_is_remembered_so_the_follower_does_not_drive_into_it_again():
+    """Following a wall on the left, the follower loses it and turns towards it round the
+    corner; an obstacle its sonar cannot see (no echo anywhere) stops it. After backing
+    off, the corner turn would drive it back into the same spot (the bump loop of a mirror
+    at oblique incidence); the remembered bump makes it steer clear."""
+    p = WallFollowParams()
+    f = WallFollower(p)
+    angles = np.radians(np.arange(20) * 18.0)
+    silent = np.full(20, np.nan)
+    beside = silent.copy()
+    beside[5] = 0.4
+    pose = np.zeros(3)  # our own dead reckoning of the commands (exact motion)
+
+    def execute(plan, bump_forward=False):
+        nonlocal pose
+        for c in plan:
+            if c.kind == "turn":
+                pose = pose + [0.0, 0.0, c.value]
+                f.outcome(c, c.value)
+            else:
+                d = c.value * (0.5 if bump_forward else 1.0)
+                pose = pose + [d * math.cos(pose[2]), d * math.sin(pose[2]), 0.0]
+                f.outcome(c, d, bumped=bump_forward)
+                if bump_forward:
+                    return pose[:2] + p.robot_radius * np.array([math.cos(pose[2]),
+                                                                 math.sin(pose[2])])
+        return None
+
+    execute(f.observe(angles, beside))  # following
+    plan = f.observe(angles, silent)  # the wall lost: round its end
+    assert plan[0].kind == "turn" and plan[0].value > 0
+    hit = execute(plan, bump_forward=True)
+    execute(f.observe(angles, silent))  # back off and turn away
+    plan = f.observe(angles, silent)
+    turn = sum(c.value for c in plan if c.kind == "turn")
+    fwd = sum(c.value for c in plan if c.kind == "forward")
+    heading = pose[2] + turn
+    u = np.array([math.cos(heading), math.sin(heading)])
+    rel = hit - pose[:2]
+    along, across = rel @ u, rel @ np.array([-u[1], u[0]])
+    # the disc's path (radius 0.125 m) must not reach the bump point
+    assert not (0.0 < along < fwd + p.robot_radius and abs(across) < p.robot_radius)
+
+
+@pytest.mark.parametrize("world_name", ["model", "physical"])
 @pytest.mark.parametrize("room", ["empty", "columns", "walls"])
-def test_wall_following_covers_the_room(room, tmp_path):
-    """Over 100 steps (the chapter 9 runs) the robot goes round, never stuck bumping."""
+def test_wall_following_covers_the_room(room, world_name, tmp_path):
+    """Over 100 steps (the chapter 9 runs) the robot goes round, never stuck bumping, in
+    both worlds (in the physical one a wall nearer than the sonar's minimum range, or a
+    mirror at oblique incidence, gives no echo)."""
+    from thesis_lib.sonar.worlds import World
+
     env = world.load_environment(room)
-    s = simulate_run(env, 0, 100, 0, tmp_path / "r.jsonl")
+    s = simulate_run(env, 0, 100, 0, tmp_path / "r.jsonl", world=World(world_name))
     tr = trace.read_trace(tmp_path / "r.jsonl")
     tp = np.array([sc.true_pose for sc in tr.scans])
     lo, hi = env.bounds()
     span = (tp[:, :2].max(axis=0) - tp[:, :2].min(axis=0)) / (hi - lo)
     assert s["bumps"] <= 5
-    assert np.all(span > (0.5 if room == "walls" else 0.6))
+    if room != "walls":  # the walls room's halves: the test below, over every start
+        assert np.all(span > 0.6)
     assert np.all(env.distance_to_features(tp[:, :2]) > 0.125)
+
+
+@pytest.mark.parametrize("world_name", ["model", "physical"])
+def test_most_walls_runs_reach_both_halves(world_name, tmp_path):
+    """The 0.8 m passage of the walls room (9.4.3) is found from most start poses: 8 of
+    the 10 chapter 9 runs in the model world, 7 in the physical one (it rounds a divider's
+    end on what its sonar sees there, which differs)."""
+    from thesis_lib.sonar.worlds import World
+
+    env = world.load_environment("walls")
+    both = 0
+    for k in range(len(env.starts)):
+        simulate_run(env, k, 100, k, tmp_path / f"r{k}.jsonl", world=World(world_name))
+        x = np.array([sc.true_pose[0] for sc in trace.read_trace(tmp_path / f"r{k}.jsonl").scans])
+        both += bool((x < 2.3).any() and (x > 2.3).any())
+    assert both >= 7
 
 
 def test_simulate_run_is_deterministic_and_valid(tmp_path, capsys):

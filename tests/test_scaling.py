@@ -30,19 +30,20 @@ from thesis_lib.mapping.grid import Grid
 
 ROOT = Path(__file__).resolve().parent.parent
 
-# SHA-256 of the map files the code wrote before issue 21 (30 scans, default model)
+# SHA-256 of the map files the code wrote before issue 21 (30 scans, default model), of two
+# traces the physical world (issue 18) left byte-identical as model-world files
 FROZEN = {
-    ("data/derived/localised/walls/run-00.jsonl", "elfes"):
+    ("data/derived/model-world/localised/walls/run-00.jsonl", "elfes"):
         "7900003ca5e414b1cfd793e9cc3c1459f95be596debea8511d0cee55a062ae2c",
-    ("data/derived/localised/walls/run-00.jsonl", "limcho"):
+    ("data/derived/model-world/localised/walls/run-00.jsonl", "limcho"):
         "f09c373f4fcc7fa9c3a8a597f579f0f4ff313c17f6e74a9024d1c5c77847f332",
-    ("data/derived/localised/walls/run-00.jsonl", "neural"):
+    ("data/derived/model-world/localised/walls/run-00.jsonl", "neural"):
         "5ef1c09eb064708206a19e8f9995ca6f221bf3571d3de4f64deca4ce9a6f70b4",
-    ("data/raw/runs/mixed/run-01.jsonl", "elfes"):
+    ("data/raw/runs-model-world/mixed/run-01.jsonl", "elfes"):
         "ebf9c7470e723db07dfff715741a17d0d6bb7260623be20343d03b6ce6336488",
-    ("data/raw/runs/mixed/run-01.jsonl", "limcho"):
+    ("data/raw/runs-model-world/mixed/run-01.jsonl", "limcho"):
         "92340804d9ccba879f10982707fb729baa00e1e5c723b55f3822218c79ea3cad",
-    ("data/raw/runs/mixed/run-01.jsonl", "neural"):
+    ("data/raw/runs-model-world/mixed/run-01.jsonl", "neural"):
         "7f896016086049143186515900bf100b14d9bb2877c17d8d8c32d4f8d575e727",
 }
 

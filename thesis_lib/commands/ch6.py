@@ -47,6 +47,9 @@ def _common(p) -> None:
     p.add_argument("--out", required=True, metavar="DIR")
     p.add_argument("--seed", type=int, required=True, metavar="S")
     p.add_argument("--figures", metavar="DIR", default=None, help="also draw the figure")
+    from thesis_lib.commands.simulate import world_options
+
+    world_options(p)
     add_common(p)
 
 
@@ -61,8 +64,10 @@ def _quality(args) -> int:
         raise UsageError("a paired test needs at least 2 runs", field="--runs")
     if args.steps < 1:
         raise UsageError("must be at least 1", field="--steps")
+    from thesis_lib.commands.simulate import world_of
+
     params = ch6.QualityExperimentParams(environment=args.env, runs=args.runs,
-                                         steps=args.steps)
+                                         steps=args.steps, world=world_of(args))
     summary = ch6.quality_experiment(args.seed, args.out, params,
                                      progress=progress_enabled(args))
     if args.figures:
@@ -92,7 +97,9 @@ def _placeunits(args) -> int:
     check_dir(args.out)
     check_dir(args.figures, "--figures")
 
-    params = ch6.PlaceUnitParams(bin_size=args.bin)
+    from thesis_lib.commands.simulate import world_of
+
+    params = ch6.PlaceUnitParams(bin_size=args.bin, world=world_of(args))
     if args.bin <= 0:
         raise UsageError("must be positive", field="--bin")
     if args.steps is not None:

@@ -50,82 +50,60 @@ def register(sub) -> None:
 
 def _model_option(p) -> None:
     p.add_argument("--model", metavar="MODEL", default=None,
-                   help="the true sensor (a sensor model file); default: the thesis's "
-                        "published values (not the fitted model: this is the world)")
+                   help="the model world's true sensor (a sensor model file; needs --world "
+                        "model); default: the thesis's published values (not the fitted "
+                        "model: this is the world)")
     p.add_argument("--can-model", choices=("surface", "knife-edge"), default="surface",
-                   help="the model world's cylinders: a convex mirror (default) or a knife "
-                        "edge at the facing point (the chapter 9 column test, 9.6.3)")
+                   help="the model world's cylinders (needs --world model): a convex mirror "
+                        "(default) or a knife edge at the facing point (the chapter 9 column "
+                        "test, 9.6.3)")
     world_options(p)
 
 
 def world_options(p) -> None:
     """``--world physical|model`` and ``--sonar KEY=VALUE,...`` (issue 18)."""
-    p.add_argument("--world", choices=("model", "physical"), default="model",
-                   help="model: echoes drawn from chapter 8's models (the default); "
-                        "physical: echoes computed from acoustics (thesis_lib.sonar.physics)")
+    p.add_argument("--world", choices=("physical", "model"), default="physical",
+                   help="physical: echoes computed from acoustics (thesis_lib.sonar.physics; "
+                        "the default); model: echoes drawn from chapter 8's models")
     p.add_argument("--sonar", metavar="KEY=VALUE,...", default=None,
                    help="the physical world's settings, e.g. radius=0.015,frequency=49400 "
                         "(metres, Hz; any field of PhysicsParams); only with --world physical")
 
 
+def world_of(args):
+    """The :class:`~thesis_lib.sonar.worlds.World` of ``--world``, ``--sonar``, ``--model``
+    and ``--can-model`` (a UsageError naming the option that does not fit the world)."""
+    from thesis_lib.sonar.worlds import world_from
+
+    return world_from(args.world, args.sonar, getattr(args, "model", None),
+                      getattr(args, "can_model", "surface"))
+
+
 def physics_params(args):
     """The physical world's parameters, or None for the model world (usage checked)."""
-    from thesis_lib.errors import UsageError
-
-    if args.world != "physical":
-        if args.sonar is not None:
-            raise UsageError("--sonar needs --world physical", field="--sonar")
-        return None
-    if args.model is not None:
-        raise UsageError("--model sets the model world's sensor; the physical world takes "
-                         "--sonar", field="--model")
-    if getattr(args, "can_model", "surface") != "surface":
-        raise UsageError("--can-model is the model world's; the physical world computes "
-                         "its cylinders' echoes", field="--can-model")
-    from thesis_lib.sonar.physics import parse_sonar
-
-    return parse_sonar(args.sonar)
+    w = world_of(args)
+    return w.physics_params() if w.physical else None
 
 
-def _simulate(env, start, steps, seed, out, args, model, params, on_step):
-    """One run in the model world, or in the physical world when ``params`` is given."""
+def _simulate(env, start, steps, seed, out, world, on_step):
+    """One run of ARNE in ``world``."""
     from thesis_lib.robot.runs import simulate_run
 
-    if params is None:
-        sonar = None
-        if args.can_model != "surface":
-            from thesis_lib.sonar.simulate import SimulatorParams, Sonar
-
-            sonar = Sonar(env, model=model, params=SimulatorParams(can_model=args.can_model))
-        extra = {"can_model": args.can_model} if sonar is not None else None
-        return simulate_run(env, start, steps, seed, out, model=model, sonar=sonar,
-                            on_step=on_step, header_extra=extra)
-    from thesis_lib.sonar.physics import PhysicalSonar, header_fields
-
-    return simulate_run(env, start, steps, seed, out, sonar=PhysicalSonar(env, params),
-                        on_step=on_step, header_extra=header_fields(params))
-
-
-def _model(args):
-    if args.model is None:
-        return None
-    from thesis_lib.sonar.model import load_model
-
-    return load_model(args.model)
+    return simulate_run(env, start, steps, seed, out, world=world, on_step=on_step)
 
 
 def _run(args) -> int:
     from thesis_lib.outputs import check_file
 
     check_file(args.out)
-    params = physics_params(args)
+    w = world_of(args)
     from thesis_lib import world
 
     env = world.load_environment(args.env)
     bar = _bar(args, args.steps, f"{env.name} start {args.start}")
     try:
-        summary = _simulate(env, args.start, args.steps, args.seed, args.out, args,
-                            _model(args), params, bar.update if bar else None)
+        summary = _simulate(env, args.start, args.steps, args.seed, args.out, w,
+                            bar.update if bar else None)
     finally:
         if bar:
             bar.close()
@@ -141,8 +119,7 @@ def _runs(args) -> int:
     from thesis_lib.outputs import check_dir
 
     check_dir(args.out)
-    params = physics_params(args)
-    model = _model(args)
+    w = world_of(args)
     from thesis_lib import world
 
     done = []
@@ -155,8 +132,8 @@ def _runs(args) -> int:
             out = Path(args.out) / env.name / f"run-{k:02d}.jsonl"
             bar = _bar(args, args.steps, f"{env.name} run {k}")
             try:
-                done.append(_simulate(env, k, args.steps, args.seed + k, out, args, model,
-                                      params, bar.update if bar else None))
+                done.append(_simulate(env, k, args.steps, args.seed + k, out, w,
+                                      bar.update if bar else None))
             finally:
                 if bar:
                     bar.close()

@@ -34,11 +34,15 @@ def register(sub) -> None:
                    help="where training begins: under the camera (goal, default) or start K")
     p.add_argument("--figures", metavar="DIR", default=None,
                    help="also draw figures 6.3 and 6.5 into DIR")
+    from thesis_lib.commands.simulate import world_options
+
+    world_options(p)
     add_common(p)
     p.set_defaults(func=_run)
 
 
 def _run(args) -> int:
+    from thesis_lib.commands.simulate import world_of
     from thesis_lib.experiments import ch6
     from thesis_lib.outputs import check_dir
 
@@ -53,7 +57,8 @@ def _run(args) -> int:
         raise UsageError("must not be negative", field="--extra-starts")
     params = ch6.WaterMazeParams(train_steps=args.train_steps, max_steps=args.max_steps,
                                  extra_starts=args.extra_starts,
-                                 train_at_goal=args.train_start == "goal")
+                                 train_at_goal=args.train_start == "goal",
+                                 world=world_of(args))
     if args.train_start != "goal":
         try:
             k = int(args.train_start)

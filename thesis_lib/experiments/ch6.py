@@ -30,6 +30,7 @@ from thesis_lib.hippocampus.place import Hippocampus, HippocampusParams
 from thesis_lib.jsonio import write_json
 from thesis_lib.mapping.grid import FREE, Grid
 from thesis_lib.mapping.quality import make_journeys, map_quality
+from thesis_lib.sonar.worlds import World
 from thesis_lib.world import load_environment
 
 THESIS = {
@@ -96,6 +97,7 @@ class WaterMazeParams:
     extra_goal_distance: float = 1.0  # m, extra starts at least this far from the goal
     control: ControlParams = field(default_factory=ControlParams)
     hippocampus: HippocampusParams = field(default_factory=HippocampusParams)
+    world: World = field(default_factory=World)  # where the echoes come from (issue 18)
 
 
 def extra_starts(env, n: int, seed: int, clearance=(0.35, 0.55),
@@ -220,7 +222,8 @@ def water_maze(env_name, seed: int, out_dir, params: WaterMazeParams | None = No
                    else env.starts[params.train_start_index])
     bar = _progress(params.train_steps, "training", progress)
     train = run_session(env, train_start, hip, params.train_steps, seeds[0],
-                        params=params.control, trace_path=tdir / "train.jsonl",
+                        params=params.control, world=params.world,
+                        trace_path=tdir / "train.jsonl",
                         header_extra={"experiment": "watermaze", "phase": "training"},
                         on_step=(lambda *a: bar.update(1)) if bar else None)
     if bar:
@@ -242,7 +245,8 @@ def water_maze(env_name, seed: int, out_dir, params: WaterMazeParams | None = No
 
         path = tdir / (f"test-{k:02d}.jsonl" if kind == "thesis" else f"extra-{k:02d}.jsonl")
         res = run_session(env, st, copy.deepcopy(hip), params.max_steps, seeds[2 + n],
-                          params=params.control, stop_at_goal=True, trace_path=path,
+                          params=params.control, world=params.world, stop_at_goal=True,
+                          trace_path=path,
                           header_extra={"experiment": "watermaze", "phase": "test",
                                         "set": kind, "start": k}, on_step=grab)
         m = trial_measures(res, env.goal, st, train.system.phi, train_start)
@@ -369,6 +373,7 @@ class QualityExperimentParams:
     steps: int = 60  # time steps per run: our choice (the thesis does not say)
     control: ControlParams = field(default_factory=ControlParams)
     hippocampus: HippocampusParams = field(default_factory=HippocampusParams)
+    world: World = field(default_factory=World)  # where the echoes come from (issue 18)
 
 
 def grid_in_room(grid: Grid, start, onto: Grid) -> Grid:
@@ -408,7 +413,8 @@ def quality_experiment(seed: int, out_dir, params: QualityExperimentParams | Non
     for r in range(params.runs):
         k = r % len(env.starts)
         path = out / "traces" / f"run-{r:02d}.jsonl"
-        simulate_run(env, k, params.steps, int(ss[r].generate_state(1)[0]), path)
+        simulate_run(env, k, params.steps, int(ss[r].generate_state(1)[0]), path,
+                     world=params.world)
         tr = trace.read_trace(path)
         start = env.starts[k]
         for info, system in replay_scans(tr.scans, hip, params.control):
@@ -476,6 +482,7 @@ class PlaceUnitParams:
     cluster_distance: float = 0.5  # m, firing positions closer than this are one field
     control: ControlParams = field(default_factory=ControlParams)
     hippocampus: HippocampusParams = field(default_factory=HippocampusParams)
+    world: World = field(default_factory=World)  # where the echoes come from (issue 18)
 
 
 def rate_map(positions, fired, lo, shape, bin_size: float) -> tuple[np.ndarray, np.ndarray]:
@@ -558,7 +565,7 @@ def place_unit_experiment(seed: int, out_dir, params: PlaceUnitParams | None = N
     for n, (room, k, steps) in enumerate(params.visits):
         env = load_environment(room)
         res = run_session(env, env.starts[k], hip, steps, int(ss[n].generate_state(1)[0]),
-                          params=params.control,
+                          params=params.control, world=params.world,
                           trace_path=out / "traces" / f"visit-{n + 1}-{room}.jsonl",
                           header_extra={"experiment": "placeunits", "visit": n + 1},
                           on_step=(lambda *a: bar.update(1)) if bar else None)
@@ -893,15 +900,18 @@ class ConsistencyParams:
     min_lines: int = 2  # steps are counted once the map has this many lines (6.3)
     control: ControlParams = field(default_factory=ControlParams)
     hippocampus: HippocampusParams = field(default_factory=HippocampusParams)
+    world: World = field(default_factory=World)  # where the echoes come from (issue 18)
 
 
-def perfect_pose_maps(env, start: int, steps: int, seed: int, trace_path, control):
-    """A wall-following run in ``env`` mapped at the true poses (room frame): yields
-    ``(true pose, lines (L, 2, 2), grid)`` after every scan (simulated; diagnostic)."""
+def perfect_pose_maps(env, start: int, steps: int, seed: int, trace_path, control,
+                      world: World | None = None):
+    """A wall-following run in ``env`` (in ``world``, default the physical one) mapped at
+    the true poses (room frame): yields ``(true pose, lines (L, 2, 2), grid)`` after every
+    scan (simulated; diagnostic)."""
     from thesis_lib.mapping.leerecce import LeeRecceMapper
     from thesis_lib.robot.runs import simulate_run
 
-    simulate_run(env, start, steps, seed, trace_path)
+    simulate_run(env, start, steps, seed, trace_path, world=world or World())
     from thesis_lib.hippocampus.control import established_lines
 
     mapper = LeeRecceMapper(control.ekf.mapper)
@@ -933,14 +943,14 @@ def map_consistency(seed: int, out_dir, params: ConsistencyParams | None = None)
     where = []
     for pose, lines, grid in perfect_pose_maps(env, params.train_start, params.steps,
                                                seeds[0], out / "traces" / "train.jsonl",
-                                               params.control):
+                                               params.control, params.world):
         if len(lines) >= params.min_lines:
             hip.train(egocentric_map(lines, grid, None, pose[:2], 0.0, hp.resolution,
                                      hp.window))
             where.append(pose[:2])
     for pose, lines, grid in perfect_pose_maps(other, 0, params.steps, seeds[1],
                                                out / "traces" / "other.jsonl",
-                                               params.control):
+                                               params.control, params.world):
         if len(lines) >= params.min_lines:
             hip_other.train(egocentric_map(lines, grid, None, pose[:2], 0.0, hp.resolution,
                                            hp.window))
@@ -952,7 +962,7 @@ def map_consistency(seed: int, out_dir, params: ConsistencyParams | None = None)
     rows = []
     for t, (pose, lines, grid) in enumerate(perfect_pose_maps(
             env, params.test_start, params.steps, seeds[2], out / "traces" / "test.jsonl",
-            params.control)):
+            params.control, params.world)):
         if len(lines) < params.min_lines or hip.trained == 0:
             continue
         sc = hip.scores_at(lines, grid, pose[:2], phis)  # (P, U)

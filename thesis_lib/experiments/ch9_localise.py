@@ -218,15 +218,23 @@ def summary_table(df, scans: int):
 ALPHA = 0.05
 
 
-def claims(df, params: LocaliseExperimentParams = LocaliseExperimentParams()) -> list[Claim]:
-    """The issue's targets and the verdict question, as claims (simulated data)."""
+def claims(df, params: LocaliseExperimentParams = LocaliseExperimentParams(),
+           world: str = "physical") -> list[Claim]:
+    """The issue's targets and the verdict question, as claims (simulated data; ``world``:
+    the world the runs were simulated in, a trace header's ``world``, for the notes)."""
     n = params.target_count
     d = df[df["scans"] == n]
     if d.empty:
         raise InputError(f"no rows at {n} scans", field="scans")
     b = d[d["method"] == "bayes"].set_index(["room", "run", "poses"])
-    note = ("Simulated: the runs come from the chapter 8 model, which is also the mapper's "
-            "sensor model, so the sonar likelihood is exact here; on real sonar it is not.")
+    if world == "model":
+        note = ("Simulated in the model world: the runs come from the chapter 8 model, which "
+                "is also the mapper's sensor model, so the sonar likelihood is exact here; on "
+                "real sonar it is not.")
+    else:
+        note = ("Simulated in the physical world (echoes computed from acoustics): the sonar "
+                "likelihood of the poses and the map is the model fitted to that world's "
+                "calibration, not the world's own, as on a real robot.")
     err = {p: b.xs(p, level="poses")["pose_error_mean"] for p in POSES}
     j, e = float(err["joint"].mean()), float(err["ekf"].mean())
     o = float(err["odometry"].mean())

@@ -27,7 +27,8 @@ experiment, as a sweep of independent tasks:
   the task files were computed with; a re-run with other settings is refused.
 
 :func:`claims` answers 9.6.6's question at equal distance travelled (simulated data; the
-runs are drawn from the chapter 8 model world unless ``world`` is ``physical``).
+runs are computed in the physical world, or drawn from the chapter 8 models when ``world``
+is ``model``).
 """
 
 from __future__ import annotations

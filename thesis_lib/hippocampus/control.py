@@ -600,7 +600,7 @@ class SessionResult:
 def run_session(env, start, hippocampus: Hippocampus, steps: int, seed: int, *,
                 params: ControlParams | None = None, stop_at_goal: bool = False,
                 trace_path=None, header_extra: dict | None = None, robot=None,
-                on_step=None, ideal_odometry: bool = False) -> SessionResult:
+                on_step=None, ideal_odometry: bool = False, world=None) -> SessionResult:
     """ARNE placed in ``env`` at true pose ``start`` for ``steps`` time steps (closed loop).
 
     The map-maker's frame is the start pose (odometry begins at ``[0, 0, 0]``): the robot
@@ -610,13 +610,18 @@ def run_session(env, start, hippocampus: Hippocampus, steps: int, seed: int, *,
     ``trace_path`` the visit is written as a simulated trace
     whose scan records add ``mode`` and ``firing`` keys. ``ideal_odometry`` (a diagnostic,
     never the default) gives the map-maker the true motion instead of the encoders'.
+    ``world`` (a :class:`thesis_lib.sonar.worlds.World`) gives the robot's sonar and the
+    trace header's world keys; without it (or a ``robot``) the sonar is the model world's.
     """
     from thesis_lib.robot.arne import SimulatedArne
 
     params = params or ControlParams()
     system = ControlSystem(hippocampus, params)
     if robot is None:
-        robot = SimulatedArne(env, start, seed)
+        robot = SimulatedArne(env, start, seed,
+                              sonar=world.sonar(env) if world is not None else None)
+    if world is not None:
+        header_extra = {**world.header(), **(header_extra or {})}
     fp = params.follow
     odo = np.zeros(3)
     radius = params.camera.radius if params.camera.radius is not None else \

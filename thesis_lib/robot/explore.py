@@ -64,6 +64,12 @@ class WallFollowParams:
     circle_steps: int = 12  # steps over which the follower checks it is not circling
     circle_turn: float = 1.3 * math.pi  # rad: turning more than this in them = circling
     leave_steps: int = 3  # steps driven straight away from an object it was circling
+    # the bumper as a sensor (our choice, docs/decisions.md): where a forward move bumped,
+    # an obstacle the sonar missed (a specular wall at oblique incidence) is remembered as
+    # a row of points across the front, carried with the robot's measured motion, and
+    # treated as echoes for this many steps, so the follower does not drive into it again
+    bump_memory: int = 8  # steps a bump is remembered (0: forgotten at once)
+    bump_points: int = 5  # points across the front bumper (over +-corridor)
 
 
 @dataclass(frozen=True)
@@ -124,6 +130,8 @@ class WallFollower(PlannedMoves):
         self.turns: list[float] = []  # measured turn of each recent step (rad)
         self.turn_in_step = 0.0
         self.leaving = 0  # steps left of driving away from a circled object
+        self.contacts = np.zeros((0, 2))  # remembered bump points, robot frame (m)
+        self.contact_age = np.zeros(0, dtype=int)  # steps since each was bumped
 
     # ---- what the scan says --------------------------------------------------------------
     @staticmethod
@@ -167,7 +175,9 @@ class WallFollower(PlannedMoves):
         strategy's interface (:mod:`thesis_lib.robot.strategies`); the wall follower,
         purely reactive, does not use it."""
         p = self.p
-        pts = self.points(angles, ranges)
+        keep = self.contact_age < p.bump_memory
+        self.contacts, self.contact_age = self.contacts[keep], self.contact_age[keep] + 1
+        pts = np.concatenate([self.points(angles, ranges), self.contacts])
         side = self.side_distance(pts)
         moved = self.forward_since_scan
         self.turns = (self.turns + [self.turn_in_step])[-p.circle_steps:]
@@ -238,10 +248,19 @@ class WallFollower(PlannedMoves):
         super().outcome(cmd, measured, bumped)
         if cmd.kind == "forward":
             self.forward_since_scan += measured
+            self.contacts = self.contacts - np.array([measured, 0.0])
+            if bumped and self.p.bump_memory > 0:
+                y = np.linspace(-self.p.corridor, self.p.corridor, self.p.bump_points)
+                front = np.column_stack([np.full_like(y, self.p.robot_radius), y])
+                self.contacts = np.concatenate([self.contacts, front])
+                self.contact_age = np.concatenate([self.contact_age,
+                                                   np.zeros(len(y), dtype=int)])
         else:
             self.turn_in_step += measured
             if self.forward_since_scan:
                 self.turned_after_forward = True
+            c, s = math.cos(measured), math.sin(measured)
+            self.contacts = self.contacts @ np.array([[c, -s], [s, c]])
 
 
 def dead_reckon(odometry, kind: str, measured: float) -> np.ndarray:

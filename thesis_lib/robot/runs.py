@@ -29,15 +29,24 @@ def start_pose(env, k: int):
 def simulate_run(env, start: int, steps: int, seed: int, out: str | Path, *, model=None,
                  arne: ArneParams | None = None, follow: WallFollowParams | None = None,
                  sonar=None, on_step=None, header_extra: dict | None = None,
-                 policy=None) -> dict:
+                 policy=None, world=None) -> dict:
     """Write a simulated wall-following run of ``steps`` scans from start ``start``.
 
     Odometry begins at the true start pose (the operator puts the robot down there).
     ``sonar`` replaces the model world's sonar (e.g. ``sonar.physics.PhysicalSonar``), and
     ``header_extra`` adds header fields (the physical world records ``world`` and ``sonar``),
     and ``policy`` replaces the wall follower (:mod:`thesis_lib.robot.strategies`).
-    Returns a summary: steps, moves, bumps, readings.
+    ``world`` (a :class:`thesis_lib.sonar.worlds.World`) sets both the sonar and the
+    header's world keys, in place of ``model``, ``sonar`` and ``header_extra``; without it
+    the run is in the model world (the library's low-level default; the command line and
+    the pipeline default to the physical world). Returns a summary: steps, moves, bumps,
+    readings.
     """
+    if world is not None:
+        if sonar is not None or model is not None:
+            raise ValueError("give either world or sonar/model")
+        sonar = world.sonar(env)
+        header_extra = {**world.header(), **(header_extra or {})}
     if steps < 1:
         raise InputError("must be at least 1", field="--steps")
     pose = start_pose(env, start)

@@ -32,11 +32,12 @@ models, this module knows nothing of those models. A ping is computed:
      folded path tested for occlusion.
 4. **Receiver.** The complex echo envelope is the sum of every arrival's amplitude times
    the transducer's ring-up/ring-down envelope of the 16-cycle burst, on a 10 us grid; the
-   6500's time-varying gain (16 equal dB steps between blanking and the timeout,
+   6500's time-varying gain (16 equal dB steps between its 2.38 ms blanking and the timeout,
    compensating spreading and absorption at the design conditions) multiplies it; receiver
    noise (complex Gaussian, its level scaled by the same gain) is added; the first sample
    above a fixed threshold, refined by bisection on the exact envelope, is the echo time;
-   the receiver is blanked for 2.38 ms; the range is that time times ``c / 2`` on the
+   the receiver is blanked for 0.9 ms (ARNE's blank-inhibit; the module alone blanks
+   2.38 ms, ~0.41 m); the range is that time times ``c / 2`` on the
    counter, floored to 1 cm; no crossing before 2.53 m is no echo (NaN). A weak echo
    climbs to the threshold later on its ring-up, so the range bias of chapter 8 (``eta``,
    ``zeta``) has a physical cause here.
@@ -127,12 +128,18 @@ class PhysicsParams:
     humidity: float = 50.0  # % relative humidity (ISO 9613-1 absorption, 1.64 dB/m)
     pressure: float = 101.325  # kPa
     # ---- receiver: the 6500 module
-    blanking: float = 2.38e-3  # s after the transmit (6500 data sheet; ~0.41 m)
+    blanking: float = 0.9e-3  # s after the transmit before an echo can be detected: ARNE's
+    #   module with its blank-inhibit input (BINH) raised 0.9 ms after the transmit, about
+    #   6 in (0.15 m), Polaroid's minimum range for blank-inhibit operation. The 6500's own
+    #   blanking, 2.38 ms (~0.41 m), would hide the 40 cm positions of the thesis's
+    #   calibration (8.2, figure 8.1) and a wall ARNE follows at 0.4 m (docs/decisions.md)
+    tvg_start: float = 2.38e-3  # s: the gain law's first step ends here (the 6500's
+    #   internal blanking period; the gain before it is that step's)
     max_range: float = 2.53  # m: no crossing before this is no echo (thesis 8.2, 253 cm)
     resolution: float = 0.01  # m: the counter's 1 cm step (thesis 8.2); readings floored
     counter_speed: float = 343.2  # m/s: the speed the counter converts time with (8.4)
     tvg_steps: int = 16  # gain steps (the 6500's 4-bit gain control), equal in dB between
-    #   blanking and the timeout (the spacing is an assumption)
+    #   tvg_start and the timeout (the spacing is an assumption)
     tvg_absorption: float = _TVG_DESIGN_ABSORPTION  # dB/m the gain law compensates: ISO
     #   9613-1 at 20 deg C, 50% (the design condition; an assumption)
     threshold: float = 0.0067  # of a normal-incidence mirror echo after the gain: the
@@ -214,7 +221,7 @@ def parse_sonar(spec: str | None, base: PhysicsParams = PHYSICAL) -> PhysicsPara
 def _check(p: PhysicsParams) -> None:
     positive = ("radius", "frequency", "cycles", "ring_time", "max_range", "resolution",
                 "counter_speed", "tvg_steps", "threshold", "snr_at_max_range",
-                "rough_correlation", "dt", "beam_cut", "pressure")
+                "rough_correlation", "dt", "beam_cut", "pressure", "tvg_start")
     for name in positive:
         if not getattr(p, name) > 0:
             raise InputError(f"{name} must be positive, got {getattr(p, name)}",
@@ -789,8 +796,9 @@ class PhysicalSonar:
         up = 1.0 - np.exp(-np.minimum(t, tp) / p.ring_time)
         self.pulse_table = np.where(t <= tp, up, up * np.exp(-(t - tp) / p.ring_time))
         self.pulse_len = int(np.ceil((tp + 6 * p.ring_time) / p.dt)) + 1
-        # the gain: 16 equal dB steps between blanking and the timeout, each holding the
-        # ideal law (spreading x design absorption) at its start
+        # the gain: 16 equal dB steps between tvg_start and the timeout, each holding the
+        # ideal law (spreading x design absorption) at its start; before tvg_start, the
+        # first step's gain
         t_max = 2 * p.max_range / p.counter_speed
         self.j_max = int(np.ceil(t_max / p.dt))
         self.j_blank = int(np.ceil(p.blanking / p.dt))
@@ -801,8 +809,8 @@ class PhysicalSonar:
         def ideal(tt):
             return c * tt * np.exp(a_np * c * tt)
 
-        edges = p.blanking * (t_max / p.blanking) ** (np.arange(p.tvg_steps + 1)
-                                                       / p.tvg_steps)
+        edges = p.tvg_start * (t_max / p.tvg_start) ** (np.arange(p.tvg_steps + 1)
+                                                         / p.tvg_steps)
         step = np.clip(np.searchsorted(edges, tj, side="right") - 1, 0, p.tvg_steps - 1)
         g_step = ideal(edges[step])
         with np.errstate(divide="ignore", invalid="ignore"):
