@@ -1519,6 +1519,7 @@ stages:
       - data/derived/ch6/quality/quality_stats.csv
       - data/derived/ch6/quality/quality.json
       - data/derived/sensor_model.json
+      - data/derived/worlds
       - thesis_lib/__init__.py
       - thesis_lib/claims.py
       - thesis_lib/cli.py

@@ -7,7 +7,11 @@ Each figure is the wall time of one whole ``thesis`` command in its own process
 - ``thesis --help`` and ``thesis --version``;
 - ``thesis map METHOD data/derived/localised/walls/run-00.jsonl --scans 40`` for each
   method, with the CLI's default sensor model (``data/derived/sensor_model.json`` when
-  it exists), as a user types it.
+  it exists), as a user types it;
+- the floor numba sets under any command that calls a compiled kernel: a fresh
+  interpreter that imports numba, and one that also calls a trivial ``njit(cache=True)``
+  function from its cache (numba's import plus its target context's start-up), so the
+  whole-command figure of ``map bayes`` can be read against what no mapper change can remove.
 
 Every command is run once first (the warm-up: page cache, numba cache; reported on its
 own), then ``--repeat`` more times (default 5): median, min and max. Targets are printed
@@ -84,6 +88,15 @@ def main(argv: list[str] | None = None) -> int:
           f"{' '.join(cmd)}; map: {args.trace} --scans {args.scans}, default model")
     rows = [measure("--help", [*cmd, "--help"], args.repeat),
             measure("--version", [*cmd, "--version"], args.repeat)]
+    with tempfile.TemporaryDirectory() as tmp:
+        (Path(tmp) / "floor_kernel.py").write_text(
+            "import numba\n\n\n@numba.njit(cache=True)\ndef one(x):\n    return x + 1\n",
+            encoding="utf-8")
+        py = [sys.executable, "-c"]
+        rows.append(measure("import numba", [*py, "import numba"], args.repeat))
+        rows.append(measure("numba cached call",
+                            [*py, f"import sys; sys.path.insert(0, {tmp!r}); "
+                                  "import floor_kernel; floor_kernel.one(1)"], args.repeat))
     with tempfile.TemporaryDirectory() as tmp:
         for m in [m for m in args.methods.split(",") if m]:
             out = str(Path(tmp) / f"{m}.json")
