@@ -20,16 +20,18 @@ from thesis_lib.cli import main
 from thesis_lib.robot.capture import capture
 from thesis_lib.robot.link import LinkParams
 from thesis_lib.robot.runs import simulate_run
+from thesis_lib.sonar.worlds import PHYSICAL_WORLD, World
 
 FAST = LinkParams(timeout=0.4, work_allowance=0.0, reconnect_timeout=10.0)
 PY = [sys.executable, "-m", "thesis_lib"]
 
 
 @contextlib.contextmanager
-def virtual_arne(*, env="walls", start=0, seed=0, listen="pty", faults=""):
+def virtual_arne(*, env="walls", start=0, seed=0, listen="pty", faults="", world=None):
     """A ``thesis virtual-arne`` subprocess; yields the URL of its first stdout line."""
     cmd = PY + ["virtual-arne", "--env", env, "--start", str(start), "--seed", str(seed),
-                "--listen", listen, "--quiet"] + (["--faults", faults] if faults else [])
+                "--listen", listen, "--quiet"] + (["--faults", faults] if faults else []) \
+        + (["--world", world] if world else [])
     proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                             cwd=paths.ROOT)
     try:
@@ -69,10 +71,14 @@ def walls():
     return world.load_environment("walls")
 
 
-@pytest.mark.parametrize("listen", ["pty", "tcp://127.0.0.1:0"])
-def test_capture_equals_simulation(listen, tmp_path, walls):
-    simulate_run(walls, 0, 15, 0, tmp_path / "sim.jsonl")
-    with virtual_arne(listen=listen) as url:
+@pytest.mark.parametrize(("listen", "world_name"), [("pty", None), ("tcp://127.0.0.1:0", None),
+                                                   ("tcp://127.0.0.1:0", "model")])
+def test_capture_equals_simulation(listen, world_name, tmp_path, walls):
+    """The virtual ARNE (the physical world by default, like every simulated run) captured
+    over the link writes the run ``simulate run`` writes."""
+    simulate_run(walls, 0, 15, 0, tmp_path / "sim.jsonl",
+                 world=World(world_name or "physical"))
+    with virtual_arne(listen=listen, world=world_name) as url:
         assert main(["capture", "--port", url, "--out", str(tmp_path / "cap.jsonl"),
                      "--steps", "15", "--env", "walls", "--start", "0", "--timeout", "0.5",
                      "--work-allowance", "0", "--quiet"]) == 0
@@ -85,7 +91,7 @@ def test_capture_equals_simulation(listen, tmp_path, walls):
 def test_capture_through_faults_loses_nothing(tmp_path, walls):
     """drop=0.05,corrupt=0.05,delay=0.2,disconnect=200, over a pty and over TCP at once."""
     steps = 12
-    simulate_run(walls, 0, steps, 0, tmp_path / "sim.jsonl")
+    simulate_run(walls, 0, steps, 0, tmp_path / "sim.jsonl", world=PHYSICAL_WORLD)
     faults = "drop=0.05,corrupt=0.05,delay=0.2,disconnect=200"
     results = {}
     with virtual_arne(listen="pty", faults=faults) as u1, \
@@ -123,7 +129,7 @@ def test_cut_off_capture_resumes(how, tmp_path, walls):
     """SIGKILL leaves a cut-off trace; SIGINT an 'interrupted' one; --resume completes
     either, and the whole run still equals the simulation (no move executed twice)."""
     steps = 20
-    simulate_run(walls, 0, steps, 0, tmp_path / "sim.jsonl")
+    simulate_run(walls, 0, steps, 0, tmp_path / "sim.jsonl", world=PHYSICAL_WORLD)
     out = tmp_path / "cap.jsonl"
     # a small delay makes the capture slow enough to be caught in the middle
     with virtual_arne(listen="tcp://127.0.0.1:0", faults="delay=0.03") as url:
@@ -207,7 +213,7 @@ def test_a_restarted_robot_is_never_continued_silently(kind, tmp_path, walls):
     listen = (f"pty:{tmp_path / 'robot'}" if kind == "pty"
               else f"tcp://127.0.0.1:{_free_port()}")
     steps = 40
-    simulate_run(walls, 0, steps, 0, tmp_path / "sim.jsonl")
+    simulate_run(walls, 0, steps, 0, tmp_path / "sim.jsonl", world=PHYSICAL_WORLD)
     out = tmp_path / "cap.jsonl"
     result: dict = {}
     with virtual_arne(listen=listen, faults="delay=0.03") as url:

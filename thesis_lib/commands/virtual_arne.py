@@ -25,25 +25,26 @@ def register(sub) -> None:
     p.add_argument("--fault-seed", type=int, default=0, metavar="S",
                    help="seed of the faults (separate from the robot's)")
     p.add_argument("--model", metavar="MODEL", default=None,
-                   help="the true sensor model file (default: the thesis's values)")
+                   help="the model world's true sensor model file (needs --world model; "
+                        "default: the thesis's values)")
+    from thesis_lib.commands.simulate import world_options
+
+    world_options(p)
     p.add_argument("--quiet", action="store_true", help="no log on stderr")
     p.set_defaults(func=_serve)
 
 
 def _serve(args) -> int:
     from thesis_lib import world
+    from thesis_lib.commands.simulate import world_of
     from thesis_lib.robot.arne import SimulatedArne
     from thesis_lib.robot.runs import start_pose
     from thesis_lib.robot.virtual import VirtualArne, make_server, parse_faults
 
     faults = parse_faults(args.faults)
+    w = world_of(args)
     env = world.load_environment(args.env)
-    model = None
-    if args.model:
-        from thesis_lib.sonar.model import load_model
-
-        model = load_model(args.model)
-    robot = SimulatedArne(env, start_pose(env, args.start), args.seed, model=model)
+    robot = SimulatedArne(env, start_pose(env, args.start), args.seed, sonar=w.sonar(env))
     fw = VirtualArne(robot, faults, args.fault_seed)
     server = make_server(args.listen, fw)
 
@@ -55,8 +56,9 @@ def _serve(args) -> int:
         sys.stdout.write(server.url + "\n")
         sys.stdout.flush()
         if not args.quiet:
-            print(f"virtual ARNE in {env.name} (start {args.start}, seed {args.seed}) "
-                  f"at {server.url}; faults: {args.faults or 'none'}", file=sys.stderr)
+            print(f"virtual ARNE in {env.name}, {w.label()} (start {args.start}, seed "
+                  f"{args.seed}) at {server.url}; faults: {args.faults or 'none'}",
+                  file=sys.stderr)
         server.serve_forever()
     finally:
         server.close()
