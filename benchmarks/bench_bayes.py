@@ -8,9 +8,13 @@ resident memory, a cProfile of the 40-scan maps, and the figure 9.13 grid: every
 count 1..100 of the 10 runs of one room timed on 2 processes, times 3 rooms. Target: <= 0.1 s
 median at 40 scans, < 1 GB, the grid <= 5 minutes on 2 cores.
 
-The runs are made here with the library call behind ``thesis simulate run`` (wall
-following, ``--env walls --start K --steps 100 --seed K``), so this runs from a clean
-checkout; maps use the odometry poses (``Scan.best_pose``).
+Maps are built from what ``thesis map bayes`` reads by default (issue 21, item 5): the
+pipeline's localised walls runs (``data/derived/localised/walls/run-KK.jsonl``, committed,
+so this runs from a clean checkout; poses ``Scan.best_pose``, i.e. the EKF's) and the
+CLI's default sensor model (``data/derived/sensor_model.json``, fitted to the physical
+world's calibration). Without those files the runs are simulated here in the physical
+world (``thesis simulate run --env walls --start K --steps 100 --seed K``) and mapped
+from odometry with the thesis's model; the first line says which.
 
     .venv/bin/python benchmarks/bench_bayes.py [--runs 10] [--repeat 1] [--no-grid]
 """
@@ -47,19 +51,30 @@ t0 = time.perf_counter()
 from thesis_lib.mapping import bayes
 from thesis_lib.robot.runs import simulate_run
 from thesis_lib import trace
+from thesis_lib.sonar.model import load_default_model
 from thesis_lib.world import load_environment
 import tempfile, pathlib
 with tempfile.TemporaryDirectory() as tmp:
     path = pathlib.Path(tmp) / "w.jsonl"
     simulate_run(load_environment("walls"), 0, 12, 0, path)
     scans = trace.read_trace(path).scans
+model = load_default_model(None)
 t1 = time.perf_counter()
-bayes.build(scans)
+bayes.build(scans, model=model)
 t2 = time.perf_counter()
-bayes.build(scans)
+bayes.build(scans, model=model)
 t3 = time.perf_counter()
 print(t2 - t1 - (t3 - t2))
 """
+
+LOCALISED = Path(__file__).resolve().parent.parent / "data" / "derived" / "localised"
+
+
+def model():
+    """The CLI's default sensor model (``thesis map``'s ``--model`` default)."""
+    from thesis_lib.sonar.model import load_default_model
+
+    return load_default_model(None)
 
 
 def first_build_overhead(cache_dir: str | None) -> float:
@@ -73,24 +88,31 @@ def first_build_overhead(cache_dir: str | None) -> float:
     return float(out.stdout.split()[-1])
 
 
-def walls_runs(n_runs: int, steps: int = 100, room: str = "walls") -> list[list]:
-    """``n_runs`` simulated wall-following runs of a room (start K, seed K)."""
+def walls_runs(n_runs: int, steps: int = 100, room: str = "walls") -> tuple[list[list], str]:
+    """``n_runs`` runs of a room: the pipeline's localised traces when they are there,
+    else simulated wall-following runs (start K, seed K, physical world); and which."""
+    files = [LOCALISED / room / f"run-{k:02d}.jsonl" for k in range(n_runs)]
+    if all(f.exists() for f in files):
+        return ([trace.read_trace(f).scans[:steps] for f in files],
+                f"{LOCALISED.relative_to(LOCALISED.parents[2])}/{room} (EKF poses)")
+    from thesis_lib.sonar.worlds import PHYSICAL_WORLD
+
     env = load_environment(room)
     out = []
     with tempfile.TemporaryDirectory() as tmp:
         for k in range(n_runs):
             path = Path(tmp) / f"{room}-{k}.jsonl"
-            simulate_run(env, k % len(env.starts), steps, k, path)
+            simulate_run(env, k % len(env.starts), steps, k, path, world=PHYSICAL_WORLD)
             out.append(trace.read_trace(path).scans)
-    return out
+    return out, f"{room} simulated here (physical world, odometry poses)"
 
 
-def time_map(scans, repeat: int):
+def time_map(scans, repeat: int, sensor):
     """Median (cpu s, wall s) of ``repeat`` builds, and the timings of the last."""
     cpu, wall = [], []
     for _ in range(repeat):
         c0, w0 = time.process_time(), time.perf_counter()
-        res = bayes.build(scans)
+        res = bayes.build(scans, model=sensor)
         cpu.append(time.process_time() - c0)
         wall.append(time.perf_counter() - w0)
     return float(np.median(cpu)), float(np.median(wall)), res
@@ -99,14 +121,21 @@ def time_map(scans, repeat: int):
 def _grid_job(job):
     """One run of the figure 9.13 grid: a map for every scan count (CPU seconds)."""
     room, k, steps = job
-    env = load_environment(room)
-    with tempfile.TemporaryDirectory() as tmp:
-        path = Path(tmp) / f"{room}-{k}.jsonl"
-        simulate_run(env, k % len(env.starts), steps, k, path)
-        scans = trace.read_trace(path).scans
+    path = LOCALISED / room / f"run-{k:02d}.jsonl"
+    if path.exists():
+        scans = trace.read_trace(path).scans[:steps]
+    else:
+        from thesis_lib.sonar.worlds import PHYSICAL_WORLD
+
+        env = load_environment(room)
+        with tempfile.TemporaryDirectory() as tmp:
+            path = Path(tmp) / f"{room}-{k}.jsonl"
+            simulate_run(env, k % len(env.starts), steps, k, path, world=PHYSICAL_WORLD)
+            scans = trace.read_trace(path).scans
+    sensor = model()
     c0 = time.process_time()
     for n in range(1, len(scans) + 1):
-        bayes.build(scans[:n])
+        bayes.build(scans[:n], model=sensor)
     return time.process_time() - c0
 
 
@@ -131,14 +160,19 @@ def main() -> None:
     print(f"numba kernels: cold compile {cold:.1f} s (empty cache); first build of a later "
           f"process +{warm_load:.2f} s (loading the cache)")
     t0 = time.perf_counter()
-    runs = walls_runs(args.runs)
-    print(f"{args.runs} walls runs of 100 scans simulated in {time.perf_counter() - t0:.1f} s")
-    bayes.build(runs[0][:10])  # warm-up: lookup tables, imports
+    runs, source = walls_runs(args.runs)
+    sensor = model()
+    print(f"{args.runs} walls runs of 100 scans: {source}, read in "
+          f"{time.perf_counter() - t0:.1f} s; sensor model: the CLI's default "
+          f"(fitted to {sensor.fit.get('source', 'unknown')})")
+    t0 = time.perf_counter()
+    bayes.build(runs[0][:10], model=sensor)  # warm-up: lookup tables, imports
+    print(f"first build in this process (10 scans): {time.perf_counter() - t0:.2f} s")
     medians = {}
     for n in COUNTS:
         cpu, wall, parts, kept, cands, feats = [], [], [], [], [], []
         for scans in runs:
-            c, w, res = time_map(scans[:n], args.repeat)
+            c, w, res = time_map(scans[:n], args.repeat, sensor)
             cpu.append(c)
             wall.append(w)
             parts.append(res.timings)
@@ -149,7 +183,8 @@ def main() -> None:
         detail = ", ".join(f"{k} {np.median([p.get(k, 0.0) for p in parts]) * 1e3:.1f}"
                            for k in ("readings", "edges", "walls", "combine", "grid"))
         print(f"{n:>3} scans: median {np.median(cpu) * 1e3:6.1f} ms cpu "
-              f"({np.median(wall) * 1e3:6.1f} ms wall, max {max(cpu) * 1e3:6.1f} ms)  "
+              f"({np.median(wall) * 1e3:6.1f} ms wall; min {min(cpu) * 1e3:6.1f}, max "
+              f"{max(cpu) * 1e3:6.1f} ms cpu)  "
               f"[{detail} ms]; scans kept {np.median(kept):.0f}, "
               f"candidates {np.median(cands):.0f}, features {np.median(feats):.0f}")
     peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
@@ -164,7 +199,7 @@ def main() -> None:
     prof = cProfile.Profile()
     prof.enable()
     for scans in runs:
-        bayes.build(scans[:40])
+        bayes.build(scans[:40], model=sensor)
     prof.disable()
     print(f"profile of the {len(runs)} 40-scan maps:")
     pstats.Stats(prof).sort_stats("tottime").print_stats(15)
