@@ -793,6 +793,7 @@ stages:
       - thesis_lib/sonar/model.py
       - thesis_lib/sonar/physics.py
       - thesis_lib/sonar/simulate.py
+      - thesis_lib/sonar/worlds.py
       - thesis_lib/trace.py
       - thesis_lib/world.py
     outs:

@@ -309,6 +309,7 @@ def test_a_failing_task_is_reported_with_its_key_and_the_others_finish(tmp_path)
     (["--runs", "11"], "starts"),
     (["--scheduler", "tcp://127.0.0.1:1", "--workers", "2"], "--workers"),
     (["--world", "model", "--sonar", "radius=0.01"], "--sonar"),
+    (["--sonar", "radius=abc"], "--sonar"),  # parsed at the command line, not in a worker
 ])
 def test_bad_arguments_get_one_clear_error(run_cli, tmp_path, args, field):
     code, out, err = run_cli(["strategies", "--out", tmp_path / "o", *args])

@@ -81,32 +81,29 @@ def summary_counts(chapters: list[dict]) -> dict:
     return counts
 
 
-def _world_rows(derived: Path):
+WORLD_TITLE = "How much the results depend on the world (issue 18)"
+
+
+def world_table(derived: Path):
+    """``data/derived/worlds``'s verdict table (:mod:`thesis_lib.experiments.worlds`), or
+    None when that folder is missing (the report then has no world section)."""
     from thesis_lib.experiments import worlds
 
     if not (derived / "worlds" / "verdicts.csv").exists():
-        return []
-    return list(worlds.load(derived / "worlds").itertuples())
+        return None
+    return worlds.load(derived / "worlds")
 
 
-def world_section(derived: Path) -> list[str]:
-    """The report's section on how much the verdicts depend on the world (issue 18), from
-    ``data/derived/worlds`` (none when that folder is missing)."""
-    from thesis_lib.experiments import worlds
-
-    if not (derived / "worlds" / "verdicts.csv").exists():
-        return []
-    df = worlds.load(derived / "worlds")
-    same = int((df["same"].astype(str) == "True").sum())
-    return ["## How much the results depend on the world (issue 18)", "",
-            f"Every chapter 7 and 9 claim judged on simulated runs, in the physical world "
+def world_paragraphs(df) -> list[str]:
+    """The world section's two paragraphs, for the markdown and the HTML report."""
+    return [f"Every chapter 7 and 9 claim judged on simulated runs, in the physical world "
             f"(the default, above) and in the model world, from the same rooms, start poses "
             f"and seeds, each mapped with the sensor model fitted to its own world's "
-            f"calibration. {same} of {len(df)} verdicts are the same in both worlds.",
+            f"calibration. {int(df['same'].sum())} of {len(df)} verdicts are the same in "
+            f"both worlds.",
             "Why the changed ones change is in `docs/decisions.md`, section \"The physical "
             "world\". Not compared: the chapter 9 examples computed from the model alone "
-            "and the exploration-strategy sweep (physical world only).", "",
-            worlds.markdown(df), ""]
+            "and the exploration-strategy sweep (physical world only)."]
 
 
 def build(out_dir: Path | None = None, *, headline: list[str] | None = None,
@@ -139,8 +136,11 @@ def build(out_dir: Path | None = None, *, headline: list[str] | None = None,
     if headline:
         md += ["## Headline figures", ""]
         md += [f"![{Path(h).stem}]({h})" for h in headline] + [""]
-    worlds = world_section(derived)
-    md += worlds
+    worlds = world_table(derived)
+    if worlds is not None:
+        from thesis_lib.experiments.worlds import markdown
+
+        md += [f"## {WORLD_TITLE}", "", *world_paragraphs(worlds), "", markdown(worlds), ""]
     md += ["## Executed notebooks", ""]
     md += [f"- [{Path(n).stem}]({n}) (inputs hidden; the `.ipynb` beside it has them)"
            for n in notebooks] or ["- none yet"]
@@ -173,12 +173,12 @@ def build(out_dir: Path | None = None, *, headline: list[str] | None = None,
         h.append("<h2>Headline figures</h2>")
         h += [f"<a href='{html.escape(x)}'><img class='head' src='{html.escape(x)}' "
               f"alt='{html.escape(x)}'></a>" for x in headline]
-    if worlds:
-        h.append("<h2>" + html.escape(worlds[0].lstrip("# ")) + "</h2>")
-        h += [f"<p>{html.escape(t)}</p>" for t in worlds[2:4]]
+    if worlds is not None:
+        h.append(f"<h2>{html.escape(WORLD_TITLE)}</h2>")
+        h += [f"<p>{html.escape(t)}</p>" for t in world_paragraphs(worlds)]
         h.append("<table><tr><th>claim</th><th>physical world</th><th>model world</th>"
                  "<th>physical: ours</th><th>model: ours</th></tr>")
-        for r in _world_rows(derived):
+        for r in worlds.itertuples():
             h.append("<tr>" + "".join(f"<td>{html.escape(str(x))}</td>" for x in (
                 r.claim + ("" if r.same else " (changed)"), r.physical, r.model,
                 r.physical_value, r.model_value)) + "</tr>")

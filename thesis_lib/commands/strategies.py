@@ -80,8 +80,6 @@ def parse_args(args):
                              f"{args.scheduler!r}", field="--scheduler")
     if args.workers is not None and args.workers < 1:
         raise UsageError("must be at least 1", field="--workers")
-    if args.sonar is not None and args.world != "physical":
-        raise UsageError("--sonar needs --world physical", field="--sonar")
     return SweepParams(rooms=_list(args.rooms, "--rooms"),
                        strategies=_list(args.strategies, "--strategies"),
                        steps=_list(args.steps, "--steps", float), runs=args.runs,

@@ -77,7 +77,7 @@ class SweepParams:
     mappers: tuple[str, ...] = MAPPERS
     counts: tuple[int, ...] = DEFAULT_COUNTS  # scan counts the maps are scored at
     seed: int = 0  # run K uses the robot seed ``seed + K`` and start pose K
-    world: str = "model"  # model: chapter 8's models draw the echoes; physical: acoustics
+    world: str = "physical"  # physical: acoustics; model: chapter 8's models draw the echoes
     sonar: str = ""  # the physical world's settings, KEY=VALUE,... (``--sonar``)
 
     def __post_init__(self):
@@ -105,20 +105,31 @@ class SweepParams:
             raise InputError("must be at least 1", field="--scans")
         if not self.counts or min(self.counts) < 1:
             raise InputError("scan counts must be positive integers", field="--counts")
-        if self.world not in ("model", "physical"):
-            raise InputError("must be model or physical", field="--world")
-        if self.sonar and self.world != "physical":
-            raise InputError("--sonar needs --world physical", field="--sonar")
+        self.world_of()  # --world and --sonar checked (and parsed) here, not in a worker
         for field_name, values in (("--rooms", self.rooms), ("--strategies", self.strategies),
                                    ("--steps", self.steps), ("--mappers", self.mappers)):
             if len(set(values)) != len(values):
                 raise InputError("lists a value twice", field=field_name)
+
+    def world_of(self):
+        """The :class:`~thesis_lib.sonar.worlds.World` the runs are simulated in."""
+        return world_spec(self.world, self.sonar)
 
     def settings(self, model_json: dict) -> dict:
         """What the task files depend on (``sweep.json``)."""
         return {"software": SOFTWARE, "scans": self.scans, "counts": list(self.counts),
                 "seed": self.seed, "world": self.world, "sonar": self.sonar,
                 "model_sha256": hashlib.sha256(dumps(model_json).encode()).hexdigest()}
+
+
+def world_spec(name: str, sonar: str):
+    """The :class:`~thesis_lib.sonar.worlds.World` of a sweep's ``world`` and ``sonar``
+    strings (how the settings travel to the workers)."""
+    from thesis_lib.sonar.worlds import WORLDS, world_from
+
+    if name not in WORLDS:
+        raise InputError(f"must be one of {', '.join(WORLDS)}", field="--world")
+    return world_from(name, sonar or None)
 
 
 def _need(values, name: str) -> None:
@@ -182,11 +193,11 @@ def run_task(key: tuple, spec: dict) -> dict:
     model = model_from_json(spec["model"])
     policy, follow = make_policy(strategy, step, np.random.default_rng(
         policy_seed(spec["seed"], key)))
-    sonar, extra = _world(env, spec)
+    world = world_spec(spec["world"], spec["sonar"])
     with tempfile.TemporaryDirectory(prefix="thesis-strategy-") as tmp:
         out = Path(tmp) / "run.jsonl"
         simulate_run(env, run, spec["scans"], spec["seed"] + run, out, follow=follow,
-                     policy=policy, sonar=sonar, header_extra=extra)
+                     policy=policy, world=world)
         tr = trace.read_trace(out)
     scans = tr.scans
     loc = localise(scans)
@@ -234,15 +245,6 @@ def run_task(key: tuple, spec: dict) -> dict:
                              features=len(smap.features), walls=len(wa),
                              pose_error=float(pe[:n].mean())))
     return {"key": list(key), "rows": [_plain(r) for r in rows], "steps": len(scans)}
-
-
-def _world(env, spec: dict):
-    if spec["world"] == "model":
-        return None, None
-    from thesis_lib.sonar.physics import PhysicalSonar, header_fields, parse_sonar
-
-    params = parse_sonar(spec["sonar"] or None)
-    return PhysicalSonar(env, params), header_fields(params)
 
 
 def _plain(row: dict) -> dict:
