@@ -198,11 +198,12 @@ def test_the_physical_worlds_water_maze_reaches_the_goal_mostly_by_recall(
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(strict=True, reason="issues 17 and 18, open: in the physical world 3 of 5 "
-                   "arrivals (40 steps; 3 of 6 in the pipeline's 60) pass under the camera "
-                   "while wall following, not by a move to a recalled goal")
 def test_every_physical_water_maze_arrival_is_goal_directed(physical_water_maze):
+    """Issue 17: no chance passes. Before the search round the recalled goal
+    (``ControlParams.search_points``) 3 of 5 arrivals in 40 steps came while wall following:
+    the robot stopped just outside the camera's field, deleted the goal and went on."""
     s = physical_water_maze
+    assert s["reached"] >= 5
     assert s["checks"]["reached_by_goal_directed_move"] == s["reached"]
 
 

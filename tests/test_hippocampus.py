@@ -438,7 +438,8 @@ def test_a_disproved_goal_moves_the_angle_to_the_rival_where_units_fired():
     rival at which most units fired this visit (not to a neighbour of the wrong one)."""
     def arriving(revises):
         system = _exploring_system(n_units=4)
-        system.params = control.ControlParams(disproved_goal_revises=revises)
+        # no search round the goal (search_points=0): the arrival disproves it at once
+        system.params = control.ControlParams(disproved_goal_revises=revises, search_points=0)
         system.mode = RECALL
         system.x = np.array([1.0, 1.0, 0.0])
         system.overlay.goal = np.array([1.05, 1.0])  # within goal_reached: arrived

@@ -95,7 +95,8 @@ def _run(args) -> int:
               + f" (thesis: 6 of 6, 14.7 +- 7.0); extra starts: "
                 f"{summary['extra']['reached']} of {summary['extra']['trials']}")
         ck = summary["checks"]
-        print(f"reached by a goal-directed move: {ck['reached_by_goal_directed_move']}; "
+        print(f"reached by a goal-directed move: {ck['reached_by_goal_directed_move']} "
+              f"({ck['reached_in_search']} in the search round the recalled goal); "
               f"first recalled goal within 0.2 m: {ck['recalled_goal_within_0_2m']} of "
               f"{ck['trials_recalling_a_goal']}; locked angle within 11.25 deg: "
               f"{ck['locked_angle_within_11_25deg']} of {ck['trials_locking_an_angle']}")

@@ -184,9 +184,13 @@ def trial_measures(res, goal, start, train_phi: float | None = None,
     # the goal was reached by a goal-directed move: the last move made was one
     by_goal_move = bool(res.goal_step is not None and directed
                         and directed[-1] == res.goal_step - 1)
+    # ... and that move headed for a search point round the recalled goal (search_points)
+    in_search = bool(by_goal_move and res.infos[directed[-1]].searching)
+    searched = sum(bool(i.searching) for i in res.infos)
     return {"reached": res.goal_step is not None,
             "steps": res.goal_step if res.goal_step is not None else len(res.infos),
             "goal_directed_arrival": by_goal_move, "goal_directed_steps": len(directed),
+            "arrival_in_search": in_search, "search_steps": searched,
             "recalled_goal_error": goal_error, "steps_with_recalled_goal": recalled_goals,
             "locked_angle_error": locked, "final_angle_error": final,
             "path_length": res.path_length, "proximity": proximity,
@@ -258,6 +262,7 @@ def water_maze(env_name, seed: int, out_dir, params: WaterMazeParams | None = No
                            "initial_heading_error": m["initial_heading_error"],
                            "recall_heading_error": m["recall_heading_error"],
                            "goal_directed_arrival": m["goal_directed_arrival"],
+                           "arrival_in_search": m["arrival_in_search"],
                            "recalled_goal_error": m["recalled_goal_error"],
                            "locked_angle_error": m["locked_angle_error"],
                            "final_angle_error": m["final_angle_error"],
@@ -301,6 +306,7 @@ def summarise_water_maze(rows, trials, train, hip, params, env) -> dict:
         la = [r["locked_angle_error"] for r in rs if r["locked_angle_error"] is not None]
         return {"reached_by_goal_directed_move": sum(r["goal_directed_arrival"]
                                                      for r in reached),
+                "reached_in_search": sum(bool(r.get("arrival_in_search")) for r in reached),
                 "trials_recalling_a_goal": len(ge),
                 "recalled_goal_within_0_2m": sum(e <= 0.2 for e in ge),
                 "recalled_goal_error": dict(zip(("mean", "sd"), _mean_sd(ge), strict=True)),
@@ -791,7 +797,8 @@ def claims(wm: dict | None, q: dict | None, pu: dict | None) -> list:
             "ch6.watermaze-goal-directed", "ARNE heads directly to the recalled goal",
             "6.3, 6.4", "every test trial reached the goal",
             f"{ck.get('reached_by_goal_directed_move', 0)} of {wm['reached']} successes "
-            "ended with a goal-directed move; "
+            f"ended with a goal-directed move ({ck.get('reached_in_search', 0)} of them in "
+            "the search round the recalled goal); "
             f"{ck.get('recalled_goal_within_0_2m', 0)} of {ck.get('trials_recalling_a_goal', 0)}"
             " first recalled goals within 0.2 m; locked angle within 11.25 deg in "
             f"{ck.get('locked_angle_within_11_25deg', 0)} of "

@@ -67,7 +67,10 @@ class ControlParams:
 
     modes: ModeParams = field(default_factory=ModeParams)  # 6.3
     recall: RecallParams = field(default_factory=RecallParams)  # 6.2.1
-    follow: WallFollowParams = field(default_factory=WallFollowParams)  # Lee and Recce
+    # Lee and Recce's wall following; circling is only turning round an object (issue 17:
+    # the chapter 7 and 9 follower's check also fired going round a bay, and looped there)
+    follow: WallFollowParams = field(
+        default_factory=lambda: WallFollowParams(circle_direction=1))
     ekf: ekf.EkfParams = field(default_factory=lambda: NEOCORTEX_EKF)  # 4.5.5, issue 17
     camera: CameraParams = field(default_factory=CameraParams)  # 6.1.2
     localise: bool = True  # run Lee and Recce's incremental localisation (4.5.5)
@@ -120,6 +123,17 @@ class ControlParams:
     # many stored maps"; issue 17: a map that fell back to one line in recall mode made 9-18
     # units fire, most of them another room's). False: only orientation mode is gated.
     gate_all_modes: bool = True
+    # the search round the recalled goal (issue 17, a departure; docs/decisions.md, chapter
+    # 6, "The search round a recalled goal"): a provisional goal reached with no camera
+    # signal is not deleted at once. The robot first visits ``search_points`` points
+    # ``search_radius`` round it (the first straight on, then round the ring), each by the
+    # same shortest-path move as the goal; only when the camera has seen none of them is
+    # the goal disproved. A recalled goal carries the map-maker's pose error from training
+    # (0.1-0.4 m in the physical world), and a miss by that much is not a wrong goal; a
+    # rat that does not find the platform searches where it expected it. 0: the goal is
+    # disproved on arrival (6.2.1, the thesis's letter).
+    search_points: int = 6
+    search_radius: float = 0.3  # m
 
 
 @dataclass
@@ -137,6 +151,7 @@ class StepInfo:
     trained: int  # index of the unit trained this step, or -1
     pose: np.ndarray  # the robot's pose estimate (map-maker frame)
     goal_directed: bool = False
+    searching: bool = False  # the goal-directed move heads for a search point round the goal
     goal_estimate: np.ndarray | None = None  # the provisional (recalled) goal, map frame
 
 
@@ -234,6 +249,10 @@ class ControlSystem:
         self._units_before = self.hippocampus.trained  # units of earlier visits
         self._discredited_at = np.full(self.hippocampus.params.head_directions, -np.inf)
         self._angle_goal: dict[int, np.ndarray] = {}  # the goal each angle last recalled
+        # the search round a provisional goal reached with no camera signal (search_points):
+        # the goal it started from and the search points not yet visited (map frame)
+        self._search_anchor: np.ndarray | None = None
+        self._search_left: list[np.ndarray] = []
 
     # -- the neocortex -------------------------------------------------------------------
     def confirmed_lines(self) -> np.ndarray:
@@ -512,17 +531,49 @@ class ControlSystem:
         self.follower.observe(angles, ranges)
         self._plan, self._plan_source = [], "follower"
         goal = self.overlay.goal
+        prm = self.params
         if self.mode != RECALL or self.goal is not None or goal is None:
+            self._search_anchor, self._search_left = None, []
             return
-        if np.hypot(*(goal - self.x[:2])) <= self.params.recall.goal_reached:
-            self.overlay.disprove_goal()  # here, and the camera saw nothing
-            if self.params.disproved_goal_revises:
-                self._discredit_angle()
+        reached = prm.recall.goal_reached
+        if self._search_anchor is not None and \
+                np.hypot(*(goal - self._search_anchor)) > prm.recall.goal_exclusion:
+            self._search_anchor, self._search_left = None, []  # another goal was recalled
+        if self._search_anchor is None and np.hypot(*(goal - self.x[:2])) <= reached:
+            if prm.search_points <= 0:
+                self._disprove()  # here, and the camera saw nothing
+                return
+            self._search_anchor = goal.copy()
+            ring = float(self.x[2]) + 2.0 * np.pi * np.arange(prm.search_points) \
+                / prm.search_points
+            self._search_left = [goal + prm.search_radius * np.array([np.cos(a), np.sin(a)])
+                                 for a in ring]
+        grid = self.merged_grid()
+        cmds = []
+        while self._search_anchor is not None and self._search_left:
+            point = self._search_left[0]
+            if np.hypot(*(point - self.x[:2])) > reached:
+                cmds = self.goal_commands(grid, point)
+                if cmds:
+                    break
+            self._search_left.pop(0)  # visited, or no move leads there
+        if self._search_anchor is not None and not self._search_left:
+            self._search_anchor = None
+            self._disprove()  # the search found no camera signal either
             return
-        cmds = self.goal_commands(self.merged_grid(), goal)
+        if self._search_anchor is None:
+            cmds = self.goal_commands(grid, goal)
         if cmds:
             self._plan, self._plan_source = cmds, "goal"
             info.goal_directed = True
+            info.searching = self._search_anchor is not None
+
+    def _disprove(self) -> None:
+        """The provisional goal is not where the robot looked: delete it (6.2.1), and with
+        ``disproved_goal_revises`` discredit the angle that recalled it."""
+        self.overlay.disprove_goal()
+        if self.params.disproved_goal_revises:
+            self._discredit_angle()
 
     def goal_commands(self, grid: Grid, goal) -> list[Command]:
         """One step along the shortest free-space path to ``goal`` (6.3), straight to the point

@@ -41,6 +41,11 @@ class RecallParams:
     goal_reached: float = 0.15  # m: at a provisional goal with no camera signal (ours)
     goal_exclusion: float = 0.3  # m: recalled goals this near a disproved one are ignored ...
     exclusion_steps: int = 3  # ... for this many time steps only; then it may be recalled
+    # the provisional goal is the median of the goals recalled over the last this many time
+    # steps (ours, issue 17; 1: this step's firing units only). A map along one wall matches
+    # units trained elsewhere along it, and this step's one or three units gave goals 2 m
+    # apart on alternate steps: the robot stepped to and fro for 50 steps (seed 3, start 1)
+    goal_memory: int = 5
     # again (ours: the thesis deletes a contradicted element, it never forbids its recall)
 
 
@@ -93,6 +98,7 @@ class Overlay:
         self.goal: np.ndarray | None = None
         self.disproved: list[np.ndarray] = []
         self.disproved_at: list[int] = []  # the time step of each deletion
+        self.goal_votes: list[tuple[int, np.ndarray]] = []  # (step, recalled goal)
         self.now = 0  # the current time step (set by the control system)
         self.counts = OverlayCounts()
 
@@ -139,7 +145,10 @@ class Overlay:
             if self.now - when < p.exclusion_steps:
                 goals = goals[np.hypot(*(goals - bad).T) > p.goal_exclusion]
         if len(goals):
-            self.goal = np.median(goals, axis=0)
+            self.goal_votes = [(t, g) for t, g in self.goal_votes
+                               if self.now - t < p.goal_memory]
+            self.goal_votes += [(self.now, g) for g in goals]
+            self.goal = np.median(np.array([g for _, g in self.goal_votes]), axis=0)
 
     # -- contradiction -------------------------------------------------------------------
     def contradict(self, confirmed_grid, confirmed_lines, sensor_xy=None, heading=0.0,
@@ -183,6 +192,7 @@ class Overlay:
         self.cells = np.zeros((0, 2), np.int64)
         self.marks = np.zeros(0, np.uint8)
         self.goal = None
+        self.goal_votes = []
 
     def disprove_goal(self) -> None:
         """The robot is at the provisional goal and the camera saw nothing: delete it."""
@@ -190,6 +200,7 @@ class Overlay:
             self.disproved.append(self.goal.copy())
             self.disproved_at.append(self.now)
             self.goal = None
+            self.goal_votes = []
             self.counts.goals_disproved += 1
 
     # -- the merged map ------------------------------------------------------------------

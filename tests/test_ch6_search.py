@@ -1,0 +1,134 @@
+"""Issue 17: behaviour that chapter 6's robot needs beyond the thesis's letter.
+
+- The search round a recalled goal (``ControlParams.search_points``): a provisional goal
+  recalled 0.35 m from the platform is not given up on arrival; the robot looks round it
+  and the camera sees it on a goal-directed move.
+- Chapter 6's wall follower counts only turning round an object as circling
+  (``WallFollowParams.circle_direction``): it follows room B's walls round the divider
+  instead of looping in the bay between the west wall and the divider.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from thesis_lib import geometry
+from thesis_lib.hippocampus.control import ControlParams, ControlSystem
+from thesis_lib.hippocampus.frames import camera_sees
+from thesis_lib.hippocampus.modes import RECALL
+from thesis_lib.hippocampus.place import Hippocampus
+from thesis_lib.robot.arne import SimulatedArne
+from thesis_lib.robot.explore import Explorer, WallFollowParams, dead_reckon
+from thesis_lib.world import load_environment
+
+START = (1.2, 0.8, 0.0)  # in the water-maze room, 1.7 m from the platform
+
+
+def recall_trial(offset, params: ControlParams, steps: int = 14):
+    """ARNE in recall mode with a provisional goal ``offset`` (m, room frame) from the
+    platform and no place units (nothing else recalls a goal): until the camera sees it,
+    the steps taken and whether each move was goal-directed or part of the search."""
+    env = load_environment("watermaze")
+    robot = SimulatedArne(env, START, 3)
+    system = ControlSystem(Hippocampus(), params)
+    system.mode = RECALL
+    goal_room = np.asarray(env.goal, float) + np.asarray(offset, float)
+    system.overlay.goal = geometry.to_robot(np.asarray(START), goal_room[None])[0]
+    odo = np.zeros(3)
+    radius = params.camera.radius
+    moves = []
+    for k in range(steps):
+        sc = robot.scan(params.follow.readings, params.follow.spacing, 0.0)
+        info = system.process_scan(odo, sc.angles, sc.ranges)
+        while (cmd := system.next_command()) is not None:
+            before = np.array(robot.true_pose)
+            if cmd.kind == "forward":
+                res = robot.move(cmd.value)
+                measured, bumped = res.measured, res.bumped
+            else:
+                measured, bumped = robot.turn(cmd.value), False
+            odo = dead_reckon(odo, cmd.kind, measured)
+            system.outcome(cmd, measured, bumped)
+            moves.append((k, info.goal_directed, info.searching))
+            if camera_sees(before, robot.true_pose, env.goal, radius):
+                return k + 1, moves, system
+    return None, moves, system
+
+
+# across the line of approach from START, so the way there passes the camera's 0.25 m
+@pytest.mark.parametrize("offset", [(-0.19, 0.30), (0.19, -0.30), (-0.21, 0.34)])
+def test_a_goal_recalled_035_m_off_is_found_by_the_search_round_it(offset):
+    steps, moves, system = recall_trial(offset, ControlParams())
+    assert steps is not None, "the camera never saw ARNE"
+    k, directed, searching = moves[-1]
+    assert directed and searching  # the arrival was a planned move of the search
+    assert system.overlay.counts.goals_disproved == 0
+
+
+def test_without_the_search_a_goal_recalled_035_m_off_is_disproved_and_missed():
+    params = dataclasses.replace(ControlParams(), search_points=0)
+    steps, moves, system = recall_trial((-0.19, 0.30), params, steps=8)
+    assert system.overlay.counts.goals_disproved == 1
+    assert not any(d and s for _, d, s in moves)
+    assert steps is None or not moves[-1][1]  # never reached by a goal-directed move
+
+
+def test_the_search_gives_up_where_there_is_no_platform():
+    """A goal recalled 1.2 m off (a wrong angle's twin) is searched round, then disproved:
+    the search is bounded, it does not sweep the room."""
+    steps, moves, system = recall_trial((-1.2, 0.0), ControlParams(), steps=16)
+    searched = [k for k, _, s in moves if s]
+    assert searched and system.overlay.counts.goals_disproved >= 1
+    assert len(set(searched)) <= ControlParams().search_points + 2
+
+
+def room_b_path(direction: int, steps: int = 60) -> np.ndarray:
+    env = load_environment("room-b")
+    start = env.starts[0]
+    robot = SimulatedArne(env, start, 1454127163)
+    params = dataclasses.replace(WallFollowParams(), circle_direction=direction)
+    ex = Explorer(np.asarray(start, float), params)
+    path = []
+    ex.run(robot, steps, lambda rec: path.append(rec["true_pose"][:2])
+           if rec["record"] == "scan" else None)
+    return np.array(path)
+
+
+@pytest.mark.slow
+def test_chapter_6s_follower_goes_round_room_bs_divider():
+    """Room B (6.4): a 1.5 m bay between the west wall and a divider from the north wall.
+    Going round its three inside corners turns the robot by 270 degrees in 12 steps; a
+    follower that takes that for circling drives back into the bay and loops there."""
+    path = room_b_path(1)
+    east_of_divider = (path[:, 0] > 2.2) & (path[:, 1] > 1.9)
+    in_bay = (path[:, 0] < 2.0) & (path[:, 1] > 1.5)
+    assert in_bay.any() and east_of_divider.any()
+
+
+def test_the_provisional_goal_pools_the_goals_recalled_over_the_last_steps():
+    """Issue 17: alternate steps' units recalled goals 2 m apart and the robot stepped to
+    and fro between them; pooled over 5 steps the goal holds still."""
+    from thesis_lib.hippocampus.recall import Overlay, RecallParams
+
+    def goal_after(memory):
+        ov = Overlay(RecallParams(goal_memory=memory))
+        none = (np.zeros((0, 2, 2)), np.zeros((0, 2)), np.zeros(0))
+        for step, goals in enumerate(([[2.0, 0.5], [2.1, 0.5], [2.2, 0.6]], [[0.0, 0.6]],
+                                      [[2.1, 0.55], [2.0, 0.6], [2.2, 0.5]], [[0.0, 0.6]])):
+            ov.now = step
+            ov.merge(*none, np.array(goals), np.zeros((0, 2, 2)), None)
+        return ov
+
+    pooled, alone = goal_after(5), goal_after(1)
+    assert np.hypot(*(pooled.goal - [2.1, 0.55])) < 0.1
+    assert alone.goal.tolist() == [0.0, 0.6]  # this step's unit only
+    pooled.disprove_goal()
+    assert pooled.goal is None and pooled.goal_votes == []
+    # votes older than goal_memory steps drop out
+    pooled.now = 10
+    pooled.merge(np.zeros((0, 2, 2)), np.zeros((0, 2)), np.zeros(0), np.array([[1.0, 1.0]]),
+                 np.zeros((0, 2, 2)), None)
+    assert pooled.goal.tolist() == [1.0, 1.0]
