@@ -1303,6 +1303,61 @@ stages:
     outs:
       - data/derived/ch6/placeunits:
           cache: false
+  ch6_consistency:
+    cmd: thesis ch6 consistency --world physical --out data/derived/ch6/consistency --seed ${ch6.seed} --repeats ${ch6.consistency.repeats} --quiet
+    deps:
+      - data/raw/environments
+      - thesis_lib/__init__.py
+      - thesis_lib/claims.py
+      - thesis_lib/cli.py
+      - thesis_lib/commands/__init__.py
+      - thesis_lib/commands/_simulate_calibration.py
+      - thesis_lib/commands/ch6.py
+      - thesis_lib/commands/simulate.py
+      - thesis_lib/errors.py
+      - thesis_lib/experiments/__init__.py
+      - thesis_lib/experiments/ch6.py
+      - thesis_lib/figures/__init__.py
+      - thesis_lib/figures/ch6.py
+      - thesis_lib/geometry.py
+      - thesis_lib/hippocampus/__init__.py
+      - thesis_lib/hippocampus/control.py
+      - thesis_lib/hippocampus/frames.py
+      - thesis_lib/hippocampus/modes.py
+      - thesis_lib/hippocampus/place.py
+      - thesis_lib/hippocampus/recall.py
+      - thesis_lib/jsonio.py
+      - thesis_lib/mapping/__init__.py
+      - thesis_lib/mapping/ekf.py
+      - thesis_lib/mapping/features.py
+      - thesis_lib/mapping/grid.py
+      - thesis_lib/mapping/leerecce.py
+      - thesis_lib/mapping/mapfile.py
+      - thesis_lib/mapping/planning.py
+      - thesis_lib/mapping/quality.py
+      - thesis_lib/outputs.py
+      - thesis_lib/paths.py
+      - thesis_lib/plotting.py
+      - thesis_lib/precision.py
+      - thesis_lib/robot/__init__.py
+      - thesis_lib/robot/arne.py
+      - thesis_lib/robot/explore.py
+      - thesis_lib/robot/runs.py
+      - thesis_lib/robot/units.py
+      - thesis_lib/sonar/__init__.py
+      - thesis_lib/sonar/calibration.py
+      - thesis_lib/sonar/model.py
+      - thesis_lib/sonar/physics.py
+      - thesis_lib/sonar/simulate.py
+      - thesis_lib/sonar/worlds.py
+      - thesis_lib/trace.py
+      - thesis_lib/world.py
+    params:
+      - ch6.seed
+      - ch6.consistency
+    outs:
+      - data/derived/ch6/consistency:
+          cache: false
   ch6_notebook:
     cmd: thesis notebook run 04_ch6_hippocampus
     deps:
@@ -1310,6 +1365,7 @@ stages:
       - data/derived/ch6/watermaze
       - data/derived/ch6/quality
       - data/derived/ch6/placeunits
+      - data/derived/ch6/consistency
       - thesis_lib/__init__.py
       - thesis_lib/claims.py
       - thesis_lib/cli.py

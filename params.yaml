@@ -25,3 +25,4 @@ ch6:
   seed: 1
   watermaze: {train_steps: 120, max_steps: 60, extra_starts: 24}
   quality: {runs: 10, steps: 60}
+  consistency: {repeats: 4}   # two perfect-pose runs per seed, seeds 1-4 (issue 17)

@@ -150,6 +150,38 @@ def test_ch6_command_quality_rejects_one_run(run_cli, tmp_path):
     assert code == 2 and "--runs" in err
 
 
+def test_ch6_consistency_command_rejects_bad_input(run_cli, tmp_path):
+    for flag in ("--repeats", "--steps"):
+        code, _out, err = run_cli(["ch6", "consistency", "--out", tmp_path / "c", "--seed",
+                                   "1", flag, "0"])
+        assert code == 2 and flag in err and err.count("\n") == 1
+    assert not (tmp_path / "c").exists()
+
+
+def test_ch6_consistency_command_runs_every_seed(run_cli, tmp_path):
+    code, out, err = run_cli(["ch6", "consistency", "--world", "model", "--out",
+                              tmp_path / "c", "--seed", "3", "--repeats", "2", "--steps",
+                              "14", "--json"])
+    assert code == 0, err
+    obj = json.loads(out)
+    assert [r["seed"] for r in obj["seeds"]] == [3, 4]
+    summary = json.loads((tmp_path / "c" / "consistency.json").read_text())
+    assert [r["seed"] for r in summary["seeds"]] == [3, 4] and summary["simulated"]
+    assert (tmp_path / "c" / "seed-4" / "consistency.csv").exists()
+
+
+def test_the_consistency_claim_holds_only_when_every_seed_meets_the_thresholds():
+    row = {"seed": 1, "median_nearest_score": 0.7, "share_nearest_wrong_angle_below": 0.97,
+           "share_wrong_room_below": 0.96, "share_wrong_angle_below": 0.5}
+    cons = {"room": "watermaze", "other_room": "room-a", "steps": 120,
+            "wrong_angle_steps": 2, "seeds": [row, {**row, "seed": 2}]}
+    assert ch6.consistency_claim(cons).verdict == "holds"
+    for key, bad in (("median_nearest_score", 0.64), ("share_nearest_wrong_angle_below", 0.94),
+                     ("share_wrong_room_below", 0.9)):
+        worse = {**cons, "seeds": [row, {**row, "seed": 2, key: bad}]}
+        assert ch6.consistency_claim(worse).verdict == "fails", key
+
+
 # ---- behaviour (issue 17) -------------------------------------------------------------------
 @pytest.mark.slow
 def test_a_unit_refires_on_a_revisit_and_not_in_the_wrong_room_or_angle(tmp_path):

@@ -1,8 +1,10 @@
-"""``thesis ch6 quality|placeunits --out DIR --seed S``: chapter 6's other experiments.
+"""``thesis ch6 quality|placeunits|consistency --out DIR --seed S``: chapter 6's other
+experiments.
 
 ``quality``: map quality with and without the simulated hippocampus over 10 runs in
 ``columns`` (figure 6.6); ``placeunits``: place units over four visits to two rooms
-(figure 6.7). See :mod:`thesis_lib.experiments.ch6`.
+(figure 6.7); ``consistency``: two perfect-pose runs in one room per seed, place units
+trained on one and scored on the other (issue 17). See :mod:`thesis_lib.experiments.ch6`.
 """
 
 from __future__ import annotations
@@ -40,6 +42,17 @@ def register(sub) -> None:
                    help="firing-rate map bin size in metres (default 0.3)")
     _common(u)
     u.set_defaults(func=_placeunits)
+    c = subparser(s, "consistency", "does the map-maker draw one room the same way twice? "
+                  "Two perfect-pose runs per seed: place units trained on the first, scored "
+                  "on the second, at the correct and at wrong angles, and against another "
+                  "room's units (issue 17); writes consistency.json and seed-S/",
+                  "thesis ch6 consistency --out data/derived/ch6/consistency --seed 1")
+    c.add_argument("--repeats", type=int, default=4, metavar="N",
+                   help="seeds S .. S+N-1 (default 4)")
+    c.add_argument("--steps", type=int, default=120, metavar="N",
+                   help="steps of each run (default 120, as the training of 6.4)")
+    _common(c)
+    c.set_defaults(func=_consistency)
     p.set_defaults(func=lambda a: (p.print_help(), 2)[1])
 
 
@@ -141,4 +154,36 @@ def _placeunits(args) -> int:
         print(f"active on both visits {summary['active_both_visits']} "
               f"({th['active_both_visits']}); not a single location "
               f"{summary['not_single_location']} ({th['not_single_location']})")
+    return 0
+
+
+def _consistency(args) -> int:
+    from thesis_lib.experiments import ch6
+    from thesis_lib.outputs import check_dir
+
+    check_dir(args.out)
+    if args.figures:
+        raise UsageError("consistency draws no figure", field="--figures")
+    if args.repeats < 1:
+        raise UsageError("must be at least 1", field="--repeats")
+    if args.steps < 1:
+        raise UsageError("must be at least 1", field="--steps")
+    from thesis_lib.commands.simulate import world_of
+
+    params = ch6.ConsistencyParams(steps=args.steps, world=world_of(args))
+    summary = ch6.consistency_experiment(args.seed, args.repeats, args.out, params,
+                                         progress=progress_enabled(args))
+    rows = [{k: r[k] for k in ("seed", "units", "scored_steps", "median_nearest_score",
+                               "share_nearest_wrong_angle_below", "share_wrong_room_below",
+                               "share_wrong_angle_below")} for r in summary["seeds"]]
+    if args.json:
+        print_json({"room": summary["room"], "other_room": summary["other_room"],
+                    "seeds": rows})
+    elif not args.quiet:
+        for r in rows:
+            print(f"seed {r['seed']}: {r['units']} units; median score of the nearest unit "
+                  f"{r['median_nearest_score']:.2f}; wrong angle <= 0.6 in "
+                  f"{100 * r['share_nearest_wrong_angle_below']:.0f}% of "
+                  f"{r['scored_steps']} steps, wrong room in "
+                  f"{100 * r['share_wrong_room_below']:.0f}%")
     return 0

@@ -779,8 +779,10 @@ def _f(x, nd=1):
     return "n/a" if x is None else f"{x:.{nd}f}"
 
 
-def claims(wm: dict | None, q: dict | None, pu: dict | None) -> list:
-    """Section 6.4's claims beside our numbers (:class:`thesis_lib.claims.Claim`)."""
+def claims(wm: dict | None, q: dict | None, pu: dict | None, cons: dict | None = None
+           ) -> list:
+    """Section 6.4's claims beside our numbers (:class:`thesis_lib.claims.Claim`); with
+    ``cons`` (:func:`consistency_experiment`) also the map-maker's consistency."""
     from thesis_lib.claims import Claim, verdict
 
     out = []
@@ -890,6 +892,8 @@ def claims(wm: dict | None, q: dict | None, pu: dict | None) -> list:
             "counting the units that fired only where they were trained)",
             "holds if at most 5 % of the units that fired beyond their training step have "
             "more than one field", verdict(re_firing > 0 and multi <= 0.05 * re_firing)))
+    if cons is not None:
+        out.append(consistency_claim(cons))
     return out
 
 
@@ -912,13 +916,14 @@ class ConsistencyParams:
 
 def perfect_pose_maps(env, start: int, steps: int, seed: int, trace_path, control,
                       world: World | None = None):
-    """A wall-following run in ``env`` (in ``world``, default the physical one) mapped at
-    the true poses (room frame): yields ``(true pose, lines (L, 2, 2), grid)`` after every
-    scan (simulated; diagnostic)."""
+    """A run of chapter 6's wall follower (``control.follow``) in ``env`` (in ``world``,
+    default the physical one) mapped at the true poses (room frame): yields ``(true pose,
+    lines (L, 2, 2), grid)`` after every scan (simulated)."""
     from thesis_lib.mapping.leerecce import LeeRecceMapper
     from thesis_lib.robot.runs import simulate_run
 
-    simulate_run(env, start, steps, seed, trace_path, world=world or World())
+    simulate_run(env, start, steps, seed, trace_path, world=world or World(),
+                 follow=control.follow)
     from thesis_lib.hippocampus.control import established_lines
 
     mapper = LeeRecceMapper(control.ekf.mapper)
@@ -1002,3 +1007,65 @@ def map_consistency(seed: int, out_dir, params: ConsistencyParams | None = None)
                "simulated": True}
     write_json(out / "consistency.json", summary)
     return summary
+
+
+def consistency_experiment(seed: int, repeats: int, out_dir,
+                           params: ConsistencyParams | None = None, *,
+                           progress: bool = False) -> dict:
+    """:func:`map_consistency` for seeds ``seed`` .. ``seed + repeats - 1`` (issue 17: "the
+    pipeline, and seeds 1-4"), each into ``out_dir/seed-S``; writes ``consistency.json``
+    with every seed's summary. Simulated data, true poses: a test of the map-maker's
+    consistency and of the place units' score, not of localisation."""
+    params = params or ConsistencyParams()
+    out = Path(out_dir)
+    seeds = [int(seed) + k for k in range(int(repeats))]
+    bar = _progress(len(seeds), "consistency", progress)
+    rows = []
+    for s in seeds:
+        rows.append({"seed": s, **map_consistency(s, out / f"seed-{s}", params)})
+        if bar:
+            bar.update(1)
+    if bar:
+        bar.close()
+    summary = {"room": params.room, "other_room": params.other_room, "steps": params.steps,
+               "train_start": params.train_start, "test_start": params.test_start,
+               "wrong_angle_steps": params.wrong_angle_steps,
+               "fire_threshold": params.hippocampus.fire_threshold, "seeds": rows,
+               "simulated": True}
+    write_json(out / "consistency.json", summary)
+    return summary
+
+
+def consistency_claim(cons: dict):
+    """Issue 17's test of the neocortex: two perfect-pose runs in one room, place units
+    trained on the first, scored on the second (:func:`consistency_experiment`)."""
+    from thesis_lib.claims import Claim, verdict
+
+    rows = cons["seeds"]
+    med = [r["median_nearest_score"] for r in rows]
+    angle = [r["share_nearest_wrong_angle_below"] for r in rows]
+    room = [r["share_wrong_room_below"] for r in rows]
+    ok = bool(rows) and all(m is not None and m >= 0.65 for m in med) and all(
+        a is not None and a >= 0.95 for a in angle) and all(
+        b is not None and b >= 0.95 for b in room)
+    seeds = ", ".join(str(r["seed"]) for r in rows)
+
+    def pct(v):
+        return "/".join("-" if x is None else f"{100 * x:.0f}%" for x in v)
+
+    return Claim(
+        "ch6.map-consistency", "the map-maker draws one room the same way twice, so a place "
+        "unit trained on one run recognises the other, and not another room or angle",
+        "6.2.1, 6.4 (what the place units presuppose)",
+        "units fire on a revisit (107 of 186 active on both visits of their room)",
+        f"median score of the unit trained nearest, at the correct angle: "
+        + "/".join("-" if m is None else f"{m:.2f}" for m in med)
+        + f" (seeds {seeds}; {cons['room']}, {cons['steps']} steps per run, true poses); "
+        f"that unit turned {cons['wrong_angle_steps']} or more search steps scores <= 0.6 in "
+        f"{pct(angle)} of steps; the best unit of {cons['other_room']} at any angle in "
+        f"{pct(room)}; any unit of this room at a wrong angle (rotational twins included) "
+        f"in {pct([r['share_wrong_angle_below'] for r in rows])}",
+        "holds if every seed's median is at least 0.65 and the wrong angle and the wrong "
+        "room score at most 0.6 in at least 95% of steps (issue 17's thresholds)",
+        verdict(ok), simulated=True,
+        notes="perfect poses: the map-maker's consistency, not localisation")
