@@ -157,6 +157,10 @@ def test_sonar_option_parses_and_rejects():
         ph.parse_sonar("radius=-1")
     with pytest.raises(InputError):
         ph.parse_sonar("diameter=0.03")
+    # the gain law starts before the timeout (2 x 2.53 m / 343.2 m/s = 14.7 ms)
+    with pytest.raises(InputError, match="tvg_start"):
+        ph.parse_sonar("tvg_start=0.02")
+    assert ph.parse_sonar("tvg_start=0.01").tvg_start == 0.01
 
 
 def test_pings_are_reproducible_from_the_generator():

@@ -145,6 +145,22 @@ def test_a_bump_is_remembered_so_the_follower_does_not_drive_into_it_again():
     assert not (0.0 < along < fwd + p.robot_radius and abs(across) < p.robot_radius)
 
 
+def test_a_bump_while_backing_off_is_remembered_behind_the_robot():
+    """The bumper touched on a backward move: the obstacle is behind the robot, and the
+    forward path the follower plans next is not blocked by it."""
+    f = WallFollower(WallFollowParams())
+    back = Command.forward(-0.1)
+    f.plan = [back]
+    f.outcome(back, -0.05, bumped=True)
+    assert len(f.contacts) == WallFollowParams().bump_points
+    assert (f.contacts[:, 0] < 0).all()
+    assert f.path_clearance(f.contacts, 0.0) == math.inf
+    ahead = Command.forward(0.3)
+    f.plan = [ahead]
+    f.outcome(ahead, 0.1, bumped=True)
+    assert (f.contacts[-WallFollowParams().bump_points:, 0] > 0).all()
+
+
 @pytest.mark.parametrize("world_name", ["model", "physical"])
 @pytest.mark.parametrize("room", ["empty", "columns", "walls"])
 def test_wall_following_covers_the_room(room, world_name, tmp_path):

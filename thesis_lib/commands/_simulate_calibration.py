@@ -1,9 +1,12 @@
-"""``thesis simulate calibration --out DIR --seed S [--model MODEL]``: section 8.2, simulated.
+"""``thesis simulate calibration --out DIR --seed S [--world physical|model] [--sonar ...]
+[--model MODEL]``: section 8.2, simulated.
 
-Added to the ``simulate`` group by :mod:`thesis_lib.commands.simulate`. MODEL is the
-*true* sensor of the simulated world; unlike other commands it defaults to the thesis's
-published values, never to the fitted ``data/derived/sensor_model.json`` (fitting a
-calibration simulated with the last fit would be circular).
+Added to the ``simulate`` group by :mod:`thesis_lib.commands.simulate`. In the physical
+world (the default) the echoes are computed by :mod:`thesis_lib.sonar.physics` (``--sonar``
+sets its constants). In the model world (``--world model``) MODEL is the *true* sensor; it
+defaults to the thesis's published values, never to the fitted
+``data/derived/sensor_model.json`` (fitting a calibration simulated with the last fit would
+be circular).
 """
 
 from __future__ import annotations
@@ -23,8 +26,9 @@ def register(s) -> None:
     c.add_argument("--out", required=True, metavar="DIR")
     c.add_argument("--seed", type=int, default=0, metavar="S")
     c.add_argument("--model", default=None, metavar="MODEL",
-                   help="the true sensor (a sensor model file); default: the thesis's "
-                        "published values, never the fitted model (that would be circular)")
+                   help="with --world model: the true sensor (a sensor model file); "
+                        "default: the thesis's published values, never the fitted model "
+                        "(that would be circular)")
     c.add_argument("--scans", type=int, default=None, metavar="N",
                    help="complete scans per position (default 50, as in 8.2)")
     from thesis_lib.commands.simulate import world_options

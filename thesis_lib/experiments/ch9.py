@@ -874,7 +874,7 @@ def claims(quality, decimation, *, early=(1, 10), late=(80, 100), mid=(1, 40),
             tm = paired_test(w["bayes"], w["leerecce"])
             vm = "lower" if tm["diff"] < 0 and tm["p_less"] < ALPHA else (
                 "higher" if tm["diff"] > 0 and tm["p_greater"] < ALPHA else "no different")
-            extra += f"; with {name} cans: {_fmt_test(tm)}, i.e. {vm}"
+            extra += f"; with {name} cans (model world): {_fmt_test(tm)}, i.e. {vm}"
             vm_claim = "holds" if vm == "lower" else ("partly" if tm["diff"] < 0 else "fails")
             same.append((name, vm_claim))
             metrics[f"late_columns_{name}"] = {"bayes": round(tm["mean_a"], 4),
@@ -883,12 +883,14 @@ def claims(quality, decimation, *, early=(1, 10), late=(80, 100), mid=(1, 40),
     if same:
         how = "; ".join(f"with {n} cans it would be '{vc}'" + (" too" if vc == v else "")
                         for n, vc in same)
-        notes = ("the verdict is for the simulated cans (convex mirrors: the surface point "
-                 f"facing the sensor, with a cylinder's spreading); {how}")
+        notes = ("the verdict is for the default world's cans (in the physical world curved "
+                 "specular reflectors; in the model world the surface point facing the "
+                 "sensor, with a cylinder's spreading); the other can models are simulated "
+                 f"in the model world, whose cans the chapter 8 model can change: {how}")
     out.append(Claim(
         "ch9.asymptotic-columns", "In the columns room the new method's asymptotic quality is "
         "lower (the cans are not knife edges)", "9.5.2, 9.6.3, figure 9.13", "lower",
-        (_fmt_test(t) if t else "no data") + (" (surface-point cans, the default)" if extra
+        (_fmt_test(t) if t else "no data") + (" (the default world's cans)" if extra
                                               else "") + extra,
         stat + "; partly = lower but not significant", v, simulated=simulated, notes=notes))
     if cans is not None and (cans["room"] == "columns").any():

@@ -19,8 +19,10 @@ method and scan count, the map quality (4.5.6), the wall accuracy
 length within 5 cm of a mapped wall, and of the mapped walls' length within 5 cm of a true
 wall) and the pose error against ``true_pose`` (mean and maximum position error, m; mean
 heading error, rad) over the scans used; and ``summary.json``. Timings go to a separate
-file only when asked (they differ between identical runs). The runs are simulated from
-the chapter 8 model, the mapper's own sensor model: the claims say so.
+file only when asked (they differ between identical runs). The runs are simulated in
+the physical world (:mod:`thesis_lib.sonar.physics`; the model world's copies in
+``data/derived/model-world/``), and the mappers use the sensor model fitted to that world's
+calibration: the claims say they are simulated.
 """
 
 from __future__ import annotations

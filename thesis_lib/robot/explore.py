@@ -261,8 +261,11 @@ class WallFollower(PlannedMoves):
             self.forward_since_scan += measured
             self.contacts = self.contacts - np.array([measured, 0.0])
             if bumped and self.p.bump_memory > 0:
+                # where the bumper touched: across the front, or across the back when the
+                # move was backwards (backing off after a bump)
                 y = np.linspace(-self.p.corridor, self.p.corridor, self.p.bump_points)
-                front = np.column_stack([np.full_like(y, self.p.robot_radius), y])
+                x = self.p.robot_radius if cmd.value >= 0 else -self.p.robot_radius
+                front = np.column_stack([np.full_like(y, x), y])
                 self.contacts = np.concatenate([self.contacts, front])
                 self.contact_age = np.concatenate([self.contact_age,
                                                    np.zeros(len(y), dtype=int)])

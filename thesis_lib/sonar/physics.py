@@ -32,7 +32,8 @@ models, this module knows nothing of those models. A ping is computed:
      folded path tested for occlusion.
 4. **Receiver.** The complex echo envelope is the sum of every arrival's amplitude times
    the transducer's ring-up/ring-down envelope of the 16-cycle burst, on a 10 us grid; the
-   6500's time-varying gain (16 equal dB steps between its 2.38 ms blanking and the timeout,
+   6500's time-varying gain (16 equal dB steps between ``tvg_start``, 2.38 ms, the module's
+   own blanking time, and the timeout,
    compensating spreading and absorption at the design conditions) multiplies it; receiver
    noise (complex Gaussian, its level scaled by the same gain) is added; the first sample
    above a fixed threshold, refined by bisection on the exact envelope, is the echo time;
@@ -235,6 +236,9 @@ def _check(p: PhysicsParams) -> None:
         raise InputError("max_order must be 0, 1 or 2", field="--sonar")
     if 2 * p.max_range / p.counter_speed <= p.blanking:
         raise InputError("the timeout must come after the blanking", field="--sonar")
+    if 2 * p.max_range / p.counter_speed <= p.tvg_start:
+        raise InputError("the timeout must come after tvg_start (the gain law's first step)",
+                         field="--sonar")
 
 
 def piston_power(theta, ka: float) -> np.ndarray:
