@@ -1058,7 +1058,7 @@ def consistency_claim(cons: dict):
         "unit trained on one run recognises the other, and not another room or angle",
         "6.2.1, 6.4 (what the place units presuppose)",
         "units fire on a revisit (107 of 186 active on both visits of their room)",
-        f"median score of the unit trained nearest, at the correct angle: "
+        "median score of the unit trained nearest, at the correct angle: "
         + "/".join("-" if m is None else f"{m:.2f}" for m in med)
         + f" (seeds {seeds}; {cons['room']}, {cons['steps']} steps per run, true poses); "
         f"that unit turned {cons['wrong_angle_steps']} or more search steps scores <= 0.6 in "
