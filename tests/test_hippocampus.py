@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 
@@ -396,6 +398,35 @@ def test_exploration_in_a_known_room_at_a_wrong_angle_turns_to_recall_at_the_rig
     system.hippocampus.scores = lambda local: np.zeros(system.hippocampus.trained)
     system.hippocampus.scores_at = _posed(fake_scores)
     assert all(_one_step(system).mode == EXPLORATION for _ in range(8))  # the thesis alone
+
+
+def test_exploration_in_a_known_room_at_its_own_angle_turns_to_recall_by_orientations_rule():
+    """Issue 17: the earlier visit's units fire at the current angle (0) -- 2 of them, so
+    never above exploration's own 3.0 -- and at no other: orientation mode's rule (an
+    average of at least 1.0, settled against the rivals) starts recall there."""
+    def exploring(recognises, firing_units=2, rival=None):
+        system = _exploring_system(n_units=4)
+        system.params = dataclasses.replace(system.params, explore_recognises=recognises)
+        n = system.hippocampus.params.head_directions
+        system.hippocampus.scores = lambda local: np.zeros(system.hippocampus.trained)
+
+        def fake_scores(ln, g, xy, phis):
+            sc = np.zeros((n, system.hippocampus.trained))
+            sc[0, :firing_units] = 0.9
+            if rival is not None:
+                sc[rival, :firing_units] = 0.9  # a twin angle as strong
+            return sc
+
+        system.hippocampus.scores_at = _posed(fake_scores)
+        return [_one_step(system).mode for _ in range(8)], system
+
+    modes, system = exploring(True)
+    assert RECALL in modes and system.phi == 0.0
+    assert modes.index(RECALL) <= 3  # 0.6, 1.02 after two steps: recall at the third
+    modes, _ = exploring(False)
+    assert RECALL not in modes  # only above 3.0, which 2 units never reach
+    modes, _ = exploring(True, rival=16)
+    assert RECALL not in modes  # tied with the 180 degree twin: not settled
 
 
 def test_recall_at_a_wrong_angle_moves_to_the_angle_where_units_fire():

@@ -96,6 +96,10 @@ class ControlParams:
     # docs/decisions.md, chapter 6). The search counts only the units of earlier visits:
     # those stored on this visit were stored at this visit's angle.
     explore_search: bool = True
+    # exploration also recognises a known room at its current angle by orientation mode's
+    # recall rule (the earlier visits' units' running average at least 1.0 there, settled
+    # by ``orientation_margin``), not only above exploration's own 3.0 (issue 17)
+    explore_recognises: bool = True
     # recall mode keeps the search's running averages too, and moves to another angle when
     # that angle's average reaches recall mode's threshold (1.0) and exceeds the locked
     # angle's by ``revise_margin`` (issue 17: a lock at a corner's 90 degree twin is
@@ -338,6 +342,13 @@ class ControlSystem:
             known = (best != cur and not self.discredited[best]
                      and self.angle_avg[best] >= prm.modes.recall_recall_quality
                      and self.angle_avg[best] > self.angle_avg[cur] + prm.revise_margin)
+            # ... or at the current angle, by orientation mode's recall rule: the earlier
+            # visits' units fire there at least 1.0 on average, settled against every rival
+            # angle (issue 17, ``explore_recognises``)
+            here = (prm.explore_recognises and best == cur and not self.discredited[cur]
+                    and self.angle_avg[cur] >= prm.modes.recall_recall_quality
+                    and self._angle_settled(prm.orientation_margin, cur))
+            known = known or here
             if known or (self.angle_avg[best] > prm.modes.explored_recall_quality
                          and self.angle_avg[best] > rq):
                 self.phi = float(2.0 * np.pi * best / n)  # recall at the recognised angle
@@ -415,15 +426,16 @@ class ControlSystem:
             self._note_angle_goals(older, phis, offs, disp)
         return int(np.lexsort((np.arange(n), -sc.sum(axis=1), -self.angle_avg))[0])
 
-    def _angle_settled(self, margin: float) -> bool:
-        """Whether the chosen angle's running average exceeds that of every angle more than
-        one search step away by ``margin`` (``orientation_margin``)."""
+    def _angle_settled(self, margin: float, angle: int | None = None) -> bool:
+        """Whether the chosen angle's (or ``angle``'s) running average exceeds that of every
+        angle more than one search step away by ``margin`` (``orientation_margin``)."""
         n = len(self.angle_avg)
         k = np.arange(n)
-        d = np.abs(k - self._best)
+        best = self._best if angle is None else angle
+        d = np.abs(k - best)
         far = np.minimum(d, n - d) > 1
         rival = float(self.angle_avg[far].max()) if far.any() else 0.0
-        return bool(self.angle_avg[self._best] >= rival + margin)
+        return bool(self.angle_avg[best] >= rival + margin)
 
     def _note_angle_goals(self, older, phis, offs, disp) -> None:
         """Remember, for every angle at which units of earlier visits fire, the goal they
