@@ -27,7 +27,7 @@ from thesis_lib.world import load_environment
 START = (1.2, 0.8, 0.0)  # in the water-maze room, 1.7 m from the platform
 
 
-def recall_trial(offset, params: ControlParams, steps: int = 14):
+def recall_trial(offset, params: ControlParams, steps: int = 14, drift=None):
     """ARNE in recall mode with a provisional goal ``offset`` (m, room frame) from the
     platform and no place units (nothing else recalls a goal): until the camera sees it,
     the steps taken and whether each move was goal-directed or part of the search."""
@@ -43,6 +43,12 @@ def recall_trial(offset, params: ControlParams, steps: int = 14):
     for k in range(steps):
         sc = robot.scan(params.follow.readings, params.follow.spacing, 0.0)
         info = system.process_scan(odo, sc.angles, sc.ranges)
+        if drift is not None and system._search_anchor is not None:
+            # the pooled goal jumps to and fro: the search restarts round it every time
+            drift = -np.asarray(drift, float)
+            system.overlay.goal = system.overlay.goal + drift
+            system._plan = []
+            system._decide(info)
         while (cmd := system.next_command()) is not None:
             before = np.array(robot.true_pose)
             if cmd.kind == "forward":
@@ -85,6 +91,43 @@ def test_the_search_gives_up_where_there_is_no_platform():
     assert len(set(searched)) <= ControlParams().search_points + 2
 
 
+def test_a_goal_that_keeps_moving_is_searched_round_for_a_bounded_number_of_moves():
+    """A pooled goal that moves more than goal_exclusion restarts the ring; the search
+    still ends (search_max_moves) and the goal is disproved."""
+    _, _, system = recall_trial((-1.2, 0.0), ControlParams(), steps=60, drift=(0.4, 0.0))
+    assert system.overlay.counts.goals_disproved >= 1
+    # without the bound the same goal is searched round to the end
+    endless = dataclasses.replace(ControlParams(), search_max_moves=10 ** 6)
+    _, _, system = recall_trial((-1.2, 0.0), endless, steps=60, drift=(0.4, 0.0))
+    assert system.overlay.counts.goals_disproved == 0
+
+
+def test_a_bump_on_the_way_to_a_search_point_drops_that_point():
+    from thesis_lib.robot.explore import Command
+
+    system = ControlSystem(Hippocampus(), ControlParams())
+    a, b = np.array([1.0, 0.0]), np.array([0.0, 1.0])
+    system._search_anchor, system._search_left = np.zeros(2), [a, b]
+    cmd = Command.forward(0.3)
+    system._plan, system._plan_source = [cmd], "goal"
+    system.outcome(cmd, 0.1, bumped=True)
+    assert system._plan == [] and len(system._search_left) == 1
+    assert system._search_left[0] is b
+
+
+def test_the_pooled_goal_forgets_a_vote_goal_memory_steps_old():
+    from thesis_lib.hippocampus.recall import Overlay, RecallParams
+
+    none = (np.zeros((0, 2, 2)), np.zeros((0, 2)), np.zeros(0))
+    for later, want in ((4, [1.0, 0.5]), (5, [2.0, 1.0])):
+        ov = Overlay(RecallParams(goal_memory=5))
+        ov.now = 0
+        ov.merge(*none, np.array([[0.0, 0.0]]), np.zeros((0, 2, 2)), None)
+        ov.now = later
+        ov.merge(*none, np.array([[2.0, 1.0]]), np.zeros((0, 2, 2)), None)
+        assert ov.goal.tolist() == want  # 4 steps on: both pooled; 5 on: the old one gone
+
+
 def room_b_path(direction: int, steps: int = 60) -> np.ndarray:
     env = load_environment("room-b")
     start = env.starts[0]
@@ -97,7 +140,6 @@ def room_b_path(direction: int, steps: int = 60) -> np.ndarray:
     return np.array(path)
 
 
-@pytest.mark.slow
 def test_chapter_6s_follower_goes_round_room_bs_divider():
     """Room B (6.4): a 1.5 m bay between the west wall and a divider from the north wall.
     Going round its three inside corners turns the robot by 270 degrees in 12 steps; a

@@ -161,6 +161,24 @@ def test_a_bump_while_backing_off_is_remembered_behind_the_robot():
     assert (f.contacts[-WallFollowParams().bump_points:, 0] > 0).all()
 
 
+def test_after_a_bump_behind_the_follower_turns_without_backing_off_again():
+    f = WallFollower(WallFollowParams())
+    silent = np.full(20, np.nan)
+    angles = np.radians(np.arange(20) * 18.0)
+    back = Command.forward(-0.1)
+    f.plan = [back]
+    f.outcome(back, -0.04, bumped=True)
+    plan = f.observe(angles, silent)
+    assert plan and all(c.kind == "turn" for c in plan)
+    ahead = Command.forward(0.3)
+    f.plan = [ahead]
+    f.outcome(ahead, 0.1, bumped=True)
+    plan = f.observe(angles, silent)
+    assert plan[0].kind == "forward" and plan[0].value < 0  # a bump in front: back off
+    with pytest.raises(ValueError):
+        WallFollowParams(circle_direction=-1)
+
+
 @pytest.mark.parametrize("world_name", ["model", "physical"])
 @pytest.mark.parametrize("room", ["empty", "columns", "walls"])
 def test_wall_following_covers_the_room(room, world_name, tmp_path):

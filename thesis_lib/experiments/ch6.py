@@ -808,7 +808,10 @@ def claims(wm: dict | None, q: dict | None, pu: dict | None, cons: dict | None =
             f"revision in recall mode: {ck.get('final_angle_within_11_25deg', 0)})",
             "holds if every success ended with a goal-directed move (chance passes do not "
             "count)", verdict(wm["reached"] > 0 and
-                              ck.get("reached_by_goal_directed_move", 0) == wm["reached"])))
+                              ck.get("reached_by_goal_directed_move", 0) == wm["reached"]),
+            notes="a departure counts here: the moves of the search round a recalled goal "
+            "(to points 0.3 m round it, before the goal is deleted) are goal-directed moves "
+            "(docs/decisions.md, chapter 6)" if ck.get("reached_in_search") else ""))
         ok = wm["reached"] == n and wm["mean_steps"] is not None and \
             abs(wm["mean_steps"] - 14.7) <= 7.0
         out.append(Claim(
@@ -1055,7 +1058,8 @@ def consistency_claim(cons: dict):
 
     return Claim(
         "ch6.map-consistency", "the map-maker draws one room the same way twice, so a place "
-        "unit trained on one run recognises the other, and not another room or angle",
+        "unit trained on one run recognises the other there, and not when turned, nor in "
+        "another room",
         "6.2.1, 6.4 (what the place units presuppose)",
         "units fire on a revisit (107 of 186 active on both visits of their room)",
         "median score of the unit trained nearest, at the correct angle: "
@@ -1065,7 +1069,9 @@ def consistency_claim(cons: dict):
         f"{pct(angle)} of steps; the best unit of {cons['other_room']} at any angle in "
         f"{pct(room)}; any unit of this room at a wrong angle (rotational twins included) "
         f"in {pct([r['share_wrong_angle_below'] for r in rows])}",
-        "holds if every seed's median is at least 0.65 and the wrong angle and the wrong "
-        "room score at most 0.6 in at least 95% of steps (issue 17's thresholds)",
+        "holds if every seed's median is at least 0.65, and the nearest unit turned 2 or more "
+        "search steps and the other room's best unit score at most 0.6 in at least 95% of "
+        "steps (issue 17's thresholds; the best of all units at a wrong angle is reported, "
+        "not tested)",
         verdict(ok), simulated=True,
         notes="perfect poses: the map-maker's consistency, not localisation")

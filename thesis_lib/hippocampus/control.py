@@ -138,6 +138,10 @@ class ControlParams:
     # disproved on arrival (6.2.1, the thesis's letter).
     search_points: int = 6
     search_radius: float = 0.3  # m
+    # at most this many search moves between two deletions of a goal: a pooled goal that
+    # keeps moving more than goal_exclusion restarts the ring, and would otherwise be
+    # searched round for good
+    search_max_moves: int = 12
 
 
 @dataclass
@@ -257,6 +261,7 @@ class ControlSystem:
         # the goal it started from and the search points not yet visited (map frame)
         self._search_anchor: np.ndarray | None = None
         self._search_left: list[np.ndarray] = []
+        self._search_moves = 0  # search moves since a goal was last deleted or dropped
 
     # -- the neocortex -------------------------------------------------------------------
     def confirmed_lines(self) -> np.ndarray:
@@ -545,7 +550,7 @@ class ControlSystem:
         goal = self.overlay.goal
         prm = self.params
         if self.mode != RECALL or self.goal is not None or goal is None:
-            self._search_anchor, self._search_left = None, []
+            self._search_anchor, self._search_left, self._search_moves = None, [], 0
             return
         reached = prm.recall.goal_reached
         if self._search_anchor is not None and \
@@ -569,8 +574,9 @@ class ControlSystem:
                 if cmds:
                     break
             self._search_left.pop(0)  # visited, or no move leads there
-        if self._search_anchor is not None and not self._search_left:
-            self._search_anchor = None
+        if self._search_anchor is not None and (
+                not self._search_left or self._search_moves >= prm.search_max_moves):
+            self._search_anchor, self._search_left = None, []
             self._disprove()  # the search found no camera signal either
             return
         if self._search_anchor is None:
@@ -579,10 +585,12 @@ class ControlSystem:
             self._plan, self._plan_source = cmds, "goal"
             info.goal_directed = True
             info.searching = self._search_anchor is not None
+            self._search_moves += int(info.searching)
 
     def _disprove(self) -> None:
         """The provisional goal is not where the robot looked: delete it (6.2.1), and with
         ``disproved_goal_revises`` discredit the angle that recalled it."""
+        self._search_moves = 0
         self.overlay.disprove_goal()
         if self.params.disproved_goal_revises:
             self._discredit_angle()
@@ -632,6 +640,8 @@ class ControlSystem:
             self._plan.pop(0)
             if bumped:
                 self._plan = []
+                if self._search_anchor is not None and self._search_left:
+                    self._search_left.pop(0)  # a search point behind an unseen obstacle
         else:
             self.follower.outcome(cmd, measured, bumped)
 

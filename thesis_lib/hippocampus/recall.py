@@ -41,12 +41,12 @@ class RecallParams:
     goal_reached: float = 0.15  # m: at a provisional goal with no camera signal (ours)
     goal_exclusion: float = 0.3  # m: recalled goals this near a disproved one are ignored ...
     exclusion_steps: int = 3  # ... for this many time steps only; then it may be recalled
+    # again (ours: the thesis deletes a contradicted element, it never forbids its recall)
     # the provisional goal is the median of the goals recalled over the last this many time
     # steps (ours, issue 17; 1: this step's firing units only). A map along one wall matches
     # units trained elsewhere along it, and this step's one or three units gave goals 2 m
     # apart on alternate steps: the robot stepped to and fro for 50 steps (seed 3, start 1)
     goal_memory: int = 5
-    # again (ours: the thesis deletes a contradicted element, it never forbids its recall)
 
 
 def mutual_overlap_matrix(a, b, params: OverlapParams = _OVERLAP) -> np.ndarray:

@@ -80,6 +80,10 @@ class WallFollowParams:
     bump_memory: int = 8  # steps a bump is remembered (0: forgotten at once)
     bump_points: int = 5  # points across the front bumper (over +-corridor)
 
+    def __post_init__(self):
+        if self.circle_direction not in (0, 1):
+            raise ValueError(f"circle_direction must be 0 or 1, got {self.circle_direction}")
+
 
 @dataclass(frozen=True)
 class Command:
@@ -139,6 +143,7 @@ class WallFollower(PlannedMoves):
         self.turns: list[float] = []  # measured turn of each recent step (rad)
         self.turn_in_step = 0.0
         self.leaving = 0  # steps left of driving away from a circled object
+        self.bumped_back = False  # the last bump was on a backward move
         self.contacts = np.zeros((0, 2))  # remembered bump points, robot frame (m)
         self.contact_age = np.zeros(0, dtype=int)  # steps since each was bumped
 
@@ -201,7 +206,9 @@ class WallFollower(PlannedMoves):
         if self.bumped:
             self.bumps += 1
             turn = -p.side * p.bump_turn * min(self.bumps, 3)
-            plan = [Command.forward(-p.backoff), Command.turn(turn)]
+            # backing off after a bump behind would drive into what was just hit
+            plan = [Command.turn(turn)] if self.bumped_back else \
+                [Command.forward(-p.backoff), Command.turn(turn)]
         else:
             self.bumps = 0
             if self.leaving:
@@ -228,7 +235,7 @@ class WallFollower(PlannedMoves):
         self.prev_side = side
         self.forward_since_scan = 0.0
         self.turned_after_forward = False
-        self.bumped = False
+        self.bumped = self.bumped_back = False
         self.plan = plan
         return list(plan)
 
@@ -257,6 +264,8 @@ class WallFollower(PlannedMoves):
     def outcome(self, cmd: Command, measured: float, bumped: bool = False) -> None:
         """Report what ``cmd`` (the head of the plan) measured, and the bumper."""
         super().outcome(cmd, measured, bumped)
+        if cmd.kind == "forward" and bumped:
+            self.bumped_back = cmd.value < 0
         if cmd.kind == "forward":
             self.forward_since_scan += measured
             self.contacts = self.contacts - np.array([measured, 0.0])
