@@ -16,12 +16,12 @@ import numpy as np
 import pytest
 
 from thesis_lib import geometry
-from thesis_lib.hippocampus.control import ControlParams, ControlSystem
-from thesis_lib.hippocampus.frames import camera_sees
+from thesis_lib.experiments import ch6
+from thesis_lib.hippocampus.control import ControlParams, ControlSystem, run_session
 from thesis_lib.hippocampus.modes import RECALL
 from thesis_lib.hippocampus.place import Hippocampus
 from thesis_lib.robot.arne import SimulatedArne
-from thesis_lib.robot.explore import Explorer, WallFollowParams, dead_reckon
+from thesis_lib.robot.explore import Explorer, WallFollowParams
 from thesis_lib.world import load_environment
 
 START = (1.2, 0.8, 0.0)  # in the water-maze room, 1.7 m from the platform
@@ -29,77 +29,67 @@ START = (1.2, 0.8, 0.0)  # in the water-maze room, 1.7 m from the platform
 
 def recall_trial(offset, params: ControlParams, steps: int = 14, drift=None):
     """ARNE in recall mode with a provisional goal ``offset`` (m, room frame) from the
-    platform and no place units (nothing else recalls a goal): until the camera sees it,
-    the steps taken and whether each move was goal-directed or part of the search."""
+    platform and no place units (nothing else recalls a goal), driven by the closed loop of
+    the water-maze trials until the camera sees it: ``(SessionResult, measures)``. With
+    ``drift`` the goal jumps to and fro by it after every step of a search."""
     env = load_environment("watermaze")
-    robot = SimulatedArne(env, START, 3)
     system = ControlSystem(Hippocampus(), params)
     system.mode = RECALL
     goal_room = np.asarray(env.goal, float) + np.asarray(offset, float)
     system.overlay.goal = geometry.to_robot(np.asarray(START), goal_room[None])[0]
-    odo = np.zeros(3)
-    radius = params.camera.radius
-    moves = []
-    for k in range(steps):
-        sc = robot.scan(params.follow.readings, params.follow.spacing, 0.0)
-        info = system.process_scan(odo, sc.angles, sc.ranges)
-        if drift is not None and system._search_anchor is not None:
-            # the pooled goal jumps to and fro: the search restarts round it every time
-            drift = -np.asarray(drift, float)
-            system.overlay.goal = system.overlay.goal + drift
-            system._plan = []
-            system._decide(info)
-        while (cmd := system.next_command()) is not None:
-            before = np.array(robot.true_pose)
-            if cmd.kind == "forward":
-                res = robot.move(cmd.value)
-                measured, bumped = res.measured, res.bumped
-            else:
-                measured, bumped = robot.turn(cmd.value), False
-            odo = dead_reckon(odo, cmd.kind, measured)
-            system.outcome(cmd, measured, bumped)
-            moves.append((k, info.goal_directed, info.searching))
-            if camera_sees(before, robot.true_pose, env.goal, radius):
-                return k + 1, moves, system
-    return None, moves, system
+    jump = None if drift is None else np.asarray(drift, float)
+
+    def move_goal(k, info, sys_):
+        nonlocal jump
+        if jump is not None and sys_._search_anchor is not None:
+            jump = -jump  # the search restarts round it at the next step
+            sys_.overlay.goal = sys_.overlay.goal + jump
+
+    res = run_session(env, START, system.hippocampus, steps, 3, system=system,
+                      stop_at_goal=True, on_step=move_goal)
+    return res, ch6.trial_measures(res, env.goal, START)
+
+
+def searched_steps(res) -> list[int]:
+    return [i.step for i in res.infos if i.searching]
 
 
 # across the line of approach from START, so the way there passes the camera's 0.25 m
 @pytest.mark.parametrize("offset", [(-0.19, 0.30), (0.19, -0.30), (-0.21, 0.34)])
 def test_a_goal_recalled_035_m_off_is_found_by_the_search_round_it(offset):
-    steps, moves, system = recall_trial(offset, ControlParams())
-    assert steps is not None, "the camera never saw ARNE"
-    k, directed, searching = moves[-1]
-    assert directed and searching  # the arrival was a planned move of the search
-    assert system.overlay.counts.goals_disproved == 0
+    res, m = recall_trial(offset, ControlParams())
+    assert m["reached"], "the camera never saw ARNE"
+    # the arrival was a planned move of the search
+    assert m["goal_directed_arrival"] and m["arrival_in_search"]
+    assert res.system.overlay.counts.goals_disproved == 0
 
 
 def test_without_the_search_a_goal_recalled_035_m_off_is_disproved_and_missed():
     params = dataclasses.replace(ControlParams(), search_points=0)
-    steps, moves, system = recall_trial((-0.19, 0.30), params, steps=8)
-    assert system.overlay.counts.goals_disproved == 1
-    assert not any(d and s for _, d, s in moves)
-    assert steps is None or not moves[-1][1]  # never reached by a goal-directed move
+    res, m = recall_trial((-0.19, 0.30), params, steps=8)
+    assert res.system.overlay.counts.goals_disproved == 1
+    assert not searched_steps(res)
+    assert not m["goal_directed_arrival"]  # never reached by a goal-directed move
 
 
 def test_the_search_gives_up_where_there_is_no_platform():
     """A goal recalled 1.2 m off (a wrong angle's twin) is searched round, then disproved:
     the search is bounded, it does not sweep the room."""
-    steps, moves, system = recall_trial((-1.2, 0.0), ControlParams(), steps=16)
-    searched = [k for k, _, s in moves if s]
-    assert searched and system.overlay.counts.goals_disproved >= 1
-    assert len(set(searched)) <= ControlParams().search_points + 2
+    res, _ = recall_trial((-1.2, 0.0), ControlParams(), steps=16)
+    searched = searched_steps(res)
+    assert searched and res.system.overlay.counts.goals_disproved >= 1
+    assert len(searched) <= ControlParams().search_points + 2
 
 
 def test_a_goal_that_keeps_moving_is_searched_round_for_a_bounded_number_of_moves():
     """A pooled goal that moves more than goal_exclusion restarts the ring; the search
     still ends (search_max_moves) and the goal is disproved."""
-    _, _, system = recall_trial((-1.2, 0.0), ControlParams(), steps=60, drift=(0.4, 0.0))
-    assert system.overlay.counts.goals_disproved >= 1
+    res, _ = recall_trial((-1.2, 0.0), ControlParams(), steps=60, drift=(0.4, 0.0))
+    assert res.system.overlay.counts.goals_disproved >= 1
     # without the bound the same goal is searched round to the end
     endless = dataclasses.replace(ControlParams(), search_max_moves=10 ** 6)
-    _, _, system = recall_trial((-1.2, 0.0), endless, steps=60, drift=(0.4, 0.0))
-    assert system.overlay.counts.goals_disproved == 0
+    res, _ = recall_trial((-1.2, 0.0), endless, steps=60, drift=(0.4, 0.0))
+    assert res.system.overlay.counts.goals_disproved == 0
 
 
 def test_a_bump_on_the_way_to_a_search_point_drops_that_point():

@@ -550,12 +550,13 @@ class ControlSystem:
         goal = self.overlay.goal
         prm = self.params
         if self.mode != RECALL or self.goal is not None or goal is None:
-            self._search_anchor, self._search_left, self._search_moves = None, [], 0
+            self._end_search()
+            self._search_moves = 0
             return
         reached = prm.recall.goal_reached
         if self._search_anchor is not None and \
                 np.hypot(*(goal - self._search_anchor)) > prm.recall.goal_exclusion:
-            self._search_anchor, self._search_left = None, []  # another goal was recalled
+            self._end_search()  # another goal was recalled
         if self._search_anchor is None and np.hypot(*(goal - self.x[:2])) <= reached:
             if prm.search_points <= 0:
                 self._disprove()  # here, and the camera saw nothing
@@ -576,7 +577,7 @@ class ControlSystem:
             self._search_left.pop(0)  # visited, or no move leads there
         if self._search_anchor is not None and (
                 not self._search_left or self._search_moves >= prm.search_max_moves):
-            self._search_anchor, self._search_left = None, []
+            self._end_search()
             self._disprove()  # the search found no camera signal either
             return
         if self._search_anchor is None:
@@ -586,6 +587,9 @@ class ControlSystem:
             info.goal_directed = True
             info.searching = self._search_anchor is not None
             self._search_moves += int(info.searching)
+
+    def _end_search(self) -> None:
+        self._search_anchor, self._search_left = None, []
 
     def _disprove(self) -> None:
         """The provisional goal is not where the robot looked: delete it (6.2.1), and with
@@ -673,7 +677,8 @@ class SessionResult:
 def run_session(env, start, hippocampus: Hippocampus, steps: int, seed: int, *,
                 params: ControlParams | None = None, stop_at_goal: bool = False,
                 trace_path=None, header_extra: dict | None = None, robot=None,
-                on_step=None, ideal_odometry: bool = False, world=None) -> SessionResult:
+                on_step=None, ideal_odometry: bool = False, world=None,
+                system: ControlSystem | None = None) -> SessionResult:
     """ARNE placed in ``env`` at true pose ``start`` for ``steps`` time steps (closed loop).
 
     The map-maker's frame is the start pose (odometry begins at ``[0, 0, 0]``): the robot
@@ -685,11 +690,17 @@ def run_session(env, start, hippocampus: Hippocampus, steps: int, seed: int, *,
     never the default) gives the map-maker the true motion instead of the encoders'.
     ``world`` (a :class:`thesis_lib.sonar.worlds.World`) gives the robot's sonar and the
     trace header's world keys; without it (or a ``robot``) the sonar is the model world's.
+    ``system`` drives the visit with a control system already set up (its own hippocampus
+    and params; the tests put one in recall mode with a provisional goal) instead of a new
+    one.
     """
     from thesis_lib.robot.arne import SimulatedArne
 
-    params = params or ControlParams()
-    system = ControlSystem(hippocampus, params)
+    if system is None:
+        params = params or ControlParams()
+        system = ControlSystem(hippocampus, params)
+    else:
+        params = system.params
     if robot is None:
         robot = SimulatedArne(env, start, seed,
                               sonar=world.sonar(env) if world is not None else None)

@@ -264,18 +264,18 @@ class WallFollower(PlannedMoves):
     def outcome(self, cmd: Command, measured: float, bumped: bool = False) -> None:
         """Report what ``cmd`` (the head of the plan) measured, and the bumper."""
         super().outcome(cmd, measured, bumped)
-        if cmd.kind == "forward" and bumped:
-            self.bumped_back = cmd.value < 0
         if cmd.kind == "forward":
             self.forward_since_scan += measured
             self.contacts = self.contacts - np.array([measured, 0.0])
+            if bumped:
+                self.bumped_back = cmd.value < 0
             if bumped and self.p.bump_memory > 0:
                 # where the bumper touched: across the front, or across the back when the
                 # move was backwards (backing off after a bump)
                 y = np.linspace(-self.p.corridor, self.p.corridor, self.p.bump_points)
-                x = self.p.robot_radius if cmd.value >= 0 else -self.p.robot_radius
-                front = np.column_stack([np.full_like(y, x), y])
-                self.contacts = np.concatenate([self.contacts, front])
+                x = -self.p.robot_radius if self.bumped_back else self.p.robot_radius
+                touched = np.column_stack([np.full_like(y, x), y])
+                self.contacts = np.concatenate([self.contacts, touched])
                 self.contact_age = np.concatenate([self.contact_age,
                                                    np.zeros(len(y), dtype=int)])
         else:
