@@ -3,7 +3,7 @@
 - The search round a recalled goal (``ControlParams.search_points``): a provisional goal
   recalled 0.35 m from the platform is not given up on arrival; the robot looks round it
   and the camera sees it on a goal-directed move.
-- Chapter 6's wall follower counts only turning round an object as circling
+- The wall follower counts only turning round an object as circling
   (``WallFollowParams.circle_direction``): it follows room B's walls round the divider
   instead of looping in the bay between the west wall and the divider.
 """
@@ -118,11 +118,12 @@ def test_the_pooled_goal_forgets_a_vote_goal_memory_steps_old():
         assert ov.goal.tolist() == want  # 4 steps on: both pooled; 5 on: the old one gone
 
 
-def room_b_path(direction: int, steps: int = 60) -> np.ndarray:
+def room_b_path(direction: int | None = None, steps: int = 60) -> np.ndarray:
     env = load_environment("room-b")
     start = env.starts[0]
     robot = SimulatedArne(env, start, 1454127163)
-    params = dataclasses.replace(WallFollowParams(), circle_direction=direction)
+    params = WallFollowParams() if direction is None else \
+        dataclasses.replace(WallFollowParams(), circle_direction=direction)
     ex = Explorer(np.asarray(start, float), params)
     path = []
     ex.run(robot, steps, lambda rec: path.append(rec["true_pose"][:2])
@@ -130,14 +131,17 @@ def room_b_path(direction: int, steps: int = 60) -> np.ndarray:
     return np.array(path)
 
 
-def test_chapter_6s_follower_goes_round_room_bs_divider():
+def test_the_follower_goes_round_room_bs_divider():
     """Room B (6.4): a 1.5 m bay between the west wall and a divider from the north wall.
     Going round its three inside corners turns the robot by 270 degrees in 12 steps; a
     follower that takes that for circling drives back into the bay and loops there."""
-    path = room_b_path(1)
-    east_of_divider = (path[:, 0] > 2.2) & (path[:, 1] > 1.9)
-    in_bay = (path[:, 0] < 2.0) & (path[:, 1] > 1.5)
-    assert in_bay.any() and east_of_divider.any()
+    def halves(path):
+        east_of_divider = (path[:, 0] > 2.2) & (path[:, 1] > 1.9)
+        in_bay = (path[:, 0] < 2.0) & (path[:, 1] > 1.5)
+        return bool(in_bay.any()), bool(east_of_divider.any())
+
+    assert halves(room_b_path()) == (True, True)
+    assert halves(room_b_path(0)) == (True, False)  # the check either way: stuck in the bay
 
 
 def test_the_provisional_goal_pools_the_goals_recalled_over_the_last_steps():

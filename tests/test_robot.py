@@ -200,10 +200,12 @@ def test_wall_following_covers_the_room(room, world_name, tmp_path):
 
 
 @pytest.mark.parametrize("world_name", ["model", "physical"])
-def test_most_walls_runs_reach_both_halves(world_name, tmp_path):
-    """The 0.8 m passage of the walls room (9.4.3) is found from most start poses: 8 of
-    the 10 chapter 9 runs in the model world, 7 in the physical one (it rounds a divider's
-    end on what its sonar sees there, which differs)."""
+def test_every_walls_run_reaches_both_halves(world_name, tmp_path):
+    """The 0.8 m passage of the walls room (9.4.3) is found from every start pose in 100
+    steps, in both worlds. A follower that takes the inside corners of one half for
+    circling a can (``circle_direction=0``, the check before issue 17's last pass) drives
+    away from its wall and loops in that half: 8 of the 10 runs in the model world, 7 in
+    the physical one, reached the other half."""
     from thesis_lib.sonar.worlds import World
 
     env = world.load_environment("walls")
@@ -212,7 +214,7 @@ def test_most_walls_runs_reach_both_halves(world_name, tmp_path):
         simulate_run(env, k, 100, k, tmp_path / f"r{k}.jsonl", world=World(world_name))
         x = np.array([sc.true_pose[0] for sc in trace.read_trace(tmp_path / f"r{k}.jsonl").scans])
         both += bool((x < 2.3).any() and (x > 2.3).any())
-    assert both >= 7
+    assert both == len(env.starts)
 
 
 def test_simulate_run_is_deterministic_and_valid(tmp_path, capsys):

@@ -31,13 +31,16 @@ from thesis_lib.mapping.grid import Grid
 ROOT = Path(__file__).resolve().parent.parent
 
 # SHA-256 of the map files the code wrote before issue 21 (30 scans, default model), of two
-# traces the physical world (issue 18) left byte-identical as model-world files
+# traces the physical world (issue 18) left byte-identical as model-world files. The walls
+# run's first 30 scans are kept in tests/fixtures as they were then: the pipeline's run
+# changed with the wall follower's circling check (issue 17, docs/decisions.md, the robot)
+WALLS = "tests/fixtures/walls-run-00-model-world-30-scans.jsonl"
 FROZEN = {
-    ("data/derived/model-world/localised/walls/run-00.jsonl", "elfes"):
+    (WALLS, "elfes"):
         "7900003ca5e414b1cfd793e9cc3c1459f95be596debea8511d0cee55a062ae2c",
-    ("data/derived/model-world/localised/walls/run-00.jsonl", "limcho"):
+    (WALLS, "limcho"):
         "f09c373f4fcc7fa9c3a8a597f579f0f4ff313c17f6e74a9024d1c5c77847f332",
-    ("data/derived/model-world/localised/walls/run-00.jsonl", "neural"):
+    (WALLS, "neural"):
         "5ef1c09eb064708206a19e8f9995ca6f221bf3571d3de4f64deca4ce9a6f70b4",
     ("data/raw/runs-model-world/mixed/run-01.jsonl", "elfes"):
         "ebf9c7470e723db07dfff715741a17d0d6bb7260623be20343d03b6ce6336488",

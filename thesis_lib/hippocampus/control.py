@@ -67,10 +67,8 @@ class ControlParams:
 
     modes: ModeParams = field(default_factory=ModeParams)  # 6.3
     recall: RecallParams = field(default_factory=RecallParams)  # 6.2.1
-    # Lee and Recce's wall following; circling is only turning round an object (issue 17:
-    # the chapter 7 and 9 follower's check also fired going round a bay, and looped there)
-    follow: WallFollowParams = field(
-        default_factory=lambda: WallFollowParams(circle_direction=1))
+    # Lee and Recce's wall following, as in every chapter's runs
+    follow: WallFollowParams = field(default_factory=WallFollowParams)
     ekf: ekf.EkfParams = field(default_factory=lambda: NEOCORTEX_EKF)  # 4.5.5, issue 17
     camera: CameraParams = field(default_factory=CameraParams)  # 6.1.2
     localise: bool = True  # run Lee and Recce's incremental localisation (4.5.5)

@@ -11,9 +11,9 @@ two and is then simply passed (it still counts as an obstacle ahead), while a wa
 divider stays in it; and a wall's end is rounded tightly (``corner_turn``) as soon as it
 is passed, so the follower goes round the dividers of the walls room (9.4.3, 9.6.6:
 "the robot must explore thoroughly") instead of swinging wide and looping in one half.
-If it still turns through more than ``circle_turn`` in ``circle_steps`` steps (round a
-can, or -- with ``circle_direction`` 0, the chapter 7 and 9 runs' setting -- round the
-inside corners of a small part of the room), it drives away for ``leave_steps`` steps.
+If it still turns towards its wall through more than ``circle_turn`` in ``circle_steps``
+steps (round a can), it drives away for ``leave_steps`` steps; turning the other way, round
+the inside corners of a room or a bay, is following the room's walls, not circling.
 It decides only from the last scan and its own odometry and bumper (never from the true
 room), so the same code drives the simulated and a real robot.
 
@@ -65,14 +65,14 @@ class WallFollowParams:
     circle_steps: int = 12  # steps over which the follower checks it is not circling
     circle_turn: float = 1.3 * math.pi  # rad: turning more than this in them = circling
     leave_steps: int = 3  # steps driven straight away from an object it was circling
-    # which turning counts as circling: 0, either way (the chapter 7 and 9 runs); +1, only
-    # turning towards the followed wall, as round a can. Going round the inside of a room,
-    # or of a bay between a wall and a divider, turns the other way at every corner, and
-    # three corners within 12 steps already exceed circle_turn: with 0 the follower then
-    # drives away from its wall into the bay and loops there (issue 17: room B's north-west
-    # bay, 30 of 120 steps; docs/decisions.md, chapter 6, "The wall follower's circling
-    # check"). Chapter 6 uses +1.
-    circle_direction: int = 0
+    # which turning counts as circling: +1, only turning towards the followed wall, as
+    # round a can (every chapter); 0, either way (the chapter 7 and 9 runs before issue
+    # 17's last pass). Going round the inside of a room, or of a bay between a wall and a
+    # divider, turns the other way at every corner, and three corners within 12 steps
+    # already exceed circle_turn: with 0 the follower then drives away from its wall into
+    # the bay and loops there (room B's north-west bay, 30 of 120 steps), or leaves half of
+    # the walls room unvisited (docs/decisions.md, "The wall follower's circling check").
+    circle_direction: int = 1
     # the bumper as a sensor (our choice, docs/decisions.md): where a forward move bumped,
     # an obstacle the sonar missed (a specular wall at oblique incidence) is remembered as
     # a row of points across the front, carried with the robot's measured motion, and
