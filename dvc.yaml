@@ -168,6 +168,7 @@ stages:
       - thesis_lib/mapping/neural.py
       - thesis_lib/mapping/planning.py
       - thesis_lib/mapping/quality.py
+      - thesis_lib/mapping/registry.py
       - thesis_lib/mapping/warmup.py
       - thesis_lib/outputs.py
       - thesis_lib/paths.py
@@ -355,6 +356,7 @@ stages:
       - thesis_lib/mapping/bayes.py
       - thesis_lib/mapping/bayes_bounds.py
       - thesis_lib/mapping/bayes_kernels.py
+      - thesis_lib/mapping/bayes_localise.py
       - thesis_lib/mapping/bayes_map_kernels.py
       - thesis_lib/mapping/bayes_search.py
       - thesis_lib/mapping/certainty.py
@@ -366,11 +368,19 @@ stages:
       - thesis_lib/mapping/neural.py
       - thesis_lib/mapping/planning.py
       - thesis_lib/mapping/quality.py
+      - thesis_lib/mapping/registry.py
+      - thesis_lib/mapping/warmup.py
       - thesis_lib/outputs.py
       - thesis_lib/paths.py
       - thesis_lib/precision.py
+      - thesis_lib/robot/__init__.py
+      - thesis_lib/robot/arne.py
+      - thesis_lib/robot/explore.py
+      - thesis_lib/robot/runs.py
+      - thesis_lib/robot/units.py
       - thesis_lib/sonar/__init__.py
       - thesis_lib/sonar/model.py
+      - thesis_lib/sonar/simulate.py
       - thesis_lib/trace.py
       - thesis_lib/world.py
     params:
@@ -401,6 +411,7 @@ stages:
       - thesis_lib/mapping/bayes.py
       - thesis_lib/mapping/bayes_bounds.py
       - thesis_lib/mapping/bayes_kernels.py
+      - thesis_lib/mapping/bayes_localise.py
       - thesis_lib/mapping/bayes_map_kernels.py
       - thesis_lib/mapping/bayes_search.py
       - thesis_lib/mapping/certainty.py
@@ -412,13 +423,21 @@ stages:
       - thesis_lib/mapping/neural.py
       - thesis_lib/mapping/planning.py
       - thesis_lib/mapping/quality.py
+      - thesis_lib/mapping/registry.py
+      - thesis_lib/mapping/warmup.py
       - thesis_lib/notebooks_run.py
       - thesis_lib/outputs.py
       - thesis_lib/paths.py
       - thesis_lib/plotting.py
       - thesis_lib/precision.py
+      - thesis_lib/robot/__init__.py
+      - thesis_lib/robot/arne.py
+      - thesis_lib/robot/explore.py
+      - thesis_lib/robot/runs.py
+      - thesis_lib/robot/units.py
       - thesis_lib/sonar/__init__.py
       - thesis_lib/sonar/model.py
+      - thesis_lib/sonar/simulate.py
       - thesis_lib/trace.py
       - thesis_lib/world.py
     outs:
@@ -842,6 +861,7 @@ stages:
       - thesis_lib/mapping/neural.py
       - thesis_lib/mapping/planning.py
       - thesis_lib/mapping/quality.py
+      - thesis_lib/mapping/registry.py
       - thesis_lib/mapping/warmup.py
       - thesis_lib/outputs.py
       - thesis_lib/paths.py
@@ -963,6 +983,7 @@ stages:
       - thesis_lib/mapping/bayes.py
       - thesis_lib/mapping/bayes_bounds.py
       - thesis_lib/mapping/bayes_kernels.py
+      - thesis_lib/mapping/bayes_localise.py
       - thesis_lib/mapping/bayes_map_kernels.py
       - thesis_lib/mapping/bayes_search.py
       - thesis_lib/mapping/certainty.py
@@ -974,11 +995,19 @@ stages:
       - thesis_lib/mapping/neural.py
       - thesis_lib/mapping/planning.py
       - thesis_lib/mapping/quality.py
+      - thesis_lib/mapping/registry.py
+      - thesis_lib/mapping/warmup.py
       - thesis_lib/outputs.py
       - thesis_lib/paths.py
       - thesis_lib/precision.py
+      - thesis_lib/robot/__init__.py
+      - thesis_lib/robot/arne.py
+      - thesis_lib/robot/explore.py
+      - thesis_lib/robot/runs.py
+      - thesis_lib/robot/units.py
       - thesis_lib/sonar/__init__.py
       - thesis_lib/sonar/model.py
+      - thesis_lib/sonar/simulate.py
       - thesis_lib/trace.py
       - thesis_lib/world.py
     params:
@@ -1123,11 +1152,15 @@ stages:
       - thesis_lib/mapping/neural.py
       - thesis_lib/mapping/planning.py
       - thesis_lib/mapping/quality.py
+      - thesis_lib/mapping/registry.py
+      - thesis_lib/mapping/warmup.py
       - thesis_lib/outputs.py
       - thesis_lib/paths.py
       - thesis_lib/precision.py
       - thesis_lib/robot/__init__.py
       - thesis_lib/robot/arne.py
+      - thesis_lib/robot/explore.py
+      - thesis_lib/robot/runs.py
       - thesis_lib/robot/units.py
       - thesis_lib/sonar/__init__.py
       - thesis_lib/sonar/model.py
@@ -1482,6 +1515,7 @@ stages:
       - thesis_lib/mapping/neural.py
       - thesis_lib/mapping/planning.py
       - thesis_lib/mapping/quality.py
+      - thesis_lib/mapping/registry.py
       - thesis_lib/mapping/warmup.py
       - thesis_lib/outputs.py
       - thesis_lib/paths.py
@@ -1536,6 +1570,7 @@ stages:
       - thesis_lib/mapping/neural.py
       - thesis_lib/mapping/planning.py
       - thesis_lib/mapping/quality.py
+      - thesis_lib/mapping/registry.py
       - thesis_lib/mapping/warmup.py
       - thesis_lib/notebooks_run.py
       - thesis_lib/outputs.py
@@ -1607,12 +1642,16 @@ stages:
       - thesis_lib/mapping/neural.py
       - thesis_lib/mapping/planning.py
       - thesis_lib/mapping/quality.py
+      - thesis_lib/mapping/registry.py
+      - thesis_lib/mapping/warmup.py
       - thesis_lib/outputs.py
       - thesis_lib/paths.py
       - thesis_lib/precision.py
       - thesis_lib/report.py
       - thesis_lib/robot/__init__.py
       - thesis_lib/robot/arne.py
+      - thesis_lib/robot/explore.py
+      - thesis_lib/robot/runs.py
       - thesis_lib/robot/units.py
       - thesis_lib/sonar/__init__.py
       - thesis_lib/sonar/model.py

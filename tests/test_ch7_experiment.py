@@ -141,7 +141,7 @@ def _segment_distance(points, w):
 @pytest.mark.parametrize("method", ["limcho", "elfes"])
 def test_certainty_mapper_after_n_scans_is_build_map_of_the_first_n(short_run, method):
     poses = np.array([s.best_pose for s in short_run])
-    mapper = ch7.CertaintyMapper(method, poses)
+    mapper = certainty.CertaintyMapper(method, poses)
     for n, sc in enumerate(short_run, start=1):
         mapper.add_scan(sc.best_pose, sc.angles, sc.ranges)
         if n in (1, 5, 12):

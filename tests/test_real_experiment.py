@@ -119,9 +119,8 @@ def test_fit_sensor_learns_from_a_trace_and_records_how(placed, tmp_path, run_cl
 
 def test_the_experiment_uses_the_mapper_registry_not_a_command():
     src = inspect.getsource(real)
-    assert "thesis_lib.commands" not in src
-    with pytest.raises(ValueError, match="unknown mapping method"):
-        real.build_map("nonsense", [])
+    assert "thesis_lib.commands" not in src and "registry.build_map(" in src
+    assert "import_module" not in src  # no dispatch of its own (tests/test_registry.py)
 
 
 def _tables(ll_learned=(-3.0, -3.0), true_within=0.7, mapped_within=0.9,

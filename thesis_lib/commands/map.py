@@ -1,8 +1,8 @@
 """``thesis map METHOD TRACE --out MAP [--scans N] [--every N] [--model MODEL] [--json]``.
 
-Each method is a module of :mod:`thesis_lib.mapping` with a function
-``build_map(scans, *, model=None, params=None) -> SonarMap``; scans are placed at their
-``pose`` (a localised trace) or at their ``odometry`` where ``pose`` is null.
+Each method is built through :mod:`thesis_lib.mapping.registry` (the one dispatch); scans
+are placed at their ``pose`` (a localised trace) or at their ``odometry`` where ``pose`` is
+null.
 
 ``thesis map bayes TRACE --localise [--poses-out EST.jsonl]`` estimates every scan's pose
 together with the map (:mod:`thesis_lib.mapping.bayes_localise`, beyond the thesis: 9.7.1);
@@ -11,16 +11,11 @@ together with the map (:mod:`thesis_lib.mapping.bayes_localise`, beyond the thes
 
 from __future__ import annotations
 
-import importlib
 import time
 
 from thesis_lib.cli import add_common, print_json, subparser
 from thesis_lib.errors import UsageError
 from thesis_lib.mapping import METHODS
-
-# method name -> module under thesis_lib.mapping
-MODULES = {"bayes": "bayes", "leerecce": "leerecce", "neural": "neural",
-           "limcho": "certainty", "elfes": "certainty"}
 
 
 def register(sub) -> None:
@@ -56,13 +51,13 @@ def select_scans(scans: list, n: int | None, every: int) -> list:
 
 
 def build(method: str, scans: list, model=None):
-    """Run ``method``'s ``build_map`` on ``scans``; returns ``(SonarMap, seconds)``."""
-    mod = importlib.import_module(f"thesis_lib.mapping.{MODULES[method]}")
-    kwargs = {"model": model}
-    if MODULES[method] == "certainty":
-        kwargs["method"] = method
+    """``method``'s map of ``scans`` (:func:`thesis_lib.mapping.registry.build_map`);
+    returns ``(SonarMap, seconds)``."""
+    from thesis_lib.mapping import registry
+
+    registry.module(method)  # import the method's module before the clock starts
     t0 = time.perf_counter()
-    result = mod.build_map(scans, **kwargs)
+    result = registry.build_map(method, scans, model)
     return result, time.perf_counter() - t0
 
 

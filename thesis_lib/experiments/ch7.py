@@ -47,9 +47,9 @@ from thesis_lib import geometry, trace
 from thesis_lib.errors import InputError
 from thesis_lib.experiments.tables import write_csv
 from thesis_lib.jsonio import load_json, write_json
-from thesis_lib.mapping import certainty, leerecce, neural
+from thesis_lib.mapping import neural, registry
 from thesis_lib.mapping.grid import OCCUPIED, Grid
-from thesis_lib.mapping.mapfile import SonarMap, load_map, wall
+from thesis_lib.mapping.mapfile import SonarMap, load_map
 from thesis_lib.mapping.quality import assess, make_journeys
 from thesis_lib.world import Environment, load_environment
 
@@ -322,58 +322,6 @@ def measure(sonar_map: SonarMap, env: Environment, journeys,
 
 
 # ---- the mappers, one pass per run ----------------------------------------------------------
-class CertaintyMapper:
-    """Lim and Cho's or the Elfes / Moravec grid fed scan by scan (:mod:`certainty`).
-
-    The grid covers every pose of the run from the start; it lies on the same 10 cm
-    lattice as the grid :func:`certainty.build_map` makes for any prefix of the run and
-    reaches as far round each pose, so :meth:`to_map` after n scans gives the map
-    ``certainty.build_map(scans[:n])`` gives.
-    """
-
-    def __init__(self, method: str, poses: np.ndarray,
-                 params: certainty.ElfesParams | None = None):
-        if method not in ("limcho", "elfes"):
-            raise ValueError(f"not a certainty-grid method: {method!r}")
-        self.method = method
-        self.params = params or (certainty.LimChoParams() if method == "limcho"
-                                 else certainty.ElfesParams())
-        p = self.params
-        pos = np.asarray(poses, float)[:, :2].reshape(-1, 2)
-        reach = p.max_range + p.arc_half_width  # as certainty.build_map's grid
-        self.grid = Grid.covering(pos.min(axis=0) - reach, pos.max(axis=0) + reach,
-                                  p.resolution, margin=p.resolution)
-        self.logodds = np.zeros(self.grid.marks.size)
-        self.orient = (np.full((p.orientations, self.grid.marks.size), 1.0 / p.orientations)
-                       if method == "limcho" else None)
-        self.scans = 0
-
-    def add_scan(self, pose, angles, ranges) -> None:
-        if self.orient is not None:
-            certainty.limcho_update(self.logodds, self.orient, self.grid, pose, angles, ranges,
-                                    self.params)
-        else:
-            certainty.elfes_update(self.logodds, self.grid, pose, angles, ranges, self.params)
-        self.scans += 1
-
-    def to_map(self) -> SonarMap:
-        """The thresholded map of 7.4, as :func:`certainty.build_map` outputs it."""
-        p = self.params
-        prob = certainty.occupancy(self.logodds).reshape(self.grid.shape)
-        occupied = prob > p.occupied_above
-        free = prob < p.free_below
-        features = []
-        if self.orient is not None:
-            cells = np.flatnonzero(occupied.ravel())
-            theta = np.argmax(self.orient[:, cells], axis=0) * (np.pi / p.orientations)
-            centres = self.grid.centres()[cells]
-            half = 0.5 * p.resolution * geometry.unit(theta)
-            features = [wall(a, b, "unknown")
-                        for a, b in zip(centres - half, centres + half, strict=True)]
-        g = certainty.marks_grid(self.grid.origin, p.resolution, occupied, free, p.danger)
-        return SonarMap(self.method, self.scans, features, g)
-
-
 def scored_steps(n: int, params: CompareParams = CompareParams(),
                  incremental: bool = True) -> list[int]:
     """The step counts (1..n) after which a method's map is scored.
@@ -399,34 +347,15 @@ def map_sequence(method: str, scans: list, steps: list[int], model=None):
     the first n scans, ``seconds`` being that build's time.
     """
     want = set(steps)
-    if method == "bayes":
-        from thesis_lib.mapping import bayes
-
+    poses = np.array([np.asarray(sc.best_pose, float) for sc in scans]).reshape(-1, 3)
+    mapper = registry.incremental(method, poses)
+    if mapper is None:  # chapter 9's method: rebuilt from the first n scans
         for n in sorted(want):
             t0 = time.perf_counter()
-            smap = bayes.build_map(scans[:n], model=model)
+            smap = registry.build_map(method, scans[:n], model)
             yield n, smap, time.perf_counter() - t0
         return
     spent = 0.0
-    if method == "neural":
-        mapper = neural.NeuralMapper()
-        for k, sc in enumerate(scans, start=1):
-            t0 = time.perf_counter()
-            mapper.go_to(sc.best_pose)
-            mapper.step(sc.angles, sc.ranges)
-            t1 = time.perf_counter()
-            spent += t1 - t0
-            if k in want:
-                smap = mapper.to_map()
-                yield k, smap, spent + time.perf_counter() - t1
-        return
-    if method in ("limcho", "elfes"):
-        poses = np.array([np.asarray(sc.best_pose, float) for sc in scans]).reshape(-1, 3)
-        mapper = CertaintyMapper(method, poses)
-    elif method == "leerecce":
-        mapper = leerecce.LeeRecceMapper()
-    else:
-        raise ValueError(f"unknown method {method!r}")
     for k, sc in enumerate(scans, start=1):
         t0 = time.perf_counter()
         mapper.add_scan(sc.best_pose, sc.angles, sc.ranges)
@@ -1030,7 +959,7 @@ def replay_table(res: Results):
 __all__ = ["METHODS", "FIGURE_7_5", "POSES", "NAMES", "SHORT_NAMES", "QUALITY_COLUMNS",
            "CompareParams", "wall_pieces", "segment_orientation", "orientation_difference",
            "coherence", "collinearity", "wall_alignment", "true_wall_samples",
-           "covered_points", "wall_coverage", "sides_found", "measure", "CertaintyMapper",
+           "covered_points", "wall_coverage", "sides_found", "measure",
            "scored_steps", "map_sequence", "place_scans", "RunResult", "retained_fraction",
            "shift_replay", "compare_run", "find_runs", "compare", "write_csv",
            "write_results", "Results", "load_results", "at_step", "early_mean", "Paired",

@@ -29,7 +29,6 @@ Everything here is real data, not simulated.
 
 from __future__ import annotations
 
-import importlib
 import itertools
 from dataclasses import dataclass, replace
 from pathlib import Path
@@ -41,7 +40,7 @@ from scipy import ndimage
 from thesis_lib import geometry
 from thesis_lib.claims import Claim
 from thesis_lib.errors import InputError
-from thesis_lib.mapping import METHODS, quality
+from thesis_lib.mapping import METHODS, quality, registry
 from thesis_lib.sonar import fit as sonar_fit
 from thesis_lib.sonar.model import THESIS_MODEL, SensorModel, bin_probabilities, rough_wall
 from thesis_lib.trace import Scan
@@ -327,27 +326,6 @@ def spurious_features(sonar_map, env: Environment, distance: float = 0.2) -> int
     return n
 
 
-#: the module of :mod:`thesis_lib.mapping` that builds each method of ``METHODS`` (a method
-#: not listed lives in the module of its own name)
-MAPPER_MODULES = {"limcho": "certainty", "elfes": "certainty"}
-
-
-def build_map(method: str, scans: list[Scan], model: SensorModel | None = None,
-              params=None):
-    """``method``'s map of ``scans`` (its module's ``build_map``; ``model`` is the sensor
-    model, which only ``bayes`` uses; ``params`` the method's parameter object)."""
-    if method not in METHODS:
-        raise ValueError(f"unknown mapping method {method!r} (have {', '.join(METHODS)})")
-    name = MAPPER_MODULES.get(method, method)
-    mod = importlib.import_module(f"thesis_lib.mapping.{name}")
-    kwargs = {"model": model}
-    if params is not None:
-        kwargs["params"] = params
-    if name == "certainty":
-        kwargs["method"] = method
-    return mod.build_map(scans, **kwargs)
-
-
 def wall_accuracy(smap, env: Environment, tolerance: float = 0.05) -> tuple[float, float | None]:
     """:func:`thesis_lib.mapping.quality.wall_accuracy` of a map's walls: the fraction of
     the true wall length within ``tolerance`` (m) of a mapped wall, and the fraction of the
@@ -374,7 +352,7 @@ def compare_maps(variants: dict, env: Environment, methods=("bayes", "leerecce",
             if name.startswith("bayes-only") and method != "bayes":
                 continue
             try:
-                smap = build_map(method, scans, model)
+                smap = registry.build_map(method, scans, model)
             except ImportError as exc:  # a mapper not (yet) in this checkout: say so
                 rows.append({"method": method, "variant": name, "scans": len(scans),
                              "missing": f"{type(exc).__name__}: {exc}"})
@@ -636,7 +614,7 @@ def leave_one_out(placed: list[Scan], env: Environment, full: SensorModel, *,
                "phi": models[k].rough.phi, "dr0": models[k].rough.dr0,
                "dtheta_r": models[k].rough.dtheta_r}
         for name, m in (("heldout", models[k]), ("polaroid", polaroid), ("full", full)):
-            smap = build_map("bayes", [placed[k]], m)
+            smap = registry.build_map("bayes", [placed[k]], m)
             t, mw = wall_accuracy(smap, env)
             row[f"true_within_{name}"] = t
             row[f"mapped_within_{name}"] = mw
@@ -678,7 +656,7 @@ def sensitivity(scans: list[Scan], headings, env: Environment, models: dict,
     rows = []
     for mname, model in models.items():
         for choice, value, m, p, every in sensitivity_variants(model):
-            smap = build_map("bayes", placed_scans(scans, headings, every), m, p)
+            smap = registry.build_map("bayes", placed_scans(scans, headings, every), m, p)
             t, mw = wall_accuracy(smap, env)
             q, _, _ = quality.map_quality(smap.grid, journeys)
             rows.append({"model": mname, "choice": choice, "value": value,
@@ -915,7 +893,7 @@ def run(trace_path, env_path, out, *, methods=METHODS[:4], headings: str = "map"
 
 
 __all__ = ["HEADING_SOURCES", "scan_headings", "learn", "learn_from_trace", "polaroid_for",
-           "leave_one_out", "sensitivity_variants", "sensitivity", "claims", "run", "build_map",
+           "leave_one_out", "sensitivity_variants", "sensitivity", "claims", "run",
            "wall_accuracy", "HeadingParams", "HeadingEstimate", "full_profile", "wall_normals",
            "world_lines", "line_agreement", "estimate_headings", "map_implied_headings",
            "placed_scans", "RealFitParams", "correspondence", "fit_real_model",

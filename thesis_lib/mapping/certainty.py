@@ -268,8 +268,9 @@ def marks_grid(origin, resolution: float, occupied, free, danger: float = 0.25,
     return Grid(origin, resolution, marks)
 
 
-def _grid_for(scans, params: ElfesParams) -> Grid:
-    pos = np.array([np.asarray(sc.best_pose, dtype=float)[:2] for sc in scans]).reshape(-1, 2)
+def _grid_for(poses, params: ElfesParams) -> Grid:
+    """The grid round every position of ``poses`` ``(N, 3)``, as far as a beam reaches."""
+    pos = np.asarray(poses, dtype=float)[:, :2].reshape(-1, 2)
     reach = params.max_range + params.arc_half_width
     return Grid.covering(pos.min(axis=0) - reach, pos.max(axis=0) + reach,
                          params.resolution, margin=params.resolution)
@@ -280,6 +281,64 @@ def occupancy(logodds) -> np.ndarray:
     return expit(np.asarray(logodds, dtype=float))
 
 
+def _params_for(method: str, params: ElfesParams | None) -> ElfesParams:
+    if method not in ("limcho", "elfes"):
+        raise ValueError(f"unknown certainty-grid method {method!r} (limcho or elfes)")
+    if params is None:
+        params = LimChoParams() if method == "limcho" else ElfesParams()
+    if method == "limcho" and not isinstance(params, LimChoParams):
+        raise ValueError("limcho needs LimChoParams")
+    return params
+
+
+class CertaintyMapper:
+    """Lim and Cho's or the Elfes / Moravec grid fed scan by scan (7.4).
+
+    The grid covers every pose of ``poses`` ``(N, 3)`` (a run's, given from the start) on
+    the 10 cm lattice :func:`build_map` uses, and reaches as far round each pose, so
+    :meth:`to_map` after the first n scans of a run is the map ``build_map(scans[:n])``
+    makes (the cells beyond the first n poses' reach hold log-odds 0 and are unknown).
+    """
+
+    def __init__(self, method: str, poses, params: ElfesParams | None = None):
+        self.method = method
+        self.params = _params_for(method, params)
+        p = self.params
+        self.grid = _grid_for(poses, p)
+        self.logodds = np.zeros(self.grid.marks.size)
+        self.orient = (np.full((p.orientations, self.grid.marks.size), 1.0 / p.orientations)
+                       if method == "limcho" else None)
+        self.scans = 0
+
+    def add_scan(self, pose, angles, ranges) -> None:
+        """Fold one scan, taken at ``pose`` (m, rad), into the grid (7.4)."""
+        if self.orient is not None:
+            limcho_update(self.logodds, self.orient, self.grid, pose, angles, ranges,
+                          self.params)
+        else:
+            elfes_update(self.logodds, self.grid, pose, angles, ranges, self.params)
+        self.scans += 1
+
+    def to_map(self) -> SonarMap:
+        """The thresholded map of 7.4: occupied above ``occupied_above``, free below
+        ``free_below``; Lim and Cho's occupied cells as one-cell wall segments along their
+        most probable orientation."""
+        p = self.params
+        prob = occupancy(self.logodds).reshape(self.grid.shape)
+        occupied = prob > p.occupied_above
+        free = prob < p.free_below
+        features = []
+        if self.orient is not None:
+            cells = np.flatnonzero(occupied.ravel())
+            theta = np.argmax(self.orient[:, cells], axis=0) * (np.pi / p.orientations)
+            centres = self.grid.centres()[cells]
+            half = 0.5 * p.resolution * geometry.unit(theta)
+            features = [wall(a, b, "unknown")
+                        for a, b in zip(centres - half, centres + half, strict=True)]
+        g = marks_grid(self.grid.origin, p.resolution, occupied, free, p.danger)
+        return SonarMap(self.method, self.scans, features, g)
+
+
 def build_map(scans, model=None, method: str = "limcho",
               params: ElfesParams | None = None) -> SonarMap:
     """A certainty-grid map from a list of :class:`~thesis_lib.trace.Scan` (7.4).
@@ -288,39 +347,15 @@ def build_map(scans, model=None, method: str = "limcho",
     1988). Each scan is placed at its ``best_pose``. ``model`` (a chapter 8 sensor model)
     is accepted for the common interface and not used.
     """
-    if method not in ("limcho", "elfes"):
-        raise ValueError(f"unknown certainty-grid method {method!r} (limcho or elfes)")
-    if params is None:
-        params = LimChoParams() if method == "limcho" else ElfesParams()
-    if method == "limcho" and not isinstance(params, LimChoParams):
-        raise ValueError("limcho needs LimChoParams")
+    params = _params_for(method, params)
     if not scans:
         return SonarMap(method, 0, [], Grid.empty([0.0, 0.0], (0, 0), params.resolution))
-    grid = _grid_for(scans, params)
-    logodds = np.zeros(grid.marks.size)
-    orient = None
-    if method == "limcho":
-        orient = np.full((params.orientations, grid.marks.size), 1.0 / params.orientations)
+    mapper = CertaintyMapper(method, [sc.best_pose for sc in scans], params)
     for sc in scans:
-        if orient is not None:
-            limcho_update(logodds, orient, grid, sc.best_pose, sc.angles, sc.ranges, params)
-        else:
-            elfes_update(logodds, grid, sc.best_pose, sc.angles, sc.ranges, params)
-    prob = occupancy(logodds).reshape(grid.shape)
-    occupied = prob > params.occupied_above
-    free = prob < params.free_below
-    features = []
-    if orient is not None:
-        cells = np.flatnonzero(occupied.ravel())
-        theta = np.argmax(orient[:, cells], axis=0) * (np.pi / params.orientations)
-        centres = grid.centres()[cells]
-        half = 0.5 * params.resolution * geometry.unit(theta)
-        features = [wall(a, b, "unknown")
-                    for a, b in zip(centres - half, centres + half, strict=True)]
-    g = marks_grid(grid.origin, params.resolution, occupied, free, params.danger)
-    return SonarMap(method, len(scans), features, g)
+        mapper.add_scan(sc.best_pose, sc.angles, sc.ranges)
+    return mapper.to_map()
 
 
 __all__ = ["ElfesParams", "LimChoParams", "range_confidence_factor", "beam_profiles",
            "normal_bin", "elfes_update", "limcho_update", "marks_grid", "occupancy",
-           "build_map"]
+           "CertaintyMapper", "build_map"]

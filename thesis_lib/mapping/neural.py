@@ -569,6 +569,12 @@ class NeuralMapper:
             self.fs[rows, cols] += df
         self.steps += 1
 
+    def add_scan(self, pose, angles, ranges) -> None:
+        """Move to ``pose`` and take one scan there: the interface every mapper fed scan by
+        scan shares (:func:`thesis_lib.mapping.registry.incremental`)."""
+        self.go_to(pose)
+        self.step(angles, ranges)
+
     def run(self, scans) -> np.ndarray | None:
         """Feed a list of :class:`~thesis_lib.trace.Scan` in order; returns the last pose used."""
         last = None
