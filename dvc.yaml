@@ -149,6 +149,7 @@ stages:
       - thesis_lib/experiments/ch9.py
       - thesis_lib/experiments/ch9_checks.py
       - thesis_lib/experiments/real.py
+      - thesis_lib/experiments/stats.py
       - thesis_lib/experiments/tables.py
       - thesis_lib/geometry.py
       - thesis_lib/jsonio.py
@@ -349,6 +350,7 @@ stages:
       - thesis_lib/errors.py
       - thesis_lib/experiments/__init__.py
       - thesis_lib/experiments/ch7.py
+      - thesis_lib/experiments/stats.py
       - thesis_lib/experiments/tables.py
       - thesis_lib/geometry.py
       - thesis_lib/jsonio.py
@@ -402,6 +404,7 @@ stages:
       - thesis_lib/errors.py
       - thesis_lib/experiments/__init__.py
       - thesis_lib/experiments/ch7.py
+      - thesis_lib/experiments/stats.py
       - thesis_lib/experiments/tables.py
       - thesis_lib/figures/__init__.py
       - thesis_lib/figures/ch7.py
@@ -467,6 +470,7 @@ stages:
       - thesis_lib/experiments/ch9.py
       - thesis_lib/experiments/ch9_checks.py
       - thesis_lib/experiments/ch9_localise.py
+      - thesis_lib/experiments/stats.py
       - thesis_lib/experiments/tables.py
       - thesis_lib/geometry.py
       - thesis_lib/jsonio.py
@@ -564,6 +568,7 @@ stages:
       - thesis_lib/experiments/ch9.py
       - thesis_lib/experiments/ch9_checks.py
       - thesis_lib/experiments/ch9_localise.py
+      - thesis_lib/experiments/stats.py
       - thesis_lib/experiments/tables.py
       - thesis_lib/geometry.py
       - thesis_lib/jsonio.py
@@ -614,6 +619,7 @@ stages:
       - thesis_lib/experiments/ch9.py
       - thesis_lib/experiments/ch9_checks.py
       - thesis_lib/experiments/ch9_localise.py
+      - thesis_lib/experiments/stats.py
       - thesis_lib/experiments/tables.py
       - thesis_lib/geometry.py
       - thesis_lib/jsonio.py
@@ -664,6 +670,7 @@ stages:
       - thesis_lib/experiments/ch9.py
       - thesis_lib/experiments/ch9_checks.py
       - thesis_lib/experiments/ch9_localise.py
+      - thesis_lib/experiments/stats.py
       - thesis_lib/experiments/tables.py
       - thesis_lib/geometry.py
       - thesis_lib/jsonio.py
@@ -714,7 +721,7 @@ stages:
       - thesis_lib/commands/strategies.py
       - thesis_lib/errors.py
       - thesis_lib/experiments/__init__.py
-      - thesis_lib/experiments/ch9.py
+      - thesis_lib/experiments/stats.py
       - thesis_lib/experiments/strategies.py
       - thesis_lib/experiments/tables.py
       - thesis_lib/geometry.py
@@ -776,6 +783,7 @@ stages:
       - thesis_lib/experiments/__init__.py
       - thesis_lib/experiments/ch9.py
       - thesis_lib/experiments/ch9_localise.py
+      - thesis_lib/experiments/stats.py
       - thesis_lib/experiments/strategies.py
       - thesis_lib/experiments/tables.py
       - thesis_lib/figures/__init__.py
@@ -842,6 +850,7 @@ stages:
       - thesis_lib/experiments/ch9.py
       - thesis_lib/experiments/ch9_checks.py
       - thesis_lib/experiments/real.py
+      - thesis_lib/experiments/stats.py
       - thesis_lib/experiments/tables.py
       - thesis_lib/geometry.py
       - thesis_lib/jsonio.py
@@ -976,6 +985,7 @@ stages:
       - thesis_lib/errors.py
       - thesis_lib/experiments/__init__.py
       - thesis_lib/experiments/ch7.py
+      - thesis_lib/experiments/stats.py
       - thesis_lib/experiments/tables.py
       - thesis_lib/geometry.py
       - thesis_lib/jsonio.py
@@ -1031,6 +1041,7 @@ stages:
       - thesis_lib/experiments/ch9.py
       - thesis_lib/experiments/ch9_checks.py
       - thesis_lib/experiments/ch9_localise.py
+      - thesis_lib/experiments/stats.py
       - thesis_lib/experiments/tables.py
       - thesis_lib/geometry.py
       - thesis_lib/jsonio.py
@@ -1080,6 +1091,7 @@ stages:
       - thesis_lib/experiments/ch9.py
       - thesis_lib/experiments/ch9_checks.py
       - thesis_lib/experiments/ch9_localise.py
+      - thesis_lib/experiments/stats.py
       - thesis_lib/experiments/tables.py
       - thesis_lib/geometry.py
       - thesis_lib/jsonio.py
@@ -1132,6 +1144,7 @@ stages:
       - thesis_lib/experiments/ch7.py
       - thesis_lib/experiments/ch9.py
       - thesis_lib/experiments/ch9_localise.py
+      - thesis_lib/experiments/stats.py
       - thesis_lib/experiments/tables.py
       - thesis_lib/experiments/worlds.py
       - thesis_lib/geometry.py
@@ -1496,6 +1509,7 @@ stages:
       - thesis_lib/experiments/ch9.py
       - thesis_lib/experiments/ch9_checks.py
       - thesis_lib/experiments/real.py
+      - thesis_lib/experiments/stats.py
       - thesis_lib/experiments/tables.py
       - thesis_lib/geometry.py
       - thesis_lib/jsonio.py
@@ -1551,6 +1565,7 @@ stages:
       - thesis_lib/experiments/ch9.py
       - thesis_lib/experiments/ch9_checks.py
       - thesis_lib/experiments/real.py
+      - thesis_lib/experiments/stats.py
       - thesis_lib/experiments/tables.py
       - thesis_lib/geometry.py
       - thesis_lib/jsonio.py
@@ -1622,6 +1637,7 @@ stages:
       - thesis_lib/experiments/ch7.py
       - thesis_lib/experiments/ch9.py
       - thesis_lib/experiments/ch9_localise.py
+      - thesis_lib/experiments/stats.py
       - thesis_lib/experiments/tables.py
       - thesis_lib/experiments/worlds.py
       - thesis_lib/geometry.py

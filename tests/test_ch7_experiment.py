@@ -289,18 +289,6 @@ def test_a_pool_of_two_writes_the_same_bytes_as_one_process(tmp_path):
     assert one["sensitivity"]["poses"] == "true" and one["poses"] == "ekf"
 
 
-# ---- the claims' statistics -------------------------------------------------------------------
-def test_paired_greater():
-    x = np.arange(10) + 1.0
-    t = ch7.paired_greater(x + 0.5, x)
-    assert t.n == 10 and t.p < 0.01 and t.holds
-    assert not ch7.paired_greater(x, x + 0.5).holds
-    same = ch7.paired_greater(x, x)
-    assert same.p == 1.0 and not same.holds
-    t = ch7.paired_greater([1.0, np.nan, 3.0], [0.0, 1.0, 2.0])
-    assert t.n == 2
-
-
 def synthetic_results(neural_better: bool, runs: int = 10) -> ch7.Results:
     """A results folder's tables with known numbers, every method at steps 1, 10, 30."""
     rng = np.random.default_rng(1)

@@ -381,11 +381,6 @@ def test_columns_verdict_states_how_it_depends_on_the_can_model():
     assert "knife-edge cans it would be 'fails'" in c.notes and "knife-edge" in c.our_value
 
 
-def test_paired_test_with_no_difference_is_not_significant():
-    t = ch9.paired_test([0.5] * 10, [0.5] * 10)
-    assert t["p"] == 1.0 and t["diff"] == 0.0 and t["wins"] == 0
-
-
 # ---- the small examples of the notebook ------------------------------------------------------
 def test_four_cases_of_figure_9_2():
     """Shorter prediction: decreased; equal: increased; longer or none: unaffected."""

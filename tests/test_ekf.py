@@ -97,10 +97,10 @@ def test_ekf_beats_odometry_and_never_diverges(simulated_runs):
         pe, he = pose_errors(res.poses, truth)
         po, ho = pose_errors([s.odometry for s in scans], truth)
         # no divergence: the error stays bounded on every run (it need not beat odometry on
-        # every run: empty run 1 takes an 8 degree heading error along the west wall by
-        # misassociation and peaks at 0.67 m, odometry 0.25 m, then recovers to 0.35 m; the
-        # worst of the 60 pipeline runs of both worlds is the same run's 0.67 m), and the
-        # covariance stays sane
+        # every run: empty run 1 takes an 8 degree heading error along the west wall and
+        # peaks at 0.67 m at step 36, odometry 0.19 m there, then falls back to 0.17-0.49 m;
+        # the worst of the 60 chapter 9 pipeline runs of both worlds is the same run's
+        # 0.67 m: docs/decisions.md, 4.5.5), and the covariance stays sane
         assert pe.max() < 0.75, path.name
         assert np.all(np.isfinite(res.covariances))
         assert np.all(np.linalg.eigvalsh(res.covariances[1:]) > 0)

@@ -40,11 +40,11 @@ from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
-from scipy import stats
 from scipy.spatial import cKDTree
 
 from thesis_lib import geometry, trace
 from thesis_lib.errors import InputError
+from thesis_lib.experiments.stats import combined, paired_greater
 from thesis_lib.experiments.tables import write_csv
 from thesis_lib.jsonio import load_json, write_json
 from thesis_lib.mapping import neural, registry
@@ -719,47 +719,6 @@ def early_mean(df, column: str, upto: int):
     return sel.groupby(["run", "method"])[column].mean().unstack("method")
 
 
-@dataclass(frozen=True)
-class Paired:
-    """A one-sided paired comparison over runs: is ``x`` greater than ``y``?"""
-
-    n: int  # runs where both are defined
-    mean_x: float
-    mean_y: float
-    p: float  # Wilcoxon signed-rank, one-sided (x > y); 1 when every difference is 0
-    alpha: float = 0.05
-
-    @property
-    def holds(self) -> bool:
-        return self.n > 0 and self.p < self.alpha and self.mean_x > self.mean_y
-
-    def text(self, fmt: str = ".3f") -> str:
-        return (f"{self.mean_x:{fmt}} vs {self.mean_y:{fmt}} (mean of {self.n} runs, "
-                f"one-sided Wilcoxon p = {self.p:.3g})")
-
-
-def paired_greater(x, y, alpha: float = 0.05) -> Paired:
-    """One-sided paired Wilcoxon signed-rank test of ``x > y`` over runs (NaN pairs dropped)."""
-    x = np.asarray(x, float)
-    y = np.asarray(y, float)
-    ok = np.isfinite(x) & np.isfinite(y)
-    x, y = x[ok], y[ok]
-    if len(x) == 0:
-        return Paired(0, float("nan"), float("nan"), float("nan"), alpha)
-    d = x - y
-    if np.all(d == 0):
-        p = 1.0
-    else:
-        p = float(stats.wilcoxon(x, y, alternative="greater", zero_method="wilcox").pvalue)
-    return Paired(len(x), float(x.mean()), float(y.mean()), p, alpha)
-
-
-def _verdict(tests: list[bool]) -> str:
-    if all(tests):
-        return "holds"
-    return "partly" if any(tests) else "fails"
-
-
 def claims(res: Results, alpha: float = 0.05, complete: float = 0.5) -> list:
     """The chapter's claims (7.4, 7.5) checked against the tables, one paired test each.
 
@@ -790,7 +749,7 @@ def claims(res: Results, alpha: float = 0.05, complete: float = 0.5) -> list:
         f"{pieces['neural'].mean():.1f} vs {pieces['limcho'].mean():.1f}",
         f"paired one-sided Wilcoxon over runs at {late} steps, neural > Lim and Cho, "
         f"alpha {alpha}; runs with fewer than 2 neighbouring pieces dropped",
-        _verdict([t_coh.holds, t_col.holds]), simulated=sim, headline=True,
+        combined([t_coh.holds, t_col.holds]), simulated=sim, headline=True,
         notes="coherence: mean cos(2 dtheta) of 10 cm wall pieces within 0.3 m of each "
               "other; collinearity: the fraction of those pairs parallel within 10 deg and "
               "within 5 cm of each other's line (our measures). Measured on the walls each "
@@ -806,7 +765,7 @@ def claims(res: Results, alpha: float = 0.05, complete: float = 0.5) -> list:
                   for m in FIGURE_7_5) + " of the true walls' length marked occupied",
         f"wall coverage at {late} steps at least {complete} ('fairly complete': our "
         f"threshold) and greater than at {early} (paired one-sided Wilcoxon), per method",
-        _verdict([g.holds and f for g, f in zip(grow, full, strict=True)]), simulated=sim,
+        combined([g.holds and f for g, f in zip(grow, full, strict=True)]), simulated=sim,
         headline=True,
         notes="; ".join(f"{m}: p = {g.p:.3g}" for m, g in zip(FIGURE_7_5, grow, strict=True))
         + f"; after {last} steps: " + ", ".join(
@@ -820,7 +779,7 @@ def claims(res: Results, alpha: float = 0.05, complete: float = 0.5) -> list:
         f"spurious obstacle cells: Lim and Cho {t_sp.mean_x:.1f}, neural {t_sp.mean_y:.1f} "
         f"(p = {t_sp.p:.3g}, {t_sp.n} runs)",
         f"occupied cells the ideal map marks free, at {late} steps; paired one-sided "
-        "Wilcoxon, Lim and Cho > neural", _verdict([t_sp.holds]), simulated=sim))
+        "Wilcoxon, Lim and Cho > neural", combined([t_sp.holds]), simulated=sim))
     upto = late
     ec = early_mean(q, "wall_coverage", upto)
     eq = early_mean(q, "quality", upto)
@@ -839,7 +798,7 @@ def claims(res: Results, alpha: float = 0.05, complete: float = 0.5) -> list:
         f"{q_l.mean_x:.3f}, Lee and Recce {q_n.mean_y:.3f} (p = {q_n.p:.3g}, {q_l.p:.3g})",
         f"paired one-sided Wilcoxon over runs of each grid's wall coverage (occupied "
         f"recall of the true walls) > Lee and Recce's, mean over steps 1-{upto}, alpha "
-        f"{alpha}", _verdict([t_n.holds, t_l.holds]), simulated=sim,
+        f"{alpha}", combined([t_n.holds, t_l.holds]), simulated=sim,
         notes="'faster' read as accumulating a map in fewer time steps (7.4: 'slightly "
               "slower ... at accumulating a map'), not as computing time; scored on the walls "
               "marked, as figure 7.5 shows them. Journey quality (4.5.6) needs free cells, "
@@ -867,7 +826,7 @@ def claims(res: Results, alpha: float = 0.05, complete: float = 0.5) -> list:
         f"{t_el.mean_x * 100:.1f} cm (p = {t_en.p:.3g}, {t_el.p:.3g})",
         "paired one-sided Wilcoxon over runs of each grid's error > Lee and Recce's "
         "(chamfer map to true), every mapper on the same poses",
-        _verdict([t_en.holds, t_el.holds]), simulated=sim,
+        combined([t_en.holds, t_el.holds]), simulated=sim,
         notes="runs where a map has no walls are dropped from its comparison" + sens_note))
     w = res.walls
     box = [wid for wid in w["wall"].unique() if str(wid).startswith("box")]
@@ -886,7 +845,7 @@ def claims(res: Results, alpha: float = 0.05, complete: float = 0.5) -> list:
             "features included)",
             "a box side is found by a line feature parallel to it within 15 deg that "
             "overlaps it (within 10 cm of it); holds if most runs find no side",
-            _verdict([none > len(found) / 2]), simulated=sim))
+            combined([none > len(found) / 2]), simulated=sim))
     spec, rough = col(last, "specular_wall_coverage"), col(last, "rough_wall_coverage")
     t_e = paired_greater(spec["limcho"], spec["elfes"], alpha)
     t_r = paired_greater(rough["elfes"], spec["elfes"], alpha)
@@ -898,7 +857,7 @@ def claims(res: Results, alpha: float = 0.05, complete: float = 0.5) -> list:
         f"{t_e.mean_x:.2f} (p = {t_e.p:.3g}); Elfes rough walls {t_r.mean_x:.2f} "
         f"(p = {t_r.p:.3g})",
         "paired one-sided Wilcoxon over runs: Lim and Cho > Elfes on specular walls, and "
-        "Elfes's rough > its specular coverage", _verdict([t_e.holds, t_r.holds]),
+        "Elfes's rough > its specular coverage", combined([t_e.holds, t_r.holds]),
         simulated=sim))
     return out
 
@@ -962,6 +921,6 @@ __all__ = ["METHODS", "FIGURE_7_5", "POSES", "NAMES", "SHORT_NAMES", "QUALITY_CO
            "covered_points", "wall_coverage", "sides_found", "measure",
            "scored_steps", "map_sequence", "place_scans", "RunResult", "retained_fraction",
            "shift_replay", "compare_run", "find_runs", "compare", "write_csv",
-           "write_results", "Results", "load_results", "at_step", "early_mean", "Paired",
-           "paired_greater", "claims", "summary_table", "SENSITIVITY_COLUMNS",
+           "write_results", "Results", "load_results", "at_step", "early_mean",
+           "claims", "summary_table", "SENSITIVITY_COLUMNS",
            "sensitivity_table", "replay_table"]

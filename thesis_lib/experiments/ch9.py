@@ -61,6 +61,7 @@ from scipy import ndimage, stats
 from thesis_lib import geometry, trace
 from thesis_lib.claims import Claim
 from thesis_lib.errors import InputError
+from thesis_lib.experiments.stats import combined, paired_test
 from thesis_lib.experiments.tables import write_csv
 from thesis_lib.jsonio import write_json
 from thesis_lib.mapping import bayes
@@ -774,29 +775,6 @@ def window_means(df, lo: int, hi: int, x: str = "scans", counts=None):
     return d.pivot_table(index="run", columns="method", values="quality", aggfunc="mean")
 
 
-def paired_test(a, b) -> dict:
-    """Paired comparison over runs of ``a`` against ``b``: means, mean difference and its
-    s.e.m., wins, and Wilcoxon signed-rank p-values (two-sided and one-sided ``a > b``,
-    ``a < b``; 1 when every difference is zero)."""
-    a = np.asarray(a, float)
-    b = np.asarray(b, float)
-    ok = np.isfinite(a) & np.isfinite(b)
-    a, b = a[ok], b[ok]
-    n = len(a)
-    d = a - b
-    out = {"n": n, "mean_a": float(a.mean()) if n else math.nan,
-           "mean_b": float(b.mean()) if n else math.nan,
-           "diff": float(d.mean()) if n else math.nan,
-           "sem": float(d.std(ddof=1) / np.sqrt(n)) if n > 1 else math.nan,
-           "wins": int((d > 0).sum()), "losses": int((d < 0).sum()),
-           "p": 1.0, "p_greater": 1.0, "p_less": 1.0}
-    if n and np.any(d != 0):
-        out["p"] = float(stats.wilcoxon(a, b).pvalue)
-        out["p_greater"] = float(stats.wilcoxon(a, b, alternative="greater").pvalue)
-        out["p_less"] = float(stats.wilcoxon(a, b, alternative="less").pvalue)
-    return out
-
-
 def _fmt_test(t: dict, a: str = "bayes", b: str = "L&R") -> str:
     return (f"{a} {t['mean_a']:.3f} vs {b} {t['mean_b']:.3f} (diff {t['diff']:+.3f} +- "
             f"{t['sem']:.3f} s.e.m., {t['wins']}/{t['n']} runs higher, Wilcoxon p = "
@@ -844,7 +822,7 @@ def claims(quality, decimation, *, early=(1, 10), late=(80, 100), mid=(1, 40),
         "; ".join(f"{r}: {_fmt_test(t)}" for r, t in e.items()) or "no data",
         f"mean quality over scans {early[0]}-{early[1]} per run, paired Wilcoxon signed-rank "
         f"over runs (one-sided, alpha {ALPHA})",
-        _verdict_all(ok, len(rooms)), simulated=simulated, headline=True))
+        combined(ok, len(rooms)), simulated=simulated, headline=True))
 
     # 9.5.2, 9.6.2, 9.6.3: asymptotic quality
     a = per_room(*late)
@@ -860,7 +838,7 @@ def claims(quality, decimation, *, early=(1, 10), late=(80, 100), mid=(1, 40),
         "ch9.asymptotic-empty-walls", "In the empty and walls rooms the new method reaches a "
         "(significantly) higher asymptotic map quality", "9.5.2, 9.6.2, figure 9.13",
         "higher in empty and walls", "; ".join(f"{r}: {_fmt_test(a[r])}" for r in hi_rooms)
-        or "no data", stat, _verdict_all(ok, 2), simulated=simulated, headline=True))
+        or "no data", stat, combined(ok, 2), simulated=simulated, headline=True))
     if "columns" in a:
         t = a["columns"]
         v = "holds" if t["diff"] < 0 and t["p_less"] < ALPHA else (
@@ -1130,14 +1108,6 @@ def _pooled_spurious_claim(quality, params: Ch9Params, simulated: bool,
     return out[0]
 
 
-def _verdict_all(ok: list[bool], expected: int) -> str:
-    if not ok:
-        return "not tested"
-    if all(ok) and len(ok) == expected:
-        return "holds"
-    return "partly" if any(ok) else "fails"
-
-
 def _walls_claim(quality, window, cid, statement, section, simulated) -> Claim:
     lo, hi = window
     res, ok = [], []
@@ -1160,7 +1130,7 @@ def _walls_claim(quality, window, cid, statement, section, simulated) -> Claim:
                        f"{means[other].mean():.3f} (p = {p:.3g})")
     return Claim(cid, statement, section, "lower in walls", "; ".join(res) or "no data",
                  f"mean quality over scans {lo}-{hi} per run, one-sided Mann-Whitney U "
-                 f"(walls < other room), alpha {ALPHA}", _verdict_all(ok, 4),
+                 f"(walls < other room), alpha {ALPHA}", combined(ok, 4),
                  simulated=simulated)
 
 
@@ -1418,5 +1388,5 @@ __all__ = ["Ch9Params", "ExploredSpace", "classify_features", "feature_counts", 
            "mirror_points", "mirror_images", "SpuriousTracker", "can_placement",
            "load_spurious", "load_cans", "best_subset", "PROPER_LOG_PRIOR",
            "scan_counts", "evaluate_run", "run_grid", "load_tables", "curve_stats",
-           "window_means", "paired_test", "claims", "mapper_readings", "landscape", "closeup",
+           "window_means", "claims", "mapper_readings", "landscape", "closeup",
            "four_cases", "long_wall_example", "closeup_targets", "best_seen_column", "crater"]

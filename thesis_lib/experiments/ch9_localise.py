@@ -38,7 +38,8 @@ import numpy as np
 from thesis_lib import trace
 from thesis_lib.claims import Claim, verdict
 from thesis_lib.errors import InputError
-from thesis_lib.experiments.ch9 import find_runs, paired_test
+from thesis_lib.experiments.ch9 import find_runs
+from thesis_lib.experiments.stats import paired_test
 from thesis_lib.experiments.tables import write_csv
 from thesis_lib.jsonio import write_json
 from thesis_lib.mapping import bayes, bayes_localise

@@ -47,7 +47,7 @@ import numpy as np
 from thesis_lib import SOFTWARE
 from thesis_lib.claims import Claim, verdict
 from thesis_lib.errors import InputError
-from thesis_lib.experiments.ch9 import paired_test
+from thesis_lib.experiments.stats import paired_test
 from thesis_lib.experiments.tables import write_csv
 from thesis_lib.jsonio import dumps, load_json, write_json
 
