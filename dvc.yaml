@@ -154,12 +154,23 @@ stages:
       - thesis_lib/geometry.py
       - thesis_lib/jsonio.py
       - thesis_lib/mapping/__init__.py
-      - thesis_lib/mapping/bayes.py
-      - thesis_lib/mapping/bayes_bounds.py
-      - thesis_lib/mapping/bayes_kernels.py
-      - thesis_lib/mapping/bayes_localise.py
-      - thesis_lib/mapping/bayes_map_kernels.py
-      - thesis_lib/mapping/bayes_search.py
+      - thesis_lib/mapping/bayes/__init__.py
+      - thesis_lib/mapping/bayes/bounds.py
+      - thesis_lib/mapping/bayes/combine.py
+      - thesis_lib/mapping/bayes/echoes.py
+      - thesis_lib/mapping/bayes/edges.py
+      - thesis_lib/mapping/bayes/freespace.py
+      - thesis_lib/mapping/bayes/localise.py
+      - thesis_lib/mapping/bayes/map_kernels.py
+      - thesis_lib/mapping/bayes/mapper.py
+      - thesis_lib/mapping/bayes/meanfield.py
+      - thesis_lib/mapping/bayes/params.py
+      - thesis_lib/mapping/bayes/plausible.py
+      - thesis_lib/mapping/bayes/readings.py
+      - thesis_lib/mapping/bayes/score.py
+      - thesis_lib/mapping/bayes/search.py
+      - thesis_lib/mapping/bayes/search_kernels.py
+      - thesis_lib/mapping/bayes/walls.py
       - thesis_lib/mapping/certainty.py
       - thesis_lib/mapping/ekf.py
       - thesis_lib/mapping/features.py
@@ -355,12 +366,23 @@ stages:
       - thesis_lib/geometry.py
       - thesis_lib/jsonio.py
       - thesis_lib/mapping/__init__.py
-      - thesis_lib/mapping/bayes.py
-      - thesis_lib/mapping/bayes_bounds.py
-      - thesis_lib/mapping/bayes_kernels.py
-      - thesis_lib/mapping/bayes_localise.py
-      - thesis_lib/mapping/bayes_map_kernels.py
-      - thesis_lib/mapping/bayes_search.py
+      - thesis_lib/mapping/bayes/__init__.py
+      - thesis_lib/mapping/bayes/bounds.py
+      - thesis_lib/mapping/bayes/combine.py
+      - thesis_lib/mapping/bayes/echoes.py
+      - thesis_lib/mapping/bayes/edges.py
+      - thesis_lib/mapping/bayes/freespace.py
+      - thesis_lib/mapping/bayes/localise.py
+      - thesis_lib/mapping/bayes/map_kernels.py
+      - thesis_lib/mapping/bayes/mapper.py
+      - thesis_lib/mapping/bayes/meanfield.py
+      - thesis_lib/mapping/bayes/params.py
+      - thesis_lib/mapping/bayes/plausible.py
+      - thesis_lib/mapping/bayes/readings.py
+      - thesis_lib/mapping/bayes/score.py
+      - thesis_lib/mapping/bayes/search.py
+      - thesis_lib/mapping/bayes/search_kernels.py
+      - thesis_lib/mapping/bayes/walls.py
       - thesis_lib/mapping/certainty.py
       - thesis_lib/mapping/ekf.py
       - thesis_lib/mapping/features.py
@@ -411,12 +433,23 @@ stages:
       - thesis_lib/geometry.py
       - thesis_lib/jsonio.py
       - thesis_lib/mapping/__init__.py
-      - thesis_lib/mapping/bayes.py
-      - thesis_lib/mapping/bayes_bounds.py
-      - thesis_lib/mapping/bayes_kernels.py
-      - thesis_lib/mapping/bayes_localise.py
-      - thesis_lib/mapping/bayes_map_kernels.py
-      - thesis_lib/mapping/bayes_search.py
+      - thesis_lib/mapping/bayes/__init__.py
+      - thesis_lib/mapping/bayes/bounds.py
+      - thesis_lib/mapping/bayes/combine.py
+      - thesis_lib/mapping/bayes/echoes.py
+      - thesis_lib/mapping/bayes/edges.py
+      - thesis_lib/mapping/bayes/freespace.py
+      - thesis_lib/mapping/bayes/localise.py
+      - thesis_lib/mapping/bayes/map_kernels.py
+      - thesis_lib/mapping/bayes/mapper.py
+      - thesis_lib/mapping/bayes/meanfield.py
+      - thesis_lib/mapping/bayes/params.py
+      - thesis_lib/mapping/bayes/plausible.py
+      - thesis_lib/mapping/bayes/readings.py
+      - thesis_lib/mapping/bayes/score.py
+      - thesis_lib/mapping/bayes/search.py
+      - thesis_lib/mapping/bayes/search_kernels.py
+      - thesis_lib/mapping/bayes/walls.py
       - thesis_lib/mapping/certainty.py
       - thesis_lib/mapping/ekf.py
       - thesis_lib/mapping/features.py
@@ -475,12 +508,23 @@ stages:
       - thesis_lib/geometry.py
       - thesis_lib/jsonio.py
       - thesis_lib/mapping/__init__.py
-      - thesis_lib/mapping/bayes.py
-      - thesis_lib/mapping/bayes_bounds.py
-      - thesis_lib/mapping/bayes_kernels.py
-      - thesis_lib/mapping/bayes_localise.py
-      - thesis_lib/mapping/bayes_map_kernels.py
-      - thesis_lib/mapping/bayes_search.py
+      - thesis_lib/mapping/bayes/__init__.py
+      - thesis_lib/mapping/bayes/bounds.py
+      - thesis_lib/mapping/bayes/combine.py
+      - thesis_lib/mapping/bayes/echoes.py
+      - thesis_lib/mapping/bayes/edges.py
+      - thesis_lib/mapping/bayes/freespace.py
+      - thesis_lib/mapping/bayes/localise.py
+      - thesis_lib/mapping/bayes/map_kernels.py
+      - thesis_lib/mapping/bayes/mapper.py
+      - thesis_lib/mapping/bayes/meanfield.py
+      - thesis_lib/mapping/bayes/params.py
+      - thesis_lib/mapping/bayes/plausible.py
+      - thesis_lib/mapping/bayes/readings.py
+      - thesis_lib/mapping/bayes/score.py
+      - thesis_lib/mapping/bayes/search.py
+      - thesis_lib/mapping/bayes/search_kernels.py
+      - thesis_lib/mapping/bayes/walls.py
       - thesis_lib/mapping/ekf.py
       - thesis_lib/mapping/features.py
       - thesis_lib/mapping/grid.py
@@ -573,12 +617,23 @@ stages:
       - thesis_lib/geometry.py
       - thesis_lib/jsonio.py
       - thesis_lib/mapping/__init__.py
-      - thesis_lib/mapping/bayes.py
-      - thesis_lib/mapping/bayes_bounds.py
-      - thesis_lib/mapping/bayes_kernels.py
-      - thesis_lib/mapping/bayes_localise.py
-      - thesis_lib/mapping/bayes_map_kernels.py
-      - thesis_lib/mapping/bayes_search.py
+      - thesis_lib/mapping/bayes/__init__.py
+      - thesis_lib/mapping/bayes/bounds.py
+      - thesis_lib/mapping/bayes/combine.py
+      - thesis_lib/mapping/bayes/echoes.py
+      - thesis_lib/mapping/bayes/edges.py
+      - thesis_lib/mapping/bayes/freespace.py
+      - thesis_lib/mapping/bayes/localise.py
+      - thesis_lib/mapping/bayes/map_kernels.py
+      - thesis_lib/mapping/bayes/mapper.py
+      - thesis_lib/mapping/bayes/meanfield.py
+      - thesis_lib/mapping/bayes/params.py
+      - thesis_lib/mapping/bayes/plausible.py
+      - thesis_lib/mapping/bayes/readings.py
+      - thesis_lib/mapping/bayes/score.py
+      - thesis_lib/mapping/bayes/search.py
+      - thesis_lib/mapping/bayes/search_kernels.py
+      - thesis_lib/mapping/bayes/walls.py
       - thesis_lib/mapping/ekf.py
       - thesis_lib/mapping/features.py
       - thesis_lib/mapping/grid.py
@@ -624,12 +679,23 @@ stages:
       - thesis_lib/geometry.py
       - thesis_lib/jsonio.py
       - thesis_lib/mapping/__init__.py
-      - thesis_lib/mapping/bayes.py
-      - thesis_lib/mapping/bayes_bounds.py
-      - thesis_lib/mapping/bayes_kernels.py
-      - thesis_lib/mapping/bayes_localise.py
-      - thesis_lib/mapping/bayes_map_kernels.py
-      - thesis_lib/mapping/bayes_search.py
+      - thesis_lib/mapping/bayes/__init__.py
+      - thesis_lib/mapping/bayes/bounds.py
+      - thesis_lib/mapping/bayes/combine.py
+      - thesis_lib/mapping/bayes/echoes.py
+      - thesis_lib/mapping/bayes/edges.py
+      - thesis_lib/mapping/bayes/freespace.py
+      - thesis_lib/mapping/bayes/localise.py
+      - thesis_lib/mapping/bayes/map_kernels.py
+      - thesis_lib/mapping/bayes/mapper.py
+      - thesis_lib/mapping/bayes/meanfield.py
+      - thesis_lib/mapping/bayes/params.py
+      - thesis_lib/mapping/bayes/plausible.py
+      - thesis_lib/mapping/bayes/readings.py
+      - thesis_lib/mapping/bayes/score.py
+      - thesis_lib/mapping/bayes/search.py
+      - thesis_lib/mapping/bayes/search_kernels.py
+      - thesis_lib/mapping/bayes/walls.py
       - thesis_lib/mapping/ekf.py
       - thesis_lib/mapping/features.py
       - thesis_lib/mapping/grid.py
@@ -675,12 +741,23 @@ stages:
       - thesis_lib/geometry.py
       - thesis_lib/jsonio.py
       - thesis_lib/mapping/__init__.py
-      - thesis_lib/mapping/bayes.py
-      - thesis_lib/mapping/bayes_bounds.py
-      - thesis_lib/mapping/bayes_kernels.py
-      - thesis_lib/mapping/bayes_localise.py
-      - thesis_lib/mapping/bayes_map_kernels.py
-      - thesis_lib/mapping/bayes_search.py
+      - thesis_lib/mapping/bayes/__init__.py
+      - thesis_lib/mapping/bayes/bounds.py
+      - thesis_lib/mapping/bayes/combine.py
+      - thesis_lib/mapping/bayes/echoes.py
+      - thesis_lib/mapping/bayes/edges.py
+      - thesis_lib/mapping/bayes/freespace.py
+      - thesis_lib/mapping/bayes/localise.py
+      - thesis_lib/mapping/bayes/map_kernels.py
+      - thesis_lib/mapping/bayes/mapper.py
+      - thesis_lib/mapping/bayes/meanfield.py
+      - thesis_lib/mapping/bayes/params.py
+      - thesis_lib/mapping/bayes/plausible.py
+      - thesis_lib/mapping/bayes/readings.py
+      - thesis_lib/mapping/bayes/score.py
+      - thesis_lib/mapping/bayes/search.py
+      - thesis_lib/mapping/bayes/search_kernels.py
+      - thesis_lib/mapping/bayes/walls.py
       - thesis_lib/mapping/ekf.py
       - thesis_lib/mapping/features.py
       - thesis_lib/mapping/grid.py
@@ -727,11 +804,22 @@ stages:
       - thesis_lib/geometry.py
       - thesis_lib/jsonio.py
       - thesis_lib/mapping/__init__.py
-      - thesis_lib/mapping/bayes.py
-      - thesis_lib/mapping/bayes_bounds.py
-      - thesis_lib/mapping/bayes_kernels.py
-      - thesis_lib/mapping/bayes_map_kernels.py
-      - thesis_lib/mapping/bayes_search.py
+      - thesis_lib/mapping/bayes/__init__.py
+      - thesis_lib/mapping/bayes/bounds.py
+      - thesis_lib/mapping/bayes/combine.py
+      - thesis_lib/mapping/bayes/echoes.py
+      - thesis_lib/mapping/bayes/edges.py
+      - thesis_lib/mapping/bayes/freespace.py
+      - thesis_lib/mapping/bayes/map_kernels.py
+      - thesis_lib/mapping/bayes/mapper.py
+      - thesis_lib/mapping/bayes/meanfield.py
+      - thesis_lib/mapping/bayes/params.py
+      - thesis_lib/mapping/bayes/plausible.py
+      - thesis_lib/mapping/bayes/readings.py
+      - thesis_lib/mapping/bayes/score.py
+      - thesis_lib/mapping/bayes/search.py
+      - thesis_lib/mapping/bayes/search_kernels.py
+      - thesis_lib/mapping/bayes/walls.py
       - thesis_lib/mapping/ekf.py
       - thesis_lib/mapping/features.py
       - thesis_lib/mapping/grid.py
@@ -791,12 +879,23 @@ stages:
       - thesis_lib/geometry.py
       - thesis_lib/jsonio.py
       - thesis_lib/mapping/__init__.py
-      - thesis_lib/mapping/bayes.py
-      - thesis_lib/mapping/bayes_bounds.py
-      - thesis_lib/mapping/bayes_kernels.py
-      - thesis_lib/mapping/bayes_localise.py
-      - thesis_lib/mapping/bayes_map_kernels.py
-      - thesis_lib/mapping/bayes_search.py
+      - thesis_lib/mapping/bayes/__init__.py
+      - thesis_lib/mapping/bayes/bounds.py
+      - thesis_lib/mapping/bayes/combine.py
+      - thesis_lib/mapping/bayes/echoes.py
+      - thesis_lib/mapping/bayes/edges.py
+      - thesis_lib/mapping/bayes/freespace.py
+      - thesis_lib/mapping/bayes/localise.py
+      - thesis_lib/mapping/bayes/map_kernels.py
+      - thesis_lib/mapping/bayes/mapper.py
+      - thesis_lib/mapping/bayes/meanfield.py
+      - thesis_lib/mapping/bayes/params.py
+      - thesis_lib/mapping/bayes/plausible.py
+      - thesis_lib/mapping/bayes/readings.py
+      - thesis_lib/mapping/bayes/score.py
+      - thesis_lib/mapping/bayes/search.py
+      - thesis_lib/mapping/bayes/search_kernels.py
+      - thesis_lib/mapping/bayes/walls.py
       - thesis_lib/mapping/ekf.py
       - thesis_lib/mapping/features.py
       - thesis_lib/mapping/grid.py
@@ -855,12 +954,23 @@ stages:
       - thesis_lib/geometry.py
       - thesis_lib/jsonio.py
       - thesis_lib/mapping/__init__.py
-      - thesis_lib/mapping/bayes.py
-      - thesis_lib/mapping/bayes_bounds.py
-      - thesis_lib/mapping/bayes_kernels.py
-      - thesis_lib/mapping/bayes_localise.py
-      - thesis_lib/mapping/bayes_map_kernels.py
-      - thesis_lib/mapping/bayes_search.py
+      - thesis_lib/mapping/bayes/__init__.py
+      - thesis_lib/mapping/bayes/bounds.py
+      - thesis_lib/mapping/bayes/combine.py
+      - thesis_lib/mapping/bayes/echoes.py
+      - thesis_lib/mapping/bayes/edges.py
+      - thesis_lib/mapping/bayes/freespace.py
+      - thesis_lib/mapping/bayes/localise.py
+      - thesis_lib/mapping/bayes/map_kernels.py
+      - thesis_lib/mapping/bayes/mapper.py
+      - thesis_lib/mapping/bayes/meanfield.py
+      - thesis_lib/mapping/bayes/params.py
+      - thesis_lib/mapping/bayes/plausible.py
+      - thesis_lib/mapping/bayes/readings.py
+      - thesis_lib/mapping/bayes/score.py
+      - thesis_lib/mapping/bayes/search.py
+      - thesis_lib/mapping/bayes/search_kernels.py
+      - thesis_lib/mapping/bayes/walls.py
       - thesis_lib/mapping/certainty.py
       - thesis_lib/mapping/ekf.py
       - thesis_lib/mapping/features.py
@@ -990,12 +1100,23 @@ stages:
       - thesis_lib/geometry.py
       - thesis_lib/jsonio.py
       - thesis_lib/mapping/__init__.py
-      - thesis_lib/mapping/bayes.py
-      - thesis_lib/mapping/bayes_bounds.py
-      - thesis_lib/mapping/bayes_kernels.py
-      - thesis_lib/mapping/bayes_localise.py
-      - thesis_lib/mapping/bayes_map_kernels.py
-      - thesis_lib/mapping/bayes_search.py
+      - thesis_lib/mapping/bayes/__init__.py
+      - thesis_lib/mapping/bayes/bounds.py
+      - thesis_lib/mapping/bayes/combine.py
+      - thesis_lib/mapping/bayes/echoes.py
+      - thesis_lib/mapping/bayes/edges.py
+      - thesis_lib/mapping/bayes/freespace.py
+      - thesis_lib/mapping/bayes/localise.py
+      - thesis_lib/mapping/bayes/map_kernels.py
+      - thesis_lib/mapping/bayes/mapper.py
+      - thesis_lib/mapping/bayes/meanfield.py
+      - thesis_lib/mapping/bayes/params.py
+      - thesis_lib/mapping/bayes/plausible.py
+      - thesis_lib/mapping/bayes/readings.py
+      - thesis_lib/mapping/bayes/score.py
+      - thesis_lib/mapping/bayes/search.py
+      - thesis_lib/mapping/bayes/search_kernels.py
+      - thesis_lib/mapping/bayes/walls.py
       - thesis_lib/mapping/certainty.py
       - thesis_lib/mapping/ekf.py
       - thesis_lib/mapping/features.py
@@ -1046,12 +1167,23 @@ stages:
       - thesis_lib/geometry.py
       - thesis_lib/jsonio.py
       - thesis_lib/mapping/__init__.py
-      - thesis_lib/mapping/bayes.py
-      - thesis_lib/mapping/bayes_bounds.py
-      - thesis_lib/mapping/bayes_kernels.py
-      - thesis_lib/mapping/bayes_localise.py
-      - thesis_lib/mapping/bayes_map_kernels.py
-      - thesis_lib/mapping/bayes_search.py
+      - thesis_lib/mapping/bayes/__init__.py
+      - thesis_lib/mapping/bayes/bounds.py
+      - thesis_lib/mapping/bayes/combine.py
+      - thesis_lib/mapping/bayes/echoes.py
+      - thesis_lib/mapping/bayes/edges.py
+      - thesis_lib/mapping/bayes/freespace.py
+      - thesis_lib/mapping/bayes/localise.py
+      - thesis_lib/mapping/bayes/map_kernels.py
+      - thesis_lib/mapping/bayes/mapper.py
+      - thesis_lib/mapping/bayes/meanfield.py
+      - thesis_lib/mapping/bayes/params.py
+      - thesis_lib/mapping/bayes/plausible.py
+      - thesis_lib/mapping/bayes/readings.py
+      - thesis_lib/mapping/bayes/score.py
+      - thesis_lib/mapping/bayes/search.py
+      - thesis_lib/mapping/bayes/search_kernels.py
+      - thesis_lib/mapping/bayes/walls.py
       - thesis_lib/mapping/ekf.py
       - thesis_lib/mapping/features.py
       - thesis_lib/mapping/grid.py
@@ -1096,12 +1228,23 @@ stages:
       - thesis_lib/geometry.py
       - thesis_lib/jsonio.py
       - thesis_lib/mapping/__init__.py
-      - thesis_lib/mapping/bayes.py
-      - thesis_lib/mapping/bayes_bounds.py
-      - thesis_lib/mapping/bayes_kernels.py
-      - thesis_lib/mapping/bayes_localise.py
-      - thesis_lib/mapping/bayes_map_kernels.py
-      - thesis_lib/mapping/bayes_search.py
+      - thesis_lib/mapping/bayes/__init__.py
+      - thesis_lib/mapping/bayes/bounds.py
+      - thesis_lib/mapping/bayes/combine.py
+      - thesis_lib/mapping/bayes/echoes.py
+      - thesis_lib/mapping/bayes/edges.py
+      - thesis_lib/mapping/bayes/freespace.py
+      - thesis_lib/mapping/bayes/localise.py
+      - thesis_lib/mapping/bayes/map_kernels.py
+      - thesis_lib/mapping/bayes/mapper.py
+      - thesis_lib/mapping/bayes/meanfield.py
+      - thesis_lib/mapping/bayes/params.py
+      - thesis_lib/mapping/bayes/plausible.py
+      - thesis_lib/mapping/bayes/readings.py
+      - thesis_lib/mapping/bayes/score.py
+      - thesis_lib/mapping/bayes/search.py
+      - thesis_lib/mapping/bayes/search_kernels.py
+      - thesis_lib/mapping/bayes/walls.py
       - thesis_lib/mapping/ekf.py
       - thesis_lib/mapping/features.py
       - thesis_lib/mapping/grid.py
@@ -1150,12 +1293,23 @@ stages:
       - thesis_lib/geometry.py
       - thesis_lib/jsonio.py
       - thesis_lib/mapping/__init__.py
-      - thesis_lib/mapping/bayes.py
-      - thesis_lib/mapping/bayes_bounds.py
-      - thesis_lib/mapping/bayes_kernels.py
-      - thesis_lib/mapping/bayes_localise.py
-      - thesis_lib/mapping/bayes_map_kernels.py
-      - thesis_lib/mapping/bayes_search.py
+      - thesis_lib/mapping/bayes/__init__.py
+      - thesis_lib/mapping/bayes/bounds.py
+      - thesis_lib/mapping/bayes/combine.py
+      - thesis_lib/mapping/bayes/echoes.py
+      - thesis_lib/mapping/bayes/edges.py
+      - thesis_lib/mapping/bayes/freespace.py
+      - thesis_lib/mapping/bayes/localise.py
+      - thesis_lib/mapping/bayes/map_kernels.py
+      - thesis_lib/mapping/bayes/mapper.py
+      - thesis_lib/mapping/bayes/meanfield.py
+      - thesis_lib/mapping/bayes/params.py
+      - thesis_lib/mapping/bayes/plausible.py
+      - thesis_lib/mapping/bayes/readings.py
+      - thesis_lib/mapping/bayes/score.py
+      - thesis_lib/mapping/bayes/search.py
+      - thesis_lib/mapping/bayes/search_kernels.py
+      - thesis_lib/mapping/bayes/walls.py
       - thesis_lib/mapping/certainty.py
       - thesis_lib/mapping/ekf.py
       - thesis_lib/mapping/features.py
@@ -1514,12 +1668,23 @@ stages:
       - thesis_lib/geometry.py
       - thesis_lib/jsonio.py
       - thesis_lib/mapping/__init__.py
-      - thesis_lib/mapping/bayes.py
-      - thesis_lib/mapping/bayes_bounds.py
-      - thesis_lib/mapping/bayes_kernels.py
-      - thesis_lib/mapping/bayes_localise.py
-      - thesis_lib/mapping/bayes_map_kernels.py
-      - thesis_lib/mapping/bayes_search.py
+      - thesis_lib/mapping/bayes/__init__.py
+      - thesis_lib/mapping/bayes/bounds.py
+      - thesis_lib/mapping/bayes/combine.py
+      - thesis_lib/mapping/bayes/echoes.py
+      - thesis_lib/mapping/bayes/edges.py
+      - thesis_lib/mapping/bayes/freespace.py
+      - thesis_lib/mapping/bayes/localise.py
+      - thesis_lib/mapping/bayes/map_kernels.py
+      - thesis_lib/mapping/bayes/mapper.py
+      - thesis_lib/mapping/bayes/meanfield.py
+      - thesis_lib/mapping/bayes/params.py
+      - thesis_lib/mapping/bayes/plausible.py
+      - thesis_lib/mapping/bayes/readings.py
+      - thesis_lib/mapping/bayes/score.py
+      - thesis_lib/mapping/bayes/search.py
+      - thesis_lib/mapping/bayes/search_kernels.py
+      - thesis_lib/mapping/bayes/walls.py
       - thesis_lib/mapping/certainty.py
       - thesis_lib/mapping/ekf.py
       - thesis_lib/mapping/features.py
@@ -1570,12 +1735,23 @@ stages:
       - thesis_lib/geometry.py
       - thesis_lib/jsonio.py
       - thesis_lib/mapping/__init__.py
-      - thesis_lib/mapping/bayes.py
-      - thesis_lib/mapping/bayes_bounds.py
-      - thesis_lib/mapping/bayes_kernels.py
-      - thesis_lib/mapping/bayes_localise.py
-      - thesis_lib/mapping/bayes_map_kernels.py
-      - thesis_lib/mapping/bayes_search.py
+      - thesis_lib/mapping/bayes/__init__.py
+      - thesis_lib/mapping/bayes/bounds.py
+      - thesis_lib/mapping/bayes/combine.py
+      - thesis_lib/mapping/bayes/echoes.py
+      - thesis_lib/mapping/bayes/edges.py
+      - thesis_lib/mapping/bayes/freespace.py
+      - thesis_lib/mapping/bayes/localise.py
+      - thesis_lib/mapping/bayes/map_kernels.py
+      - thesis_lib/mapping/bayes/mapper.py
+      - thesis_lib/mapping/bayes/meanfield.py
+      - thesis_lib/mapping/bayes/params.py
+      - thesis_lib/mapping/bayes/plausible.py
+      - thesis_lib/mapping/bayes/readings.py
+      - thesis_lib/mapping/bayes/score.py
+      - thesis_lib/mapping/bayes/search.py
+      - thesis_lib/mapping/bayes/search_kernels.py
+      - thesis_lib/mapping/bayes/walls.py
       - thesis_lib/mapping/certainty.py
       - thesis_lib/mapping/ekf.py
       - thesis_lib/mapping/features.py
@@ -1643,12 +1819,23 @@ stages:
       - thesis_lib/geometry.py
       - thesis_lib/jsonio.py
       - thesis_lib/mapping/__init__.py
-      - thesis_lib/mapping/bayes.py
-      - thesis_lib/mapping/bayes_bounds.py
-      - thesis_lib/mapping/bayes_kernels.py
-      - thesis_lib/mapping/bayes_localise.py
-      - thesis_lib/mapping/bayes_map_kernels.py
-      - thesis_lib/mapping/bayes_search.py
+      - thesis_lib/mapping/bayes/__init__.py
+      - thesis_lib/mapping/bayes/bounds.py
+      - thesis_lib/mapping/bayes/combine.py
+      - thesis_lib/mapping/bayes/echoes.py
+      - thesis_lib/mapping/bayes/edges.py
+      - thesis_lib/mapping/bayes/freespace.py
+      - thesis_lib/mapping/bayes/localise.py
+      - thesis_lib/mapping/bayes/map_kernels.py
+      - thesis_lib/mapping/bayes/mapper.py
+      - thesis_lib/mapping/bayes/meanfield.py
+      - thesis_lib/mapping/bayes/params.py
+      - thesis_lib/mapping/bayes/plausible.py
+      - thesis_lib/mapping/bayes/readings.py
+      - thesis_lib/mapping/bayes/score.py
+      - thesis_lib/mapping/bayes/search.py
+      - thesis_lib/mapping/bayes/search_kernels.py
+      - thesis_lib/mapping/bayes/walls.py
       - thesis_lib/mapping/certainty.py
       - thesis_lib/mapping/ekf.py
       - thesis_lib/mapping/features.py

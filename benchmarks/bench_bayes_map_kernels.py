@@ -3,7 +3,7 @@
 For maps from the first 20, 40 and 80 scans of the 10 simulated `walls` runs of
 ``bench_bayes.py``: the median time (ms, one core) of ``bayes.feature_bin_probabilities``,
 ``combine_features`` (9.3.4) and ``free_space_grid`` (9.4.1) on the map's own candidates,
-with the kernels of ``mapping.bayes_map_kernels`` (``bayes_search.KERNELS = True``) and the
+with the kernels of ``mapping/bayes/map_kernels.py`` (``search.KERNELS = True``) and the
 numpy reference (``False``), and how many of the maps differ between the two (chosen
 features, map score to 1e-9, grid marks). Target: combination + grid <= 10 ms at 40 scans.
 
@@ -22,7 +22,7 @@ import numpy as np  # noqa: E402
 from bench_bayes import walls_runs  # noqa: E402
 
 from thesis_lib.mapping import bayes  # noqa: E402
-from thesis_lib.mapping import bayes_search as search  # noqa: E402
+from thesis_lib.mapping.bayes import search  # noqa: E402
 
 COUNTS = (20, 40, 80)
 

@@ -3,7 +3,7 @@
 Simulates wall-following runs (the library call behind ``thesis simulate run``: ``--env
 ROOM --start 0 --steps 40 --seed 0``; simulated data), warms the numba kernel cache with
 one small joint estimate, then times
-:func:`thesis_lib.mapping.bayes_localise.localise` on the 40 scans from odometry alone,
+:func:`thesis_lib.mapping.bayes.localise.localise` on the 40 scans from odometry alone,
 in-process on one core, ``--repeat`` times per room. Prints the median, minimum and
 maximum wall time, where the time goes (forward passes, one per sonar weight: map and pose
 steps), the maps built, the pass kept and the peak resident memory. Target: at most 1 s
@@ -27,7 +27,7 @@ from pathlib import Path  # noqa: E402
 import numpy as np  # noqa: E402
 
 from thesis_lib import trace  # noqa: E402
-from thesis_lib.mapping import bayes_localise  # noqa: E402
+from thesis_lib.mapping.bayes import localise  # noqa: E402
 from thesis_lib.robot.runs import simulate_run  # noqa: E402
 from thesis_lib.sonar.model import load_default_model  # noqa: E402
 from thesis_lib.world import load_environment  # noqa: E402
@@ -49,14 +49,14 @@ def main() -> int:
             simulate_run(load_environment(room), 0, SCANS, 0, path)
             runs[room] = trace.read_trace(path).scans
     t0 = time.perf_counter()
-    bayes_localise.localise(runs[args.rooms[0]][:8], model=model)  # compile / load kernels
+    localise.localise(runs[args.rooms[0]][:8], model=model)  # compile / load kernels
     print(f"warm-up (kernel cache): {time.perf_counter() - t0:.2f} s")
     worst = 0.0
     for room, scans in runs.items():
         times, parts = [], []
         for _ in range(args.repeat):
             t = time.perf_counter()
-            est = bayes_localise.localise(scans, model=model)
+            est = localise.localise(scans, model=model)
             times.append(time.perf_counter() - t)
             parts.append(est.timings)
         med = float(np.median(times))
@@ -64,7 +64,7 @@ def main() -> int:
         fwd = float(np.median([p["forward"] for p in parts]))
         print(f"{room}: {SCANS} scans, median {med:.3f} s, min {min(times):.3f} s, max "
               f"{max(times):.3f} s (forward passes {fwd:.3f} s, {est.maps_built} maps built, "
-              f"sonar weights {list(bayes_localise.DEFAULT_LOCALISE.sonar_weights)}, kept "
+              f"sonar weights {list(localise.DEFAULT_LOCALISE.sonar_weights)}, kept "
               f"{est.sonar_map.extra['bayes']['localised']['sonar_weight']})")
     peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0  # KiB on Linux
     print(f"peak resident memory {peak:.0f} MiB")

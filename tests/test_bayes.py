@@ -10,7 +10,9 @@ import pytest
 
 from thesis_lib import geometry
 from thesis_lib.mapping import bayes
-from thesis_lib.mapping import bayes_search as search
+from thesis_lib.mapping.bayes import edges as edge_search
+from thesis_lib.mapping.bayes import freespace, plausible, search
+from thesis_lib.mapping.bayes import walls as wall_search
 from thesis_lib.mapping.grid import FREE, OCCUPIED
 from thesis_lib.mapping.mapfile import edge, wall
 from thesis_lib.sonar.model import THESIS_MODEL, bin_probabilities
@@ -97,17 +99,17 @@ def test_true_map_beats_spurious_and_missing_walls(noise_free):
 
 def test_endpoint_choice_figure_9_9():
     # A: two readings too far apart for one edge: a wall between their beams
-    g, l1, l2 = search.best_subline([0.0, 2.0], [1.0, 3.0], [5.0, 5.0])
+    g, l1, l2 = wall_search.best_subline([0.0, 2.0], [1.0, 3.0], [5.0, 5.0])
     assert (g, l1, l2) == (10.0, 1.0, 2.0)
     # B: overlapping beams: no endpoint pair qualifies, no wall
-    g, l1, l2 = search.best_subline([0.0, 1.0], [2.0, 3.0], [5.0, 5.0])
+    g, l1, l2 = wall_search.best_subline([0.0, 1.0], [2.0, 3.0], [5.0, 5.0])
     assert g == -np.inf and np.isnan(l1) and np.isnan(l2)
     # a reading with a negative score inside is paid for; one outside is not
-    g, _, _ = search.best_subline([0.0, 2.0, 1.4, 5.0], [1.0, 3.0, 1.6, 6.0],
+    g, _, _ = wall_search.best_subline([0.0, 2.0, 1.4, 5.0], [1.0, 3.0, 1.6, 6.0],
                                   [5.0, 5.0, -3.0, -4.0])
     assert g == pytest.approx(7.0)
     # the vectorised version agrees, line by line
-    out = search._grouped_best(np.array([0, 0, 1, 1, 2, 2, 2, 2]),
+    out = wall_search._grouped_best(np.array([0, 0, 1, 1, 2, 2, 2, 2]),
                                np.array([0.0, 2.0, 0.0, 1.0, 0.0, 2.0, 1.4, 5.0]),
                                np.array([1.0, 3.0, 2.0, 3.0, 1.0, 3.0, 1.6, 6.0]),
                                np.array([5.0, 5.0, 5.0, 5.0, 5.0, 5.0, -3.0, -4.0]), 3)
@@ -120,13 +122,13 @@ def test_wall_ends_only_at_readings_it_produces():
     tail) cannot stretch the wall to reach its beam, however far away."""
     left, right = [0.0, 2.0, 9.0], [1.0, 3.0, 10.0]
     gain = [5.0, 5.0, 1e-7]
-    g, l1, l2 = search.best_subline(left, right, gain, [True, True, False])
+    g, l1, l2 = wall_search.best_subline(left, right, gain, [True, True, False])
     assert (g, l1, l2) == (10.0, 1.0, 2.0)
-    out = search._grouped_best(np.zeros(3, int), np.array(left), np.array(right),
+    out = wall_search._grouped_best(np.zeros(3, int), np.array(left), np.array(right),
                                np.array(gain), 1, np.array([True, True, False]))
     assert out[0] == 10.0
     # without the support rule (every positive gain an end) the wall ran 7 m further
-    assert search.best_subline(left, right, gain)[2] == 9.0
+    assert wall_search.best_subline(left, right, gain)[2] == 9.0
 
 
 def test_found_walls_end_at_supporting_readings(noisy_readings):
@@ -134,7 +136,7 @@ def test_found_walls_end_at_supporting_readings(noisy_readings):
     probability above p_min, and none runs far past the room's walls (the readings are
     the chapter 8 model's, no multiple reflections)."""
     r = noisy_readings
-    walls = search.find_walls(r)
+    walls = wall_search.find_walls(r)
     assert len(walls) > 5
     env = parse_environment(ROOM)
     ta = np.array([w.a for w in env.walls])
@@ -145,9 +147,9 @@ def test_found_walls_end_at_supporting_readings(noisy_readings):
         rh = a @ np.array([math.cos(th), math.sin(th)])
         if rh < 0:
             rh, th = -rh, th + math.pi
-        _, ridx, g, left, right, sup = search._line_pairs(r, np.array([rh]), np.array([th]),
+        _, ridx, g, left, right, sup = wall_search._line_pairs(r, np.array([rh]), np.array([th]),
                                                           spec)
-        got, l1, l2 = search.best_subline(left, right, g, sup)
+        got, l1, l2 = wall_search.best_subline(left, right, g, sup)
         assert got == pytest.approx(gain, abs=1e-6)
         assert (sup & (np.abs(right - l1) < 1e-9)).any()
         assert (sup & (np.abs(left - l2) < 1e-9)).any()
@@ -210,17 +212,20 @@ def test_mean_field_coefficients():
     assert x[0] == pytest.approx(1.0) and y[0] == pytest.approx(1 - 0.4 / 253)
     assert x[3] == pytest.approx(0.6) and y[3] == 0.0
     assert x[2] == pytest.approx(0.6 + 0.4 / 253) and y[2] == pytest.approx(0.6)
-    A, _ = bayes.mean_field_coefficients(np.array([1.0, 1e-300, 0.0]), np.array([1.0] * 3))
+    A, _ = bayes.mean_field_coefficients(np.array([1.0, 1e-300, 0.0]), np.array([1.0] * 3),
+                                         bayes.DEFAULT_PARAMS.lam)
     assert A[0] == pytest.approx(1 - math.exp(-10))
     assert A[2] == pytest.approx(10 * math.exp(-10)) and A[1] == pytest.approx(A[2])
 
 
 def test_reading_score_empty_map_and_floor():
     # empty map: an echo has probability 0 -> floored; a no-echo reading probability 1
-    s = bayes.reading_score(np.ones(2), np.ones(2), np.array([False, True]))
+    s = bayes.reading_score(np.ones(2), np.ones(2), np.array([False, True]),
+                            bayes.DEFAULT_PARAMS.p_min)
     np.testing.assert_allclose(s, [math.log(1e-4), 0.0])
-    assert bayes.log_poisson(0) == pytest.approx(-10.0)
-    assert bayes.log_poisson(3) == pytest.approx(-10 + 3 * math.log(10) - math.log(6))
+    assert bayes.log_poisson(0, bayes.DEFAULT_PARAMS.lam) == pytest.approx(-10.0)
+    assert bayes.log_poisson(3, bayes.DEFAULT_PARAMS.lam) == pytest.approx(
+        -10 + 3 * math.log(10) - math.log(6))
 
 
 def _readings(env, model, views):
@@ -236,7 +241,7 @@ def test_fast_edge_gains_equal_model():
     ref = bayes.mean_field_score(r, [edge(p) for p in pts])
     # pruning pairs with echo probability < p_negligible costs at most ~1e-4 a pair
     np.testing.assert_allclose(bayes.mean_field_edge_scores(r, pts), ref, atol=1e-2)
-    grid, origin = search.edge_grid_gains(r)
+    grid, origin = edge_search.edge_grid_gains(r)
     i, j = np.unravel_index(np.argsort(grid.ravel())[-5:], grid.shape)
     gp = origin + np.column_stack([j, i]) * r.params.edge_grid
     np.testing.assert_allclose(grid[i, j] + r.base.sum(),
@@ -251,16 +256,16 @@ def test_fast_wall_gains_equal_model():
         th = np.array([0.0, np.pi / 2, 0.0, 0.0, 0.3])
         score, l1, l2 = bayes.mean_field_wall_scores(r, rh, th, surface)
         for k in np.flatnonzero(np.isfinite(score)):
-            a, b = search.line_endpoints(rh[k], th[k], l1[k], l2[k])
+            a, b = wall_search.line_endpoints(rh[k], th[k], l1[k], l2[k])
             # a hair longer so the beams touching the endpoints count in the model too
             u = (b - a) / np.hypot(*(b - a))
             ref = bayes.mean_field_score(r, [wall(a - 1e-9 * u, b + 1e-9 * u, surface)])
             assert score[k] == pytest.approx(ref[0], abs=2e-3)
         # the grid pass agrees with the per-line version
-        grid, rr, tt = search.wall_grid_gains(r, spec)
+        grid, rr, tt = wall_search.wall_grid_gains(r, spec)
         ti, ji = np.nonzero(np.isfinite(grid))
         pick = np.argsort(grid[ti, ji])[-6:]
-        g2, _, _ = search.wall_line_gains(r, rr[ji[pick]], tt[ti[pick]], spec)
+        g2, _, _ = wall_search.wall_line_gains(r, rr[ji[pick]], tt[ti[pick]], spec)
         np.testing.assert_allclose(grid[ti[pick], ji[pick]], g2, atol=1e-9)
 
 
@@ -270,7 +275,7 @@ def test_gain_terms_match_bin_probabilities():
         np.array([0.01, 0.05, 0.02, 0.01])
     _, ge, gt = bin_probabilities(np.array([0.5, 1.0, np.nan, 0.0]), p, mu, sig)
     ref = np.log(np.maximum(r.A * ge - r.B * gt, 1e-4)) - r.base
-    np.testing.assert_allclose(search._gain_terms(r, np.arange(4), p, mu, sig), ref,
+    np.testing.assert_allclose(search.gain_terms(r, np.arange(4), p, mu, sig), ref,
                                atol=1e-12)
 
 
@@ -374,9 +379,9 @@ def test_wall_prefilter_is_a_necessary_condition(noisy_readings):
     diff = rh[li] - (r.sensor[ridx, 0] * cth + r.sensor[ridx, 1] * sth)
     side, d = np.where(diff > 0, 1, -1), np.abs(diff)
     for spec in (False, True):
-        c = search._wall_constants(r, th[li], ridx, side, spec)
+        c = wall_search._wall_constants(r, th[li], ridx, side, spec)
         within = c["ok"] & (d <= c["dcap"]) & (d > 1e-9)
-        pre = search._wall_prefilter(r, ridx, side, d, cth, sth, spec)
+        pre = wall_search._wall_prefilter(r, ridx, side, d, cth, sth, spec)
         assert within.sum() > 1000
         assert not (within & ~pre).any()
         assert pre.mean() < 0.5  # and it does prune
@@ -399,10 +404,10 @@ def test_grouped_best_equals_reference():
         gain = rng.normal(0.5, 2, m)
         sup = None if trial % 4 < 2 else rng.random(m) < 0.6
         # the batched version against the one-line reference, line by line
-        ref = np.array([search.best_subline(left[g == k], right[g == k], gain[g == k],
+        ref = np.array([wall_search.best_subline(left[g == k], right[g == k], gain[g == k],
                                             None if sup is None else sup[g == k])[0]
                         for k in range(ng)])
-        np.testing.assert_allclose(search._grouped_best(g, left, right, gain, ng, sup), ref,
+        np.testing.assert_allclose(wall_search._grouped_best(g, left, right, gain, ng, sup), ref,
                                    atol=1e-9)
 
 
@@ -468,7 +473,7 @@ def test_dedupe_equals_pairwise_loop():
                                  max(np.hypot(*(fa - gb)), np.hypot(*(fb - ga)))) < tol
         if not dup:
             kept.append(f)
-    out = bayes._dedupe(cands, bayes.DEFAULT_PARAMS)
+    out = plausible._dedupe(cands, bayes.DEFAULT_PARAMS)
     assert out == kept and 5 < len(out) < len(cands)
 
 
@@ -479,7 +484,7 @@ def test_edge_grid_equals_every_pair(noisy_readings):
     grid pass enumerates each reading's sector only to the angular reach at 10 cm, while
     the pair test accepts any angle below 90 degrees nearer than that."""
     r = noisy_readings
-    grid, origin = search.edge_grid_gains(r)
+    grid, origin = edge_search.edge_grid_gains(r)
     i, j = np.indices(grid.shape)
     g = r.params.edge_grid  # grid points as the pass makes them: integer multiples of g
     pts = (np.round(origin / g).astype(int) + np.column_stack([j.ravel(), i.ravel()])) * g
@@ -487,7 +492,7 @@ def test_edge_grid_equals_every_pair(noisy_readings):
                     pts[:, None, 1] - r.sensor[None, :, 1]).min(axis=1)
     far = near >= r.params.near_range + 1e-9
     assert far.sum() > 1000
-    np.testing.assert_allclose(grid.ravel()[far], search.edge_gains(r, pts[far]), atol=1e-9)
+    np.testing.assert_allclose(grid.ravel()[far], edge_search.edge_gains(r, pts[far]), atol=1e-9)
 
 
 def test_shared_ray_distances_same_free_space(noisy_readings):
@@ -496,20 +501,20 @@ def test_shared_ray_distances_same_free_space(noisy_readings):
     feats = _true_features(env)
     a, b, _, _ = bayes.feature_arrays(feats)
     ge, gt = bayes.feature_bin_probabilities(r, feats)
-    t = search.beam_wall_distances(r, a, b)
-    reach = search.free_reach(r, feats, ge, gt)
-    np.testing.assert_array_equal(search.free_reach(r, feats, ge, gt, ray_t=t), reach)
+    t = freespace.beam_wall_distances(r, a, b)
+    reach = freespace.free_reach(r, feats, ge, gt)
+    np.testing.assert_array_equal(freespace.free_reach(r, feats, ge, gt, ray_t=t), reach)
     args = (r, reach, a, b, np.zeros(2), 0.1, (30, 30), r.params.beam_half_width)
-    cells = search.beam_free_cells(*args)
+    cells = freespace.beam_free_cells(*args)
     assert len(cells) > 50
-    np.testing.assert_array_equal(search.beam_free_cells(*args, ray_t=t), cells)
+    np.testing.assert_array_equal(freespace.beam_free_cells(*args, ray_t=t), cells)
 
 
-# ---- the compiled kernels (bayes_kernels) equal the numpy reference -----------------------
+# ---- the compiled kernels (search_kernels) equal the numpy reference -----------------------
 def test_kernel_special_functions_match_scipy():
     from scipy.special import j1, ndtr
 
-    from thesis_lib.mapping import bayes_kernels as kern
+    from thesis_lib.mapping.bayes import search_kernels as kern
 
     x = np.concatenate([np.linspace(-16.0, 16.0, 2001), [0.0, 1e-9, 4.999999, 5.0, 5.000001]])
     got = np.array([kern.bessel_j1(v) for v in x])
@@ -527,14 +532,15 @@ def _with_reference(monkeypatch, fn):
 
 def test_edge_kernels_equal_reference(noisy_readings, monkeypatch):
     r = noisy_readings
-    grid, origin = search.edge_grid_gains(r)
-    ref, ref_origin = _with_reference(monkeypatch, lambda: search.edge_grid_gains(r))
+    grid, origin = edge_search.edge_grid_gains(r)
+    ref, ref_origin = _with_reference(monkeypatch, lambda: edge_search.edge_grid_gains(r))
     np.testing.assert_array_equal(origin, ref_origin)
     assert (grid != 0).sum() > 500
     np.testing.assert_allclose(grid, ref, rtol=0, atol=1e-9)
     pts = np.random.default_rng(4).uniform([-0.5, -0.5], [3.0, 2.5], (400, 2))
-    got = search.edge_gains(r, pts)
-    np.testing.assert_allclose(got, _with_reference(monkeypatch, lambda: search.edge_gains(r, pts)),
+    got = edge_search.edge_gains(r, pts)
+    np.testing.assert_allclose(got, _with_reference(monkeypatch,
+                                                    lambda: edge_search.edge_gains(r, pts)),
                                rtol=0, atol=1e-9)
     assert (got != 0).sum() > 100
 
@@ -544,8 +550,9 @@ def test_wall_kernels_equal_reference(noisy_readings, monkeypatch):
     rng = np.random.default_rng(5)
     n = len(r)
     for spec in (False, True):
-        grid, _, _ = search.wall_grid_gains(r, spec)
-        ref, _, _ = _with_reference(monkeypatch, lambda spec=spec: search.wall_grid_gains(r, spec))
+        grid, _, _ = wall_search.wall_grid_gains(r, spec)
+        ref, _, _ = _with_reference(monkeypatch,
+                                    lambda spec=spec: wall_search.wall_grid_gains(r, spec))
         fin = np.isfinite(ref)
         assert fin.sum() > 30
         np.testing.assert_array_equal(np.isfinite(grid), fin)
@@ -557,8 +564,9 @@ def test_wall_kernels_equal_reference(noisy_readings, monkeypatch):
         offsets = np.cumsum(counts) - counts
         flat = np.concatenate([np.sort(rng.choice(n, k, replace=False)) for k in counts])
         args = (r, rh, th, spec, (offsets, counts, flat))
-        got = search._wall_objective_gains(*args)
-        want = _with_reference(monkeypatch, lambda args=args: search._wall_objective_gains(*args))
+        got = wall_search._wall_objective_gains(*args)
+        want = _with_reference(monkeypatch,
+                               lambda args=args: wall_search._wall_objective_gains(*args))
         np.testing.assert_array_equal(np.isfinite(got), np.isfinite(want))
         ok = np.isfinite(want)
         assert ok.sum() > 30
@@ -570,9 +578,9 @@ def test_grouped_best_exact_on_far_lines():
     the batch gets the same best gain as alone)."""
     left, right = np.array([0.0, 2.0]), np.array([1.0, 3.0])
     gain = np.array([5.0 + 1e-9, 5.0])
-    alone = search._grouped_best(np.zeros(2, int), left, right, gain, 1)
-    far = search._grouped_best(np.full(2, 899), left, right, gain, 900)
-    assert far[899] == alone[0] == search.best_subline(left, right, gain)[0]
+    alone = wall_search._grouped_best(np.zeros(2, int), left, right, gain, 1)
+    far = wall_search._grouped_best(np.full(2, 899), left, right, gain, 900)
+    assert far[899] == alone[0] == wall_search.best_subline(left, right, gain)[0]
 
 
 def test_kernel_map_equals_reference_map(noise_free, monkeypatch):
@@ -601,9 +609,9 @@ def test_kernel_map_equals_reference_map(noise_free, monkeypatch):
 def _kernel_vs_batch_simplex(r, kind, x0, steps, specular):
     """The compiled simplex (kernel ``nelder_mead``) and ``nelder_mead_batch`` with the
     kernels' objective, each search over a random subset of the readings."""
-    from thesis_lib.mapping import bayes_kernels as kern
+    from thesis_lib.mapping.bayes import search_kernels as kern
 
-    rd, c, table = search._kernel_inputs(r)
+    rd, c, table = search.kernel_inputs(r)
     n = len(r)
     rng = np.random.default_rng(11 + kind)
     counts = rng.integers(n // 2, n + 1, len(x0))
@@ -612,16 +620,16 @@ def _kernel_vs_batch_simplex(r, kind, x0, steps, specular):
 
     def fun(x, which):
         if kind == kern.EDGE:
-            return -kern.edge_point_gains(rd, c, table, search._f64(x[:, 0]),
-                                          search._f64(x[:, 1]), offsets[which],
+            return -kern.edge_point_gains(rd, c, table, search.f64(x[:, 0]),
+                                          search.f64(x[:, 1]), offsets[which],
                                           counts[which], flat, False)
-        g = kern.wall_line_gains(rd, c, search._f64(x[:, 0]), search._f64(x[:, 1]),
+        g = kern.wall_line_gains(rd, c, search.f64(x[:, 0]), search.f64(x[:, 1]),
                                  offsets[which], counts[which], flat, specular)
         return -np.where(np.isfinite(g), g, -1e6)
 
     p = r.params
     want = search.nelder_mead_batch(fun, x0, steps, p.nm_ftol, p.nm_max_iter)
-    got = kern.nelder_mead(kind, search._f64(x0), search._f64(steps), float(p.nm_ftol),
+    got = kern.nelder_mead(kind, search.f64(x0), search.f64(steps), float(p.nm_ftol),
                            int(p.nm_max_iter), rd, c, offsets, counts, flat, specular)
     return got, want
 
@@ -629,7 +637,7 @@ def _kernel_vs_batch_simplex(r, kind, x0, steps, specular):
 def test_kernel_simplex_equals_batch_simplex(noisy_readings):
     """The compiled Nelder-Mead of the searches takes the same steps as the batched numpy
     one (9.3.3): the same best vertices, values and convergence flags, bit for bit."""
-    from thesis_lib.mapping import bayes_kernels as kern
+    from thesis_lib.mapping.bayes import search_kernels as kern
 
     r = noisy_readings
     rng = np.random.default_rng(7)
@@ -659,11 +667,11 @@ def test_beam_cells_kernel_equals_reference(noise_free, monkeypatch):
     a, b, _, _ = bayes.feature_arrays(feats)
     reach = np.random.default_rng(3).uniform(0.0, r.model.max_range, len(r))
     args = (r, reach, a, b, np.array([-1.0, -1.2]), 0.1, (45, 52), r.params.beam_half_width)
-    got = search.beam_free_cells(*args)
-    want = _with_reference(monkeypatch, lambda: search.beam_free_cells(*args))
+    got = freespace.beam_free_cells(*args)
+    want = _with_reference(monkeypatch, lambda: freespace.beam_free_cells(*args))
     np.testing.assert_array_equal(got, want)
     assert got.dtype == want.dtype and len(got) > 200
-    assert len(got) < len(search.beam_free_cells(r, reach, a[:0], b[:0], *args[4:]))
+    assert len(got) < len(freespace.beam_free_cells(r, reach, a[:0], b[:0], *args[4:]))
 
 
 def test_wall_line_ends_kernel_equals_reference(noisy_readings, monkeypatch):
@@ -674,8 +682,8 @@ def test_wall_line_ends_kernel_equals_reference(noisy_readings, monkeypatch):
     rng = np.random.default_rng(9)
     rh, th = rng.uniform(0.0, 3.5, 2000), rng.uniform(0.0, 2 * np.pi, 2000)
     for spec in (False, True):
-        got = search.wall_line_gains(r, rh, th, spec)
-        want = _with_reference(monkeypatch, lambda spec=spec: search.wall_line_gains(r, rh, th,
+        got = wall_search.wall_line_gains(r, rh, th, spec)
+        want = _with_reference(monkeypatch, lambda spec=spec: wall_search.wall_line_gains(r, rh, th,
                                                                                      spec))
         ok = np.isfinite(want[0])
         assert ok.sum() > 100 and (~ok).sum() > 100
@@ -689,7 +697,7 @@ def test_kernel_step_functions_ties_equal_best_subline():
     """The compiled f(l), g(l) sweep (summed per candidate end) on ties: repeated left and
     right ends, an l1 equal to an l2 (not allowed: l1 < l2), unsupported and negative
     entries, gives ``best_subline``'s gain and ends."""
-    from thesis_lib.mapping import bayes_kernels as kern
+    from thesis_lib.mapping.bayes import search_kernels as kern
 
     rng = np.random.default_rng(21)
     for _ in range(300):
@@ -698,7 +706,7 @@ def test_kernel_step_functions_ties_equal_best_subline():
         right = left + rng.integers(0, 4, m) * 0.5
         gain = rng.choice([-1.0, -0.25, 0.5, 1.0, 2.0], m)
         sup = rng.random(m) < 0.7
-        want = search.best_subline(left, right, gain, sup)
+        want = wall_search.best_subline(left, right, gain, sup)
         got = kern._line_best(left.copy(), right.copy(), gain.copy(), sup.copy(), m, -1.0)
         assert got == pytest.approx(want[0], abs=1e-12) or (got == want[0] == -np.inf)
         ends = kern._line_ends_into(left, right, gain, sup, m, np.empty((4, m + 1)))

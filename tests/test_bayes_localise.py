@@ -1,4 +1,4 @@
-"""Joint estimation of poses and the chapter 9 map (9.7.1, ``mapping/bayes_localise.py``),
+"""Joint estimation of poses and the chapter 9 map (9.7.1, ``mapping/bayes/localise.py``),
 ``thesis map bayes --localise`` and the ``ch9 localise`` claims."""
 
 from __future__ import annotations
@@ -12,11 +12,13 @@ import pytest
 
 from thesis_lib import geometry, trace, world
 from thesis_lib.experiments import ch9_localise
-from thesis_lib.mapping import bayes, bayes_localise
+from thesis_lib.mapping import bayes
+from thesis_lib.mapping.bayes import localise
 from thesis_lib.mapping.ekf import pose_errors
 from thesis_lib.mapping.quality import wall_accuracy
 from thesis_lib.robot.arne import ArneParams
 from thesis_lib.robot.runs import simulate_run
+from thesis_lib.sonar.model import THESIS_MODEL
 
 SCANS = 14
 
@@ -35,7 +37,7 @@ def _perturbed(scans, dtheta: float = 0.03):
     out, odo = [], np.asarray(scans[0].true_pose, float)
     for k, sc in enumerate(scans):
         if k:
-            inc = bayes_localise.odometry_increment(scans[k - 1].true_pose, sc.true_pose)
+            inc = localise.odometry_increment(scans[k - 1].true_pose, sc.true_pose)
             inc[2] += dtheta
             odo = geometry.compose(odo, inc)
         out.append(dataclasses.replace(sc, odometry=odo.copy(), pose=None))
@@ -53,7 +55,7 @@ def test_joint_estimate_beats_perturbed_odometry(run):
     scans = _perturbed(tr.scans)
     truth = np.array([s.true_pose for s in scans])
     odo = np.array([s.odometry for s in scans])
-    est = bayes_localise.localise(scans)
+    est = localise.localise(scans)
     err_odo = pose_errors(odo, truth)[0].mean()
     err_joint = pose_errors(est.poses, truth)[0].mean()
     assert err_odo > 0.05  # the perturbation matters
@@ -70,8 +72,8 @@ def test_joint_estimate_beats_perturbed_odometry(run):
 def test_map_features_are_the_mappers_features(run):
     _, tr = run
     work = dataclasses.replace(bayes.DEFAULT_PARAMS, nm_max_iter=50, grid_min_gain=3.0)
-    placed = bayes_localise._placed(tr.scans[:9], [s.odometry for s in tr.scans[:9]])
-    feats = bayes_localise.map_features(placed, bayes.THESIS_MODEL, work)
+    placed = localise._placed(tr.scans[:9], [s.odometry for s in tr.scans[:9]])
+    feats = localise.map_features(placed, THESIS_MODEL, work)
     assert feats and feats == bayes.build(placed, params=work).sonar_map.features
 
 
@@ -79,12 +81,12 @@ def test_sonar_weight_tempers_only_the_likelihood(run):
     _, tr = run
     scans = tr.scans[:6]
     feats = bayes.build(scans).sonar_map.features
-    fac = bayes_localise.motion_factors(scans)
+    fac = localise.motion_factors(scans)
     cand = np.array(scans[5].odometry)[None, :] + np.array([[0, 0, 0], [0.02, -0.01, 0.03]])
-    sonar = bayes_localise.scan_scores(scans[5], cand, feats)
-    cost = bayes_localise.factor_cost(fac[4], scans[4].odometry, cand)
+    sonar = localise.scan_scores(scans[5], cand, feats)
+    cost = localise.factor_cost(fac[4], scans[4].odometry, cand)
     for w in (1.0, 0.5):
-        val = bayes_localise.objective_at(scans[5], cand, feats, (fac[4], scans[4].odometry),
+        val = localise.objective_at(scans[5], cand, feats, (fac[4], scans[4].odometry),
                                           weight=w)
         assert val == pytest.approx(w * sonar - cost, rel=1e-12)
 
@@ -92,15 +94,15 @@ def test_sonar_weight_tempers_only_the_likelihood(run):
 def test_a_later_pass_is_kept_only_when_ahead_by_the_margin(run):
     _, tr = run
     scans = _perturbed(tr.scans[:10])
-    p = bayes_localise.LocaliseParams(levels=4)
-    single = {w: bayes_localise.localise(
+    p = localise.LocaliseParams(levels=4)
+    single = {w: localise.localise(
         scans, params=dataclasses.replace(p, sonar_weights=(w,))) for w in (1.0, 0.5)}
     assert single[1.0].objective != single[0.5].objective  # the passes differ
     gap = (single[0.5].objective - single[1.0].objective) / len(scans)  # per scan
     assert gap > 0  # here the tempered pass scores higher
     for margin, want in ((0.0, 0.5), (0.99 * gap, 0.5), (1.01 * gap, 1.0)):
         # a later pass replaces the first only when ahead by more than the margin
-        both = bayes_localise.localise(scans, params=dataclasses.replace(
+        both = localise.localise(scans, params=dataclasses.replace(
             p, sonar_weights=(1.0, 0.5), switch_margin=margin))
         assert both.objective == single[want].objective
         assert both.poses.tolist() == single[want].poses.tolist()
@@ -112,10 +114,10 @@ def test_a_later_pass_is_kept_only_when_ahead_by_the_margin(run):
 
 
 def test_increment_covariance_follows_the_robot_model():
-    p = bayes_localise.LocaliseParams()
+    p = localise.LocaliseParams()
     a = p.arne
     d = 0.3
-    cov = bayes_localise.increment_covariance([d, 0.0, 0.0], p)
+    cov = localise.increment_covariance([d, 0.0, 0.0], p)
     along = d ** 2 * (a.distance_sd ** 2 + a.distance_bias ** 2) + p.min_sd ** 2
     heading = a.drift_sd ** 2 * d + (a.drift_bias * d) ** 2 + p.min_sd ** 2
     assert cov[0, 0] == pytest.approx(along, rel=1e-6)
@@ -124,11 +126,11 @@ def test_increment_covariance_follows_the_robot_model():
     assert cov[1, 1] == pytest.approx((d / 2) ** 2 * (heading - p.min_sd ** 2)
                                       + p.min_sd ** 2, rel=1e-6)
     # a turn's heading variance grows with the angle turned, by the turn model
-    turn = bayes_localise.increment_covariance([0.0, 0.0, 1.0], p)
+    turn = localise.increment_covariance([0.0, 0.0, 1.0], p)
     assert turn[2, 2] == pytest.approx(a.turn_sd ** 2 + a.turn_bias ** 2 + p.min_sd ** 2,
                                        rel=1e-6)
     noisier = dataclasses.replace(p, arne=ArneParams(distance_sd=2 * a.distance_sd))
-    assert bayes_localise.increment_covariance([d, 0, 0], noisier)[0, 0] > 3 * (
+    assert localise.increment_covariance([d, 0, 0], noisier)[0, 0] > 3 * (
         cov[0, 0] - d ** 2 * a.distance_bias ** 2 - p.min_sd ** 2)
 
 
@@ -149,7 +151,7 @@ def test_cli_poses_out_is_a_valid_trace_and_reproducible(run, tmp_path, run_cli)
     assert len(back.scans) == len(tr.scans)
     from thesis_lib.sonar.model import load_default_model
 
-    direct = bayes_localise.localise(tr.scans[:8], model=load_default_model(None))
+    direct = localise.localise(tr.scans[:8], model=load_default_model(None))
     for k, sc in enumerate(back.scans):
         if k < 8:
             assert sc.pose.tolist() == pytest.approx(direct.poses[k].tolist(), abs=1e-6)

@@ -1,5 +1,5 @@
 """The compiled kernels of the chapter 9 mapper's combination step and free-space grid
-(``mapping.bayes_map_kernels``) equal the numpy reference (``bayes_search.KERNELS =
+(``mapping/bayes/map_kernels.py``) equal the numpy reference (``search.KERNELS =
 False``): the chapter 8 models of every (reading, feature) pair (8.5.1, figure 9.3), the
 bin probabilities (9.3.1), the hill-climbing of 9.3.4 and the free-space map of 9.4.1."""
 
@@ -11,8 +11,8 @@ from scipy.special import ndtr
 
 from thesis_lib import geometry, trace
 from thesis_lib.mapping import bayes
-from thesis_lib.mapping import bayes_map_kernels as mk
-from thesis_lib.mapping import bayes_search as search
+from thesis_lib.mapping.bayes import combine, echoes, freespace, search
+from thesis_lib.mapping.bayes import map_kernels as mk
 from thesis_lib.mapping.grid import DANGEROUS, FREE, OCCUPIED, UNKNOWN, Grid
 from thesis_lib.mapping.mapfile import edge, wall
 from thesis_lib.robot.runs import simulate_run
@@ -203,7 +203,7 @@ def test_hill_climbing_equals_reference(walls_run, monkeypatch):
 
 
 def test_log_prior_table_equals_log_poisson():
-    table = bayes._log_prior_table(200, 10.0)
+    table = combine._log_prior_table(200, 10.0)
     assert [float(v) for v in table] == [bayes.log_poisson(k, 10.0) for k in range(201)]
 
 
@@ -232,19 +232,19 @@ def test_free_space_grid_equals_reference(walls_run, monkeypatch):
 
 
 def test_swept_free_reach_equals_free_reach(walls_run):
-    """The kernel's reach of each beam equals ``bayes_search.free_reach`` exactly and its
+    """The kernel's reach of each beam equals ``freespace.free_reach`` exactly and its
     cells those of ``beam_free_cells``."""
     _, res, _ = walls_run
     r = res.readings
     feats = res.sonar_map.features
     ge, gt = bayes.feature_bin_probabilities(r, feats)
     a, b, _, _ = bayes.feature_arrays(feats)
-    want = search.free_reach(r, feats, ge, gt, bayes.FREE_RAYS)
+    want = freespace.free_reach(r, feats, ge, gt, bayes.FREE_RAYS)
     grid = Grid.empty(np.array([-1.3, -1.6]), (70, 64), 0.1)
     off = np.linspace(-r.params.beam_half_width, r.params.beam_half_width, bayes.FREE_RAYS)
     u = geometry.unit((r.sensor[:, 2:3] + off[None, :]).reshape(-1))
-    rd, c = bayes._kernel_readings(r)
-    kind, index, ka, kb, _, pts, vp, angles = bayes._kernel_features(r, feats)
+    rd, c = echoes.kernel_readings(r)
+    kind, index, ka, kb, _, pts, vp, angles = echoes.kernel_features(r, feats)
     prob = np.where(r.censored[:, None], ge, ge - gt)
     mask, reach = mk.swept_free(rd, c, u, bayes.FREE_RAYS, prob > r.params.p_min, kind, index,
                                 ka, kb, pts, vp, angles, r.params.beam_half_width,
@@ -252,7 +252,7 @@ def test_swept_free_reach_equals_free_reach(walls_run):
     np.testing.assert_array_equal(reach, want)
     assert (reach == 0).sum() > 10 and (reach == r.model.max_range).sum() > 0
     assert ((reach > 0) & (reach < r.model.max_range)).sum() > 100
-    cells = search.beam_free_cells(r, want, a, b, grid.origin, 0.1, (70, 64),
+    cells = freespace.beam_free_cells(r, want, a, b, grid.origin, 0.1, (70, 64),
                                    r.params.beam_half_width, bayes.FREE_RAYS)
     np.testing.assert_array_equal(np.flatnonzero(mask), cells)
 
@@ -292,7 +292,7 @@ def test_segment_samples_equal_linspace_loop():
         for s, e in zip(p, q, strict=True):
             n = max(2, int(np.ceil(np.hypot(*(e - s)) / step)) + 1)
             want.append(s + np.linspace(0.0, 1.0, n)[:, None] * (e - s))
-        np.testing.assert_array_equal(bayes._segment_samples(p, q, step), np.vstack(want))
+        np.testing.assert_array_equal(freespace._segment_samples(p, q, step), np.vstack(want))
 
 
 def test_exact_shortcuts():

@@ -17,7 +17,7 @@ def test_the_import_closure_follows_function_level_and_dynamic_imports():
     mods = pipeline_deps.stage_modules("thesis map bayes run.jsonl --out m.json")
     # map.py loads its mapper with importlib.import_module(f"thesis_lib.mapping.{...}")
     assert {"thesis_lib.mapping.bayes", "thesis_lib.mapping.neural",
-            "thesis_lib.mapping.bayes_kernels"} <= mods
+            "thesis_lib.mapping.bayes.search_kernels"} <= mods
     # the sensor model is imported inside _run, and with it the package's __init__
     assert {"thesis_lib.sonar.model", "thesis_lib.sonar"} <= mods
     # another subcommand's module only registers options: not a dependency

@@ -5,7 +5,7 @@ are placed at their ``pose`` (a localised trace) or at their ``odometry`` where 
 null.
 
 ``thesis map bayes TRACE --localise [--poses-out EST.jsonl]`` estimates every scan's pose
-together with the map (:mod:`thesis_lib.mapping.bayes_localise`, beyond the thesis: 9.7.1);
+together with the map (:mod:`thesis_lib.mapping.bayes.localise`, beyond the thesis: 9.7.1);
 ``--poses-out`` writes the trace again with each used scan's ``pose`` set to the estimate.
 """
 
@@ -99,10 +99,10 @@ def _run(args) -> int:
     scans = select_scans(tr.scans, args.scans, args.every)
     model = load_default_model(args.model)
     if args.localise:
-        from thesis_lib.mapping import bayes_localise
+        from thesis_lib.mapping.bayes import localise
 
         t0 = time.perf_counter()
-        est = bayes_localise.localise(scans, model=model)
+        est = localise.localise(scans, model=model)
         seconds = time.perf_counter() - t0
         result = est.sonar_map
         if args.poses_out is not None:

@@ -8,7 +8,7 @@ which hold each scan's ``odometry``, Lee and Recce's EKF ``pose`` and the simula
 - ``odometry``: the encoders alone;
 - ``ekf``: Lee and Recce's localisation (4.5.5; the figure 9.13 grid's input, 9.4.2): the
   trace's ``pose``, or, in a trace without poses, the EKF run over it here;
-- ``joint``: :func:`thesis_lib.mapping.bayes_localise.localise` from odometry alone (the
+- ``joint``: :func:`thesis_lib.mapping.bayes.localise.localise` from odometry alone (the
   EKF's poses are removed first), the poses estimated with the map;
 - ``true``: the simulator's poses (an upper bound no robot has);
 
@@ -42,7 +42,8 @@ from thesis_lib.experiments.ch9 import find_runs
 from thesis_lib.experiments.stats import paired_test
 from thesis_lib.experiments.tables import write_csv
 from thesis_lib.jsonio import write_json
-from thesis_lib.mapping import bayes, bayes_localise
+from thesis_lib.mapping import bayes
+from thesis_lib.mapping.bayes import localise
 from thesis_lib.mapping.ekf import localise as ekf_localise
 from thesis_lib.mapping.ekf import pose_errors
 from thesis_lib.mapping.leerecce import LeeRecceMapper
@@ -107,7 +108,7 @@ def _row(base: dict, smap, env: Environment, journeys, poses, truth) -> dict:
 def evaluate_run(room: str, run: str, scans: list, env: Environment, journeys,
                  params: LocaliseExperimentParams = LocaliseExperimentParams(),
                  model: SensorModel = THESIS_MODEL,
-                 localise_params: bayes_localise.LocaliseParams | None = None
+                 localise_params: localise.LocaliseParams | None = None
                  ) -> tuple[list[dict], list[dict]]:
     """Every pose source and both mappers on the first ``n`` scans of one run, for each
     scan count; returns ``(rows, timing rows)``."""
@@ -125,7 +126,7 @@ def evaluate_run(room: str, run: str, scans: list, env: Environment, journeys,
         truth = np.array([s.true_pose for s in used])
         odo_only = [dataclasses.replace(s, pose=None) for s in used]
         t0 = time.perf_counter()
-        est = bayes_localise.localise(odo_only, model=model, params=localise_params)
+        est = localise.localise(odo_only, model=model, params=localise_params)
         timing.append({"room": room, "run": run, "scans": n,
                        "seconds": time.perf_counter() - t0, "maps_built": est.maps_built})
         sources = {"odometry": np.array([s.odometry for s in used]),
@@ -191,7 +192,7 @@ def run_localise(runs_dir: str | Path, out_dir: str | Path,
     summary = {"experiment": "ch9 localise (9.7.1, beyond the thesis)",
                "params": {k: list(v) if isinstance(v, tuple) else v
                           for k, v in asdict(params).items()},
-               "localise": {k: v for k, v in asdict(bayes_localise.DEFAULT_LOCALISE).items()
+               "localise": {k: v for k, v in asdict(localise.DEFAULT_LOCALISE).items()
                             if k != "arne"},
                "model": model_path or "default", "rows": len(rows),
                "runs": [f"{room}/{p.stem}" for room, p, _ in traces], "simulated": True}

@@ -229,14 +229,14 @@ def return_angle(theta_b, phi: float):
     return np.where(tb <= -phi, tb + phi, np.where(tb >= phi, tb - phi, 0.0))
 
 
-_MAX_RETURN_ANGLE = np.radians(89.0)  # keeps d / cos(theta_r) finite at grazing incidence
+MAX_RETURN_ANGLE = np.radians(89.0)  # keeps d / cos(theta_r) finite at grazing incidence
 
 
 def rough_wall(d, theta_b, model: SensorModel = THESIS_MODEL):
     """``(p, mu, sigma)`` for a rough wall at perpendicular distance ``d`` (m), incidence
     ``theta_b`` (rad, beam centre from the wall normal; 8.3.2, 8.5.1)."""
     m = model.rough
-    tr = np.clip(return_angle(theta_b, m.phi), -_MAX_RETURN_ANGLE, _MAX_RETURN_ANGLE)
+    tr = np.clip(return_angle(theta_b, m.phi), -MAX_RETURN_ANGLE, MAX_RETURN_ANGLE)
     d = np.asarray(d, dtype=float)
     c = np.cos(tr)
     mu = d / c

@@ -1,8 +1,9 @@
 """Reach bounds of chapter 9's sensor models: how far off axis, and how far away, a feature
 can still give a reading a probability worth computing (section 9.3's candidate pruning).
 
-Shared by the numpy search (:mod:`~thesis_lib.mapping.bayes_search`) and the compiled kernels
-(:mod:`~thesis_lib.mapping.bayes_kernels`), so that both prune with the same tables.
+Shared by the numpy searches (:mod:`~thesis_lib.mapping.bayes.edges`,
+:mod:`~thesis_lib.mapping.bayes.walls`) and the compiled kernels
+(:mod:`~thesis_lib.mapping.bayes.search_kernels`), so that both prune with the same tables.
 """
 
 from __future__ import annotations

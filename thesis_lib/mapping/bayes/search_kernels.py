@@ -1,27 +1,34 @@
 """Compiled (numba) kernels for the hot loops of the chapter 9 mapper (issue 7, item 3).
 
-Each kernel fuses, per candidate feature, what :mod:`thesis_lib.mapping.bayes_search` does
-with numpy over flat (feature, reading) pair arrays: the cheap reach tests, the chapter 8
-model (8.4, 8.5.1) and the reading's change of mean-field term (equation 9.6), and for
-walls the best finite sub-line by the ``f(l), g(l)`` step functions (figures 9.8, 9.9),
-its ends placed only at readings the wall produces (``P(X_0 = r) > p_min``).
-The numpy functions of ``bayes_search`` stay the reference implementation; the tests
+Each kernel fuses, per candidate feature, what :mod:`~thesis_lib.mapping.bayes.edges` and
+:mod:`~thesis_lib.mapping.bayes.walls` do with numpy over flat (feature, reading) pair
+arrays: the cheap reach tests, the chapter 8 model (8.4, 8.5.1) and the reading's change
+of mean-field term (equation 9.6), and for walls the best finite sub-line by the
+``f(l), g(l)`` step functions (figures 9.8, 9.9), its ends placed only at readings the wall
+produces (``P(X_0 = r) > p_min``). The numpy functions stay the reference implementation
+(``search.KERNELS = False`` runs them); the tests
 check that each kernel equals them to rounding, ~1e-12, not bit for bit: ``exp``, ``log``,
 ``erf`` and ``j1`` here are libm's and a port of Cephes's, not numpy's SIMD loops and
 SciPy's; the model's angles come from the cosines and sines of the headings by the
 angle-sum identities, not from ``atan2`` and trigonometric calls; and the step functions are
 summed per candidate end, not in sorted order.
 
-Six entry points, one signature each (float64 / int64 C arrays, a bool flag):
+Six entry points, one signature each (float64 / int64 C arrays, a bool flag), each
+beside the numpy reference it must equal:
 
-- :func:`edge_grid` -- the exhaustive edge search of 9.3.3 on the 10 cm grid;
+- :func:`edge_grid` -- the exhaustive edge search of 9.3.3 on the 10 cm grid
+  (``edges.edge_grid_gains``);
 - :func:`edge_point_gains` -- the gain of an edge at arbitrary points, over each point's
-  readings (the Nelder-Mead objective) or every reading within reach (``edge_gains``);
-- :func:`wall_grid` -- the exhaustive wall search over the Hough grid (figure 9.7);
-- :func:`wall_line_gains` -- the best sub-line gain of arbitrary lines (the objective);
-- :func:`wall_line_ends` -- the same over every reading, with the sub-line's endpoints;
-- :func:`nelder_mead` -- the searches' downhill simplex (``nelder_mead_batch``'s steps,
-  search by search) with the edge or wall objective evaluated inside it.
+  readings (the Nelder-Mead objective of ``edges.find_edges``) or every reading within
+  reach (``edges.edge_gains``);
+- :func:`wall_grid` -- the exhaustive wall search over the Hough grid, figure 9.7
+  (``walls.wall_grid_gains``);
+- :func:`wall_line_gains` -- the best sub-line gain of arbitrary lines, the objective
+  (``walls._wall_objective_gains``);
+- :func:`wall_line_ends` -- the same over every reading, with the sub-line's endpoints
+  (``walls.wall_line_gains``);
+- :func:`nelder_mead` -- the searches' downhill simplex (``search.nelder_mead_batch``'s
+  steps, search by search) with the edge or wall objective evaluated inside it.
 
 Readings come as one ``(N, 11)`` table (:func:`reading_table`), the model and mapper
 constants as one vector (:func:`constants`). ``cache=True``: later processes load the
@@ -36,7 +43,8 @@ from functools import lru_cache
 import numba
 import numpy as np
 
-from thesis_lib.mapping import bayes_bounds as bounds
+from thesis_lib.mapping.bayes import bounds
+from thesis_lib.sonar.model import MAX_RETURN_ANGLE
 
 # ---- the packed inputs ------------------------------------------------------------------------
 # reading table columns
@@ -49,8 +57,7 @@ X, Y, HEAD, COS, SIN, LO, HI, TOP, A, B, BASE = range(11)
 
 _HALF_PI = math.pi / 2
 _TWO_PI = 2 * math.pi
-_MAX_RETURN_ANGLE = float(np.radians(89.0))  # as sonar.model.rough_wall
-_SPAN = 450.0  # m: beam ends beyond this are "never" (as bayes_search._grouped_best)
+_SPAN = 450.0  # m: beam ends beyond this are "never" (as walls._grouped_best)
 
 
 def reading_table(readings) -> np.ndarray:
@@ -86,7 +93,7 @@ def _constants(model, params) -> tuple:
     w = model.endpoint_half_width
     c[COS_PHI], c[SIN_PHI] = math.cos(r.phi), math.sin(r.phi)
     c[COS_W], c[SIN_W], c[TAN_W] = math.cos(w), math.sin(w), math.tan(w)
-    c[COS_MAX_RETURN], c[SIN_MAX_RETURN] = math.cos(_MAX_RETURN_ANGLE), math.sin(_MAX_RETURN_ANGLE)
+    c[COS_MAX_RETURN], c[SIN_MAX_RETURN] = math.cos(MAX_RETURN_ANGLE), math.sin(MAX_RETURN_ANGLE)
     return tuple(float(v) for v in c)
 
 
@@ -180,7 +187,7 @@ def _log_power(theta, c):
 
 @numba.njit(cache=True)
 def _gain_cdfs(rd, i, p, mu, sigma, p_min):
-    """One reading's change of mean-field term (9.6), bayes_search._gain_terms, with the
+    """One reading's change of mean-field term (9.6), search.gain_terms, with the
     two normal CDFs it used: ``(gain, ndtr((mu - lo) / sigma), ndtr((mu - hi) / sigma))``;
     the second is not computed, and 0 is returned, where the gain does not need it (a
     censored reading, ``B = 0``) or the floor ``p_min`` decides the term (then the gain is
@@ -203,7 +210,7 @@ def _gain_cdfs(rd, i, p, mu, sigma, p_min):
 
 @numba.njit(cache=True)
 def _gain(rd, i, p, mu, sigma, p_min):
-    """One reading's change of mean-field term (9.6): bayes_search._gain_terms."""
+    """One reading's change of mean-field term (9.6): search.gain_terms."""
     return _gain_cdfs(rd, i, p, mu, sigma, p_min)[0]
 
 
@@ -211,7 +218,7 @@ def _gain(rd, i, p, mu, sigma, p_min):
 def _gain_support(rd, i, p, mu, sigma, p_min):
     """One reading's gain (:func:`_gain`) and whether the feature supports it: produces
     it with probability ``P(X_0 = r) > p_min`` and raises its term
-    (bayes_search._produces)."""
+    (search.produces)."""
     g, n_lo, n_hi = _gain_cdfs(rd, i, p, mu, sigma, p_min)
     if not (g > 0 and rd[i, HI] < np.inf):
         return g, False
@@ -268,7 +275,7 @@ def _edge_gain(rd, i, px, py, c):
 # ---- edges ------------------------------------------------------------------------------------
 @numba.njit(cache=True)
 def edge_grid(rd, c, table, ilo, ihi, gmin, nx, ny, radius, g):
-    """The exhaustive edge search of 9.3.3 (``bayes_search.edge_grid_gains``): each
+    """The exhaustive edge search of 9.3.3 (``edges.edge_grid_gains``): each
     reading's box ``ilo..ihi`` of grid indices (N, 2), pruned by its reach ``radius``
     (N,) and the exact reach test, adds its gain to the (ny * nx) grid of points
     ``(gmin + (j, i)) * g``, readings in order."""
@@ -319,7 +326,7 @@ def edge_point_gains(rd, c, table, px, py, offsets, counts, ridx, within_reach):
 @numba.njit(cache=True)
 def _wall_terms(rd, i, cos_tb, sin_tb, specular, c):
     """The wall model's terms for reading ``i`` and a wall met at incidence ``theta_b``,
-    given as ``cos_tb, sin_tb`` (bayes_search._wall_constants): ``(ok, dcap, p, mu0, mu1,
+    given as ``cos_tb, sin_tb`` (walls._wall_constants): ``(ok, dcap, p, mu0, mu1,
     s0, s1, tan_lo, tan_hi)``, all zero where not ``ok``.
 
     The angles of the model come from ``cos_tb, sin_tb`` by the angle-sum identities, not by
@@ -408,7 +415,7 @@ def _line_best(left, right, gain, sup, m, tiny):
 @numba.njit(cache=True)
 def _line_best_into(left, right, gain, sup, m, tiny, work):
     """Best sub-line gain ``max f(l2) - g(l1)`` over ``l1 < l2`` of one line's ``m``
-    (reading) entries (figures 9.8, 9.9; bayes_search._grouped_best): ``f(l)`` sums the
+    (reading) entries (figures 9.8, 9.9; walls._grouped_best): ``f(l)`` sums the
     gains with left end ``<= l``, ``g(l)`` those with right end ``< l``; ``l1`` is a right
     end and ``l2`` a left end of supporting entries (``sup``, positive gain; ends clipped
     to +-450 m count in the sums but are no candidates). Entries with ``|gain| <= tiny``
@@ -476,7 +483,7 @@ def _pair_ends(d, side, st, tan_lo, tan_hi):
 
 @numba.njit(cache=True)
 def wall_grid(rd, c, thetas, n_r, dr, specular):
-    """The exhaustive wall search of 9.3.3 (``bayes_search.wall_grid_gains``): the best
+    """The exhaustive wall search of 9.3.3 (``walls.wall_grid_gains``): the best
     sub-line gain of every Hough line ``(j dr, thetas[t])``, ``j < n_r``, as a flat
     (T * n_r) array; per (direction, reading, side) the model is evaluated once and the
     lines within reach enumerated as an interval of ``j``."""
@@ -562,7 +569,7 @@ def wall_grid(rd, c, thetas, n_r, dr, specular):
 def _wall_gather(rd, c, ridx, specular):
     """What the wall objective's prefilter reads of each entry of ``ridx``, gathered in
     order as one ``(len(ridx), 5)`` table: sensor ``x, y``, ``cos, sin`` of the heading and
-    the range limit of ``bayes_search._wall_prefilter`` (m; the same expression, so the
+    the range limit of ``walls._wall_prefilter`` (m; the same expression, so the
     same value)."""
     kk = c[N_SIGMA]
     out = np.empty((len(ridx), 5))
@@ -607,7 +614,7 @@ def _wall_line_entries(rd, c, r_h, theta_h, ridx, gathered, first, stop, specula
     """The (line, reading) pairs within reach of the line ``(r_h, theta_h)`` among the
     readings ``ridx[first:stop]`` (``gathered``: their :func:`_wall_gather`): each one's
     gain, beam interval ``[left, right]`` and support written to the buffers in order
-    (``bayes_search._line_pairs``); returns how many."""
+    (``walls._line_pairs``); returns how many."""
     reach = c[REACH] + 1e-9
     cos_limit = c[COS_LIMIT] + 1e-9
     bounded = c[F_LO] > 0
@@ -621,7 +628,7 @@ def _wall_line_entries(rd, c, r_h, theta_h, ridx, gathered, first, stop, specula
         diff = r_h - sn
         side = 1 if diff > 0 else -1
         d = abs(diff)
-        # cheap necessary conditions (bayes_search._wall_prefilter), then the model
+        # cheap necessary conditions (walls._wall_prefilter), then the model
         if not (d > 1e-9 and d <= reach):
             continue
         cos_tb = side * (gathered[q, 2] * cth + gathered[q, 3] * sth)
@@ -648,7 +655,7 @@ def _wall_line_entries(rd, c, r_h, theta_h, ridx, gathered, first, stop, specula
 @numba.njit(cache=True)
 def wall_line_gains(rd, c, r_h, theta_h, offsets, counts, ridx, specular):
     """Best sub-line gain of each line ``(r_h, theta_h)`` (B,) over its readings
-    ``ridx[offsets[k]:offsets[k] + counts[k]]`` (``bayes_search._wall_objective_gains``):
+    ``ridx[offsets[k]:offsets[k] + counts[k]]`` (``walls._wall_objective_gains``):
     ``-inf`` where no sub-line qualifies."""
     nb = len(r_h)
     out = np.empty(nb)
@@ -676,7 +683,7 @@ def _sorted_unique(v, n):
 @numba.njit(cache=True)
 def _line_ends_into(left, right, gain, sup, m, work):
     """The best sub-line ``(gain, l1, l2)`` of one line's ``m`` entries, as
-    ``bayes_search.best_subline``: ``l1`` among the finite right ends and ``l2`` among the
+    ``walls.best_subline``: ``l1`` among the finite right ends and ``l2`` among the
     finite left ends of supporting entries with positive gain, ``l1 < l2``, score
     ``f(l2) - g(l1)``; of the pairs within 1e-12 of the best, the shortest wall (the first
     in ``(l1, l2)`` order). ``(-inf, nan, nan)`` if no pair qualifies."""
@@ -731,7 +738,7 @@ def _line_ends_into(left, right, gain, sup, m, work):
 @numba.njit(cache=True)
 def wall_line_ends(rd, c, r_h, theta_h, specular):
     """Best sub-line ``(gain, l1, l2)`` (B,) of each line ``(r_h, theta_h)`` over every
-    reading (``bayes_search.wall_line_gains``): its gain and its endpoints along the line
+    reading (``walls.wall_line_gains``): its gain and its endpoints along the line
     (m from the foot of the origin), by :func:`_line_ends_into`."""
     n = rd.shape[0]
     nb = len(r_h)
@@ -756,9 +763,9 @@ EDGE, WALL = 0, 1  # the objective of :func:`nelder_mead`
 def _objective(kind, k, x0, x1, rd, c, offsets, counts, ridx, gathered, specular, left,
                right, gain, sup, work):
     """Search ``k``'s objective at ``(x0, x1)`` over its readings: minus the edge gain at
-    the point ``(x0, x1)`` (``kind == EDGE``; ``bayes_search.find_edges``) or minus the best
+    the point ``(x0, x1)`` (``kind == EDGE``; ``edges.find_edges``) or minus the best
     sub-line gain of the line ``(r_h, theta_h) = (x0, x1)``, ``1e6`` where none qualifies
-    (``kind == WALL``; ``bayes_search.find_walls``)."""
+    (``kind == WALL``; ``walls.find_walls``)."""
     first = offsets[k]
     stop = first + counts[k]
     if kind == EDGE:
@@ -783,7 +790,7 @@ def _before(a, b):
 
 @numba.njit(cache=True)
 def nelder_mead(kind, x0, steps, ftol, max_iter, rd, c, offsets, counts, ridx, specular):
-    """The downhill simplex of ``bayes_search.nelder_mead_batch`` (Press et al. 1993,
+    """The downhill simplex of ``search.nelder_mead_batch`` (Press et al. 1993,
     10.4; fractional tolerance ``ftol``, at most ``max_iter`` iterations, 9.3.3), run
     search by search over the 2-D starts ``x0`` (B, 2) with the objective
     :func:`_objective` inside; the same arithmetic in the same order, so the same result.
@@ -884,21 +891,3 @@ def nelder_mead(kind, x0, steps, ftol, max_iter, rd, c, offsets, counts, ridx, s
             xb[b, j] = sim[o, j]
         fb[b] = fv[o]
     return xb, fb, conv
-
-
-# ---- the free-space grid ----------------------------------------------------------------------
-@numba.njit(cache=True)
-def beam_cells(o, u, length, cnt, step, origin, res, ny, nx):
-    """Which cells of the ``(ny, nx)`` grid at ``origin`` (cell size ``res``, m) the rays
-    ``o + s u`` (R, 2) sweep (9.4.1; ``bayes_search.beam_free_cells``): sample ``k`` of
-    ray ``r`` at ``s = min(k step, length[r] - 1e-6)``, ``k < cnt[r]``. Returns the flat
-    (ny * nx) mask."""
-    mask = np.zeros(ny * nx, np.bool_)
-    for r in range(o.shape[0]):
-        for k in range(cnt[r]):
-            dist = min(k * step, length[r] - 1e-6)
-            j = math.floor((o[r, 0] + dist * u[r, 0] - origin[0]) / res)
-            i = math.floor((o[r, 1] + dist * u[r, 1] - origin[1]) / res)
-            if 0 <= i < ny and 0 <= j < nx:
-                mask[i * nx + j] = True
-    return mask

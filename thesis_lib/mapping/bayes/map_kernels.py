@@ -1,26 +1,31 @@
 """Compiled (numba) kernels for the chapter 9 mapper's steps after the searches (issue 7).
 
-:mod:`~thesis_lib.mapping.bayes_kernels` compiles the searches of 9.3.3; this module
-compiles what :mod:`thesis_lib.mapping.bayes` does after them, each kernel one pass over
-the (reading, feature) pairs with no (N, K) temporaries beyond its outputs:
+:mod:`~thesis_lib.mapping.bayes.search_kernels` compiles the searches of 9.3.3; this module
+compiles the mapper's steps after them, each kernel one pass over the (reading, feature)
+pairs with no (N, K) temporaries beyond its outputs, each beside the numpy reference it
+must equal:
 
 - :func:`feature_echoes`, :func:`bin_probabilities` -- each reading's ``(p, mu, sigma)``
   of every feature's direct echo (the chapter 8 models of ``sonar.model``: rough and
   specular walls with the figure 9.3 endpoint beam, sharp edges, the power floor, plus
-  the reach cut of ``bayes.feature_echoes``), and from them ``P(X >= r)``, ``P(X > r)``
-  for the reading's 1 cm bin (9.3.1; censored readings, the first bin down to -inf);
-- :func:`hill_climb` -- the hill-climbing of 9.3.4 on the map score (equation 9.4);
+  the reach cut of ``echoes.feature_echoes``), and from them ``P(X >= r)``, ``P(X > r)``
+  for the reading's 1 cm bin (9.3.1; ``echoes.feature_echoes``,
+  ``echoes.feature_bin_probabilities``; censored readings, the first bin down to -inf);
+- :func:`hill_climb` -- the hill-climbing of 9.3.4 on the map score, equation 9.4
+  (``combine.combine_features``);
 - :func:`swept_free` -- the beams swept free in the free-space map of 9.4.1 (the
   distance to the nearest feature that produces the reading, each ray stopped at the
-  first mapped wall) and :func:`mark_dangerous`, the cells within one robot width of a
-  feature.
+  first mapped wall; ``freespace.free_reach``, ``freespace.beam_free_cells``),
+  :func:`beam_cells`, the cells each ray sweeps (``freespace.beam_free_cells``) and
+  :func:`mark_dangerous`, the cells within one robot width of a feature
+  (``freespace.free_space_grid``).
 
-The numpy versions in ``bayes`` (with ``sonar.model``, ``geometry`` and ``bayes_search``)
-stay the reference (``bayes_search.KERNELS = False`` runs them); the tests check each
+The numpy versions (with ``sonar.model`` and ``geometry``) stay the reference
+(``search.KERNELS = False`` runs them); the tests check each
 kernel equals them: the same decisions (which pairs can echo, which cells are free or
 dangerous, which candidates are added) and the probabilities to ~1e-15 (``exp``, ``log``
 here are libm's, not numpy's SIMD loops, and ``J1``, ``ndtr`` the Cephes ports of
-``bayes_kernels``). The directions of walls and edges from each viewpoint are the one
+``search_kernels``). The directions of walls and edges from each viewpoint are the one
 thing taken from numpy (:func:`viewpoint_angles`): the search puts wall ends on readings'
 beam edges, where figure 9.3's test is decided by the last bit of ``arctan2``.
 
@@ -45,9 +50,9 @@ import numba
 import numpy as np
 
 from thesis_lib import geometry
-from thesis_lib.mapping.bayes_kernels import bessel_j1, normal_cdf, wrap_angle
+from thesis_lib.mapping.bayes.search_kernels import bessel_j1, normal_cdf, wrap_angle
 from thesis_lib.mapping.grid import DANGEROUS, FREE
-from thesis_lib.sonar.model import ENDPOINT_TOLERANCE
+from thesis_lib.sonar.model import ENDPOINT_TOLERANCE, MAX_RETURN_ANGLE
 
 # reading table columns
 X, Y, HEAD, LO, HI = range(5)
@@ -58,7 +63,6 @@ X, Y, HEAD, LO, HI = range(5)
 WALL, EDGE = 0, 1
 
 _HALF_PI = math.pi / 2
-_MAX_RETURN_ANGLE = float(np.radians(89.0))  # as sonar.model.rough_wall
 _FREE, _DANGEROUS = FREE, DANGEROUS  # globals: numba compiles them in as constants
 
 _njit = numba.njit(cache=True, error_model="numpy")
@@ -146,7 +150,7 @@ def _expit(x):
 @_njit
 def _wall_reach(sx, sy, ax, ay, bx, by, reach):
     """``(near, d)`` of a wall ``a-b`` from a sensor at ``(sx, sy)``: whether its nearest
-    point is within ``reach`` (m; the cut of ``bayes.feature_echoes``, distance as
+    point is within ``reach`` (m; the cut of ``echoes.feature_echoes``, distance as
     ``geometry.point_segment_distance``) and the perpendicular distance (m) to its line
     (``sonar.model.wall_incidence``)."""
     ex = bx - ax
@@ -200,7 +204,7 @@ def _wall_echo(head, d, near, normal, ang_a, ang_b, specular, top, c, quick):
         mu = d + c[S_ETA] + c[S_ZETA] * lp * lp
         sigma = c[S_SIGMA]
     else:  # 8.3.2, 8.5.1
-        trc = min(max(tr, -_MAX_RETURN_ANGLE), _MAX_RETURN_ANGLE)
+        trc = min(max(tr, -MAX_RETURN_ANGLE), MAX_RETURN_ANGLE)
         cr = math.cos(trc)
         mu = d / cr
         sigma = c[DR0] + c[DTHETA_R] * d * abs(math.sin(trc)) / (cr * cr)
@@ -323,7 +327,7 @@ def _echoes(rd, c, kind, index, a, b, specular, pts, vp, angles, full):
 @_njit
 def feature_echoes(rd, c, kind, index, a, b, specular, pts, vp, angles):
     """``(p, mu, sigma)`` (N, K) of each feature's echo for each reading
-    (``bayes.feature_echoes``): column k is the wall ``a[index[k]]-b[index[k]]`` (surface
+    (``echoes.feature_echoes``): column k is the wall ``a[index[k]]-b[index[k]]`` (surface
     ``specular[index[k]]``) where ``kind[k] == WALL``, else the edge ``pts[index[k]]``.
     Reading i is seen from viewpoint ``vp[i]``; ``angles`` (4, P, max(W, E)) holds
     :func:`viewpoint_angles`."""
@@ -333,7 +337,7 @@ def feature_echoes(rd, c, kind, index, a, b, specular, pts, vp, angles):
 @_njit
 def bin_probabilities(rd, c, kind, index, a, b, specular, pts, vp, angles):
     """``P(X_k >= r_i)``, ``P(X_k > r_i)`` (N, K) of each reading and feature
-    (``bayes.feature_bin_probabilities``; features as :func:`feature_echoes`): the
+    (``echoes.feature_bin_probabilities``; features as :func:`feature_echoes`): the
     chapter 8 model of each pair into ``sonar.model.bin_probabilities``, skipping the
     model where the feature cannot change the reading (both exactly 1)."""
     ge, gt, _ = _echoes(rd, c, kind, index, a, b, specular, pts, vp, angles, False)
@@ -343,7 +347,7 @@ def bin_probabilities(rd, c, kind, index, a, b, specular, pts, vp, angles):
 # ---- 9.3.4: the hill-climbing ------------------------------------------------------------------
 @_njit
 def hill_climb(ge, gt, keep_b, cur, p_min, log_prior, first_score):
-    """The hill-climbing of 9.3.4 (``bayes.combine_features``) from the empty map.
+    """The hill-climbing of 9.3.4 (``combine.combine_features``) from the empty map.
 
     ``ge, gt`` (N, K): each candidate's ``P(X >= r)``, ``P(X > r)``; ``keep_b`` (N,): the
     readings with an echo (a censored one has no second product); ``cur`` (N,): the
@@ -490,14 +494,14 @@ def swept_free(rd, c, u, n_rays, explains, kind, index, a, b, pts, vp, angles, h
     readings' beams sweep free (9.4.1): ``(mask (ny * nx,) bool, reach (N,) m)``.
 
     Reading ``i``'s beam is ``n_rays`` rays of directions ``u[i * n_rays + r]`` (unit
-    vectors). Its reach (``bayes_search.free_reach``) is the distance to the nearest
+    vectors). Its reach (``freespace.free_reach``) is the distance to the nearest
     feature whose ``explains[i, k]`` (it produces the reading with probability above
     ``p_min``) and which lies in the beam (a wall: the nearest crossing of any ray; an
     edge: within ``half_width`` rad of the heading, its direction from viewpoint ``vp[i]``
     in ``angles``, :func:`viewpoint_angles`), at most the maximum range; with no
     such feature the maximum range for a no-echo reading, else 0. Each ray is swept to the
     reach or the first wall it meets and marched in half-cell steps
-    (``bayes_search.beam_free_cells``). The rays of ``u`` must lie within ``half_width``
+    (``freespace.beam_free_cells``). The rays of ``u`` must lie within ``half_width``
     of the heading (to rounding): a wall outside that beam (:func:`_in_beam`, 1e-6 rad of
     slack) is not intersected ray by ray."""
     n = rd.shape[0]
@@ -607,3 +611,20 @@ def mark_dangerous(marks, origin, res, a, b, pts, robot_width):
                     marks[i, j] = _DANGEROUS
                     count += 1
     return count
+
+
+@numba.njit(cache=True)
+def beam_cells(o, u, length, cnt, step, origin, res, ny, nx):
+    """Which cells of the ``(ny, nx)`` grid at ``origin`` (cell size ``res``, m) the rays
+    ``o + s u`` (R, 2) sweep (9.4.1; ``freespace.beam_free_cells``): sample ``k`` of
+    ray ``r`` at ``s = min(k step, length[r] - 1e-6)``, ``k < cnt[r]``. Returns the flat
+    (ny * nx) mask."""
+    mask = np.zeros(ny * nx, np.bool_)
+    for r in range(o.shape[0]):
+        for k in range(cnt[r]):
+            dist = min(k * step, length[r] - 1e-6)
+            j = math.floor((o[r, 0] + dist * u[r, 0] - origin[0]) / res)
+            i = math.floor((o[r, 1] + dist * u[r, 1] - origin[1]) / res)
+            if 0 <= i < ny and 0 <= j < nx:
+                mask[i * nx + j] = True
+    return mask
