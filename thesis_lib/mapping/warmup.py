@@ -2,9 +2,12 @@
 
 ``make setup`` runs ``python -m thesis_lib.mapping.warmup``: it simulates a short run of
 ARNE in the bundled ``walls`` room (labelled simulated, written to a temporary folder and
-deleted) and maps it with the Bayesian mapper, which compiles every kernel the mapper calls
-and stores it in numba's cache (``__pycache__`` beside the sources; machine-specific,
-ignored by git and DVC). Later processes load the cached code instead of compiling it:
+deleted) and maps it with the Bayesian mapper, which compiles every kernel the mapper calls,
+then calls the three kernels a map does not (``map_kernels.feature_echoes``,
+``map_kernels.beam_cells``, ``search_kernels.wall_line_gains``: the tests and the numpy
+reference's callers use them), so that every kernel of :mod:`thesis_lib.mapping.bayes` is
+stored in numba's cache (``__pycache__`` beside the sources; machine-specific, ignored by
+git and DVC). Later processes load the cached code instead of compiling it:
 the first ``thesis map bayes`` after set-up then takes seconds, not half a minute.
 """
 
@@ -27,8 +30,29 @@ def warm_up(scans: int = 40) -> float:
     with tempfile.TemporaryDirectory(prefix="thesis-warmup-") as tmp:
         path = Path(tmp) / "warmup.jsonl"
         simulate_run(world.load_environment(world.resolve("walls")), 0, scans, 0, path)
-        bayes.build_map(trace.read_trace(path).scans, model=load_default_model())
+        result = bayes.build(trace.read_trace(path).scans, model=load_default_model())
+    _compile_the_rest(result)
     return time.perf_counter() - t0
+
+
+def _compile_the_rest(result) -> None:
+    """Call the kernels that building a map does not, on ``result``'s readings and map."""
+    import numpy as np
+
+    from thesis_lib.mapping.bayes import echoes, freespace, search, search_kernels
+
+    r, feats = result.readings, result.sonar_map.features
+    echoes.feature_echoes(r, feats)  # map_kernels.feature_echoes
+    ge, gt = echoes.feature_bin_probabilities(r, feats)
+    a, b, _, _ = echoes.feature_arrays(feats)
+    reach = freespace.free_reach(r, feats, ge, gt)
+    freespace.beam_free_cells(r, reach, a, b, np.zeros(2), r.params.free_grid, (10, 10),
+                              r.params.beam_half_width)  # map_kernels.beam_cells
+    rd, c, _ = search.kernel_inputs(r)
+    n = len(r)
+    search_kernels.wall_line_gains(rd, c, search.f64([1.0]), search.f64([0.0]),
+                                   search.i64([0]), search.i64([n]), search.i64(range(n)),
+                                   False)
 
 
 def main() -> int:

@@ -16,6 +16,10 @@ from thesis_lib.sonar.model import sharp_edge
 
 _HALF_PI = np.pi / 2
 
+#: m: a beam end farther than this along a line counts as "never meets it" (impl.: no room
+#: is that large; the wall searches clip the beam intervals of figure 9.8 to it)
+BEAM_END_SPAN = 450.0
+
 
 @lru_cache(maxsize=16)
 def edge_reach_table(model, params):
@@ -55,4 +59,4 @@ def rough_range_bound(model, params):
     return float(np.cos(t_max + model.rough.phi)), f_lo
 
 
-__all__ = ["edge_reach_table", "edge_mu_offset", "rough_range_bound"]
+__all__ = ["BEAM_END_SPAN", "edge_reach_table", "edge_mu_offset", "rough_range_bound"]

@@ -33,15 +33,28 @@ class Combination:
 
 
 def combine_features(readings: Readings, candidates: list[dict]) -> Combination:
-    """Hill-climbing of 9.3.4 from the empty map.
+    """Hill-climbing of 9.3.4 on the map score (equation 9.4) from the empty map.
 
-    On each iteration, the change in map score (equation 9.4, Poisson prior included) of
-    adding each remaining plausible feature is computed from the cached ``P(X >= r)``,
-    ``P(X > r)`` of every candidate and reading and the running products of the map
-    (errata: the products over the map's features take the place of ``A``, ``B``); the
-    best is added if it raises the score, else the search stops. Runs as the kernel
-    ``map_kernels.hill_climb`` (the same sums in the same order) unless
-    ``search.KERNELS`` is False.
+    On each iteration, the change in map score (equation 9.4, Poisson prior of equation 9.2
+    included) of adding each remaining plausible feature is computed from the cached
+    ``P(X >= r)``, ``P(X > r)`` of every candidate and reading and the running products of
+    the map (the reading scores of equation 9.5; errata: the products over the map's
+    features take the place of ``A``, ``B``); the best is added if it raises the score, else
+    the search stops. Runs as the kernel ``map_kernels.hill_climb`` (the same sums in the
+    same order) unless ``search.KERNELS`` is False.
+
+    Parameters
+    ----------
+    readings : Readings
+        The (filtered) readings.
+    candidates : list of dict
+        The plausible features (positions in m), without their scores.
+
+    Returns
+    -------
+    Combination
+        The candidates chosen, in order, the map score after each addition and the cached
+        bin probabilities.
     """
     params = readings.params
     ge, gt = feature_bin_probabilities(readings, candidates)

@@ -23,8 +23,22 @@ from thesis_lib.sonar.model import bin_probabilities, edge_echo, wall_echo
 
 
 def feature_arrays(features):
-    """Split map feature dicts into wall endpoints ``a, b`` (K, 2), ``specular`` (K,) and
-    edge positions (E, 2)."""
+    """Split map feature dicts into the arrays the models take.
+
+    Parameters
+    ----------
+    features : list of dict
+        Feature dicts (:mod:`thesis_lib.mapping.mapfile`).
+
+    Returns
+    -------
+    a, b : numpy.ndarray (K, 2)
+        Wall endpoints (m).
+    specular : numpy.ndarray of bool (K,)
+        Whether each wall is specular (``surface: unknown`` walls count as rough).
+    pts : numpy.ndarray (E, 2)
+        Edge positions (m).
+    """
     walls = [f for f in features if f["kind"] == "wall"]
     edges = [f for f in features if f["kind"] == "edge"]
     a = np.array([f["a"] for f in walls], float).reshape(-1, 2)
@@ -35,8 +49,19 @@ def feature_arrays(features):
 
 
 def kernel_readings(readings):
-    """``(reading table, constants)`` of :mod:`~thesis_lib.mapping.bayes.map_kernels`,
-    cached on the readings object."""
+    """The readings as :mod:`~thesis_lib.mapping.bayes.map_kernels` takes them, cached on them.
+
+    Parameters
+    ----------
+    readings : Readings
+        The readings.
+
+    Returns
+    -------
+    tuple
+        ``(reading table (N, 5), constants vector)``: ``map_kernels.reading_table`` and
+        ``map_kernels.constants`` with the reach limit ``max_range + reach_margin`` (m).
+    """
     cache = readings.__dict__.get("_map_kernel_inputs")
     if cache is None:
         reach = readings.model.max_range + readings.params.reach_margin
@@ -46,9 +71,23 @@ def kernel_readings(readings):
 
 
 def kernel_features(readings, features):
-    """Features as the kernels take them: ``(kind, index, a, b, specular, pts, vp,
-    angles)``, column k being wall ``index[k]`` of ``a, b, specular`` or edge ``index[k]``
-    of ``pts``, with ``map_kernels.viewpoint_angles`` of the readings."""
+    """Features as the kernels of :mod:`~thesis_lib.mapping.bayes.map_kernels` take them.
+
+    Parameters
+    ----------
+    readings : Readings
+        The readings (their sensor positions, m, fix the viewpoints).
+    features : list of dict
+        Feature dicts (positions in m).
+
+    Returns
+    -------
+    tuple
+        ``(kind, index, a, b, specular, pts, vp, angles)``: column k is wall ``index[k]``
+        of ``a, b, specular`` (m) or edge ``index[k]`` of ``pts`` (m), as ``kind[k]`` says
+        (``map_kernels.WALL``, ``EDGE``); ``vp, angles`` (rad) are
+        ``map_kernels.viewpoint_angles`` of the readings.
+    """
     kind = np.array([mk.WALL if f["kind"] == "wall" else mk.EDGE for f in features],
                     np.int64)
     index = np.zeros(len(features), np.int64)
@@ -60,7 +99,7 @@ def kernel_features(readings, features):
 
 
 def feature_echoes(readings, features) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """``(p, mu, sigma)`` (N, K) of each feature's echo for each reading (9.3.1).
+    """Each feature's echo for each reading (9.3.1): ``(p, mu, sigma)`` (N, K).
 
     The chapter 8 models with the endpoint model of figure 9.3 (``sonar.model.wall_echo``,
     ``edge_echo``), in the order of ``features``, plus one physical cut: a feature whose
@@ -68,6 +107,20 @@ def feature_echoes(readings, features) -> tuple[np.ndarray, np.ndarray, np.ndarr
     echo within range (the rough-wall model's grazing-incidence tail would otherwise).
     ``surface: unknown`` walls are taken as rough. Runs as the kernel
     ``map_kernels.feature_echoes`` unless ``search.KERNELS`` is False.
+
+    Parameters
+    ----------
+    readings : Readings
+        The readings (sensor poses in m, rad).
+    features : list of dict
+        Feature dicts (positions in m).
+
+    Returns
+    -------
+    p : numpy.ndarray (N, K)
+        Probability of an echo.
+    mu, sigma : numpy.ndarray (N, K)
+        Mean and standard deviation of the echo's range (m).
     """
     n, k = len(readings), len(features)
     if search.KERNELS:
@@ -96,10 +149,25 @@ def feature_echoes(readings, features) -> tuple[np.ndarray, np.ndarray, np.ndarr
 
 
 def feature_bin_probabilities(readings, features):
-    """``P(X_i >= r_alpha)``, ``P(X_i > r_alpha)`` (N, K) for each reading and feature:
-    :func:`feature_echoes` through ``sonar.model.bin_probabilities`` (9.3.1), in one pass
-    per pair as the kernel ``map_kernels.bin_probabilities`` unless
-    ``search.KERNELS`` is False."""
+    """``P(X_i >= r_alpha)``, ``P(X_i > r_alpha)`` for each reading and feature (9.3.1).
+
+    :func:`feature_echoes` through ``sonar.model.bin_probabilities``: the Gaussian echo
+    integrated over the reading's 1 cm bin; in one pass per pair as the kernel
+    ``map_kernels.bin_probabilities`` unless ``search.KERNELS`` is False. These are the
+    terms of equations 9.3, 9.5 and 9.6.
+
+    Parameters
+    ----------
+    readings : Readings
+        The readings (sensor poses in m, rad; ranges in m).
+    features : list of dict
+        Feature dicts (positions in m).
+
+    Returns
+    -------
+    ge, gt : numpy.ndarray (N, K)
+        ``P(X_i >= r_alpha)`` and ``P(X_i > r_alpha)``.
+    """
     if search.KERNELS:
         rd, c = kernel_readings(readings)
         return mk.bin_probabilities(rd, c, *kernel_features(readings, features))

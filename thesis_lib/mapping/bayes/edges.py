@@ -66,8 +66,24 @@ def _edge_gain_pairs(readings, ridx, px, py):
 
 
 def edge_gains(readings, points, chunk: int = 400_000) -> np.ndarray:
-    """Mean-field gain (9.6 minus its feature-free value) of an edge at each point (M, 2):
-    the sum over the readings within reach (kernel ``edge_point_gains``)."""
+    """Mean-field gain of an edge at each point: equation 9.6 less its feature-free value.
+
+    The sum over the readings within reach (kernel ``search_kernels.edge_point_gains``).
+
+    Parameters
+    ----------
+    readings : Readings
+        The readings.
+    points : array_like (M, 2)
+        Edge positions (m).
+    chunk : int
+        Pairs evaluated at a time by the numpy reference (memory, not results).
+
+    Returns
+    -------
+    numpy.ndarray (M,)
+        The gains (natural log).
+    """
     pts = np.asarray(points, float).reshape(-1, 2)
     n = len(readings)
     if n == 0 or len(pts) == 0:
@@ -115,9 +131,21 @@ def _sector_boxes(readings, radius, half):
 
 
 def edge_grid_gains(readings):
-    """The exhaustive edge search of 9.3.3: gains on the grid of multiples of
-    ``edge_grid``. Returns ``(gain (ny, nx), origin (2,))``, grid point (i, j) at
-    ``origin + (j, i) * edge_grid``."""
+    """The exhaustive edge search of 9.3.3: gains on the grid of multiples of ``edge_grid``.
+
+    Parameters
+    ----------
+    readings : Readings
+        The readings.
+
+    Returns
+    -------
+    gain : numpy.ndarray (ny, nx)
+        The gain (natural log) of an edge at each grid point; point (i, j) is at
+        ``origin + (j, i) * edge_grid``.
+    origin : numpy.ndarray (2,)
+        The position of point (0, 0) (m).
+    """
     model, params = readings.model, readings.params
     g = params.edge_grid
     step, table = bounds.edge_reach_table(model, params)
@@ -158,9 +186,22 @@ def edge_grid_gains(readings):
 
 
 def find_edges(readings):
-    """Plausible edges (9.3.3): ``[(position (2,), gain), ...]`` -- every grid local
-    maximum refined by Nelder-Mead (fractional tolerance 0.05, at most 50 iterations;
-    searches that do not converge are abandoned)."""
+    """Plausible edges (9.3.3): every grid local maximum refined by Nelder-Mead.
+
+    The simplex uses ``nm_ftol`` and ``nm_max_iter`` (fractional tolerance 0.05, at most 50
+    iterations); searches that do not converge, or wander farther than ``nm_max_move``, are
+    abandoned; a refined edge is kept if its gain exceeds ``min_gain``.
+
+    Parameters
+    ----------
+    readings : Readings
+        The readings.
+
+    Returns
+    -------
+    list of (numpy.ndarray (2,), float)
+        ``(position (m), gain)`` of each plausible edge.
+    """
     params = readings.params
     if len(readings) == 0:
         return []

@@ -40,12 +40,27 @@ def free_space_grid(readings: Readings, features: list[dict], path, *, ge=None, 
     feature is swept to the maximum range; an echo that no feature explains frees
     nothing). Each ray of the beam stops at the first mapped wall it meets, so no cell
     behind a wall is freed. Free cells within one robot width of a feature become
-    dangerous, and the cells of the robot's path are free.
+    dangerous, and the cells of the robot's path are free. The beams and the dangerous band
+    run as the kernels ``map_kernels.swept_free`` and ``mark_dangerous`` unless
+    ``search.KERNELS`` is False.
 
-    ``path`` is the (K, 2) sequence of robot positions (m); ``ge, gt`` may pass the cached
-    bin probabilities of ``features``; ``bounds`` (lo, hi) fixes the box the grid covers.
-    The beams and the dangerous band run as the kernels ``map_kernels.swept_free``
-    and ``mark_dangerous`` unless ``search.KERNELS`` is False.
+    Parameters
+    ----------
+    readings : Readings
+        The filtered readings.
+    features : list of dict
+        The map (positions in m).
+    path : array_like (K, 2)
+        The sequence of robot positions (m).
+    ge, gt : numpy.ndarray (N, len(features)), optional
+        The cached bin probabilities of ``features`` (computed if not given).
+    bounds : tuple of array_like (2,), optional
+        ``(lo, hi)``: the box the grid covers (m).
+
+    Returns
+    -------
+    Grid
+        The free-space grid (cells of ``free_grid`` m): unknown, free, dangerous, occupied.
     """
     params, model = readings.params, readings.model
     res = params.free_grid
@@ -153,19 +168,52 @@ def _beam_rays(readings, n_rays: int):
 
 
 def beam_wall_distances(readings, a, b, n_rays: int = FREE_RAYS) -> np.ndarray:
-    """Distance (m) along each ray of each reading's swept beam (9.4.1) to each wall
-    ``a, b`` (M, 2): ``(N * n_rays, M)``, ``inf`` where a ray misses."""
+    """Distance along each ray of each reading's swept beam (9.4.1) to each wall.
+
+    Parameters
+    ----------
+    readings : Readings
+        The readings (sensor poses in m, rad).
+    a, b : array_like (M, 2)
+        The walls' endpoints (m).
+    n_rays : int
+        Rays per beam, across ``+-beam_half_width`` (rad).
+
+    Returns
+    -------
+    numpy.ndarray (N * n_rays, M)
+        Distances (m), ``inf`` where a ray misses.
+    """
     o = np.repeat(readings.sensor[:, :2], n_rays, axis=0)
     u = geometry.unit(_beam_rays(readings, n_rays).reshape(-1))
     return geometry.ray_segment_distance(o, u, a, b)
 
 
 def free_reach(readings, features, ge, gt, n_rays: int = FREE_RAYS, *, ray_t=None) -> np.ndarray:
-    """How far (m) each reading's beam is swept free (9.4.1): the distance to the nearest
-    feature in the beam that produces the reading with probability above ``p_min``; the
-    maximum range for a no-echo reading that no feature in the beam explains; 0 for an
-    echo that none explains. ``ray_t`` may pass :func:`beam_wall_distances` of the
-    features' walls."""
+    """How far each reading's beam is swept free (9.4.1).
+
+    The distance to the nearest feature in the beam that produces the reading with
+    probability above ``p_min``; the maximum range for a no-echo reading that no feature in
+    the beam explains; 0 for an echo that none explains.
+
+    Parameters
+    ----------
+    readings : Readings
+        The readings (sensor poses in m, rad).
+    features : list of dict
+        The map (positions in m).
+    ge, gt : numpy.ndarray (N, K)
+        The features' bin probabilities for the readings.
+    n_rays : int
+        Rays per beam.
+    ray_t : numpy.ndarray, optional
+        :func:`beam_wall_distances` of the features' walls, if already computed.
+
+    Returns
+    -------
+    numpy.ndarray (N,)
+        The reach of each beam (m).
+    """
     params, model = readings.params, readings.model
     n = len(readings)
     out = np.where(readings.censored, model.max_range, 0.0)
@@ -196,9 +244,36 @@ def free_reach(readings, features, ge, gt, n_rays: int = FREE_RAYS, *, ray_t=Non
 
 def beam_free_cells(readings, reach, a, b, origin, res: float, shape, half_width: float,
                     n_rays: int = FREE_RAYS, *, ray_t=None) -> np.ndarray:
-    """Flat indices of the grid cells swept by each reading's beam up to ``reach`` (N,),
-    each ray stopping at the first wall of ``a, b`` it meets (``ray_t``: their
-    :func:`beam_wall_distances`, if already computed with this ``half_width``)."""
+    """Flat indices of the grid cells swept by each reading's beam up to its reach (9.4.1).
+
+    Each ray stops at the first wall of ``a, b`` it meets.
+
+    Parameters
+    ----------
+    readings : Readings
+        The readings (sensor poses in m, rad).
+    reach : array_like (N,)
+        How far each beam is swept (m; :func:`free_reach`).
+    a, b : array_like (M, 2)
+        The walls' endpoints (m).
+    origin : array_like (2,)
+        The grid's lower-left corner (m).
+    res : float
+        The cell size (m).
+    shape : tuple of int
+        The grid's ``(ny, nx)``.
+    half_width : float
+        The beam's half-width (rad).
+    n_rays : int
+        Rays per beam.
+    ray_t : numpy.ndarray, optional
+        Their :func:`beam_wall_distances`, if already computed with this ``half_width``.
+
+    Returns
+    -------
+    numpy.ndarray of int64
+        Flat (``ny * nx``) indices of the swept cells, sorted and unique.
+    """
     n = len(readings)
     if n == 0:
         return np.zeros(0, np.int64)

@@ -110,7 +110,18 @@ DEFAULT_LOCALISE = LocaliseParams()
 
 # ---- the motion prior: ARNE's encoder model -----------------------------------------------
 def odometry_increment(a, b) -> np.ndarray:
-    """The motion ``[dx, dy, dtheta]`` in the frame of pose ``a`` that reaches pose ``b``."""
+    """The motion in the frame of pose ``a`` that reaches pose ``b``.
+
+    Parameters
+    ----------
+    a, b : array_like (3,)
+        Poses ``[x, y, theta]`` (m, m, rad).
+
+    Returns
+    -------
+    numpy.ndarray (3,)
+        ``[dx, dy, dtheta]`` (m, m, rad; ``dtheta`` wrapped to ``[-pi, pi)``).
+    """
     a = np.asarray(a, float)
     b = np.asarray(b, float)
     dxy = geometry.to_robot(a, b[None, :2])[0]
@@ -143,8 +154,7 @@ def _simulate_increment(t1: float, d: float, t2: float, e: np.ndarray) -> np.nda
 
 
 def increment_covariance(delta, params: LocaliseParams = DEFAULT_LOCALISE) -> np.ndarray:
-    """Covariance (3x3, frame of the earlier pose) of an odometry increment ``delta``
-    under :class:`~thesis_lib.robot.arne.ArneParams`.
+    """Covariance of an odometry increment under :class:`~thesis_lib.robot.arne.ArneParams`.
 
     The increment is read as turn - drive - turn (:func:`_turn_drive_turn`). Against what
     the encoders measured, a turn ``t`` is off by ``t (turn_bias + turn_sd z)``, a drive
@@ -153,6 +163,18 @@ def increment_covariance(delta, params: LocaliseParams = DEFAULT_LOCALISE) -> np
     measured, so it adds nothing); each bias is counted as a zero-mean error of its size.
     The errors go through the kinematics to first order (central differences); each
     s.d. is floored at ``min_sd``.
+
+    Parameters
+    ----------
+    delta : array_like (3,)
+        The increment ``[dx, dy, dtheta]`` (m, m, rad), frame of the earlier pose.
+    params : LocaliseParams
+        Gives the encoder model (``arne``) and ``min_sd``.
+
+    Returns
+    -------
+    numpy.ndarray (3, 3)
+        The covariance (m^2, m rad, rad^2), frame of the earlier pose.
     """
     a = params.arne
     t1, d, t2 = _turn_drive_turn(delta)
@@ -182,7 +204,20 @@ class Factor:
 
 
 def motion_factors(scans, params: LocaliseParams = DEFAULT_LOCALISE) -> list[Factor]:
-    """The factor of each consecutive pair of scans, from their ``odometry``."""
+    """The odometry factor of each consecutive pair of scans, from their ``odometry``.
+
+    Parameters
+    ----------
+    scans : sequence of Scan
+        The scans in order (odometry poses in m, rad).
+    params : LocaliseParams
+        Gives the encoder model.
+
+    Returns
+    -------
+    list of Factor
+        ``len(scans) - 1`` factors; factor ``k - 1`` links scans ``k - 1`` and ``k``.
+    """
     out = []
     for prev, nxt in zip(scans[:-1], scans[1:], strict=True):
         delta = odometry_increment(prev.odometry, nxt.odometry)
@@ -192,8 +227,24 @@ def motion_factors(scans, params: LocaliseParams = DEFAULT_LOCALISE) -> list[Fac
 
 
 def factor_cost(factor: Factor, a, poses_b) -> np.ndarray:
-    """``1/2 r^T Sigma^-1 r`` of the factor for pose ``a`` and each of ``poses_b`` (P, 3),
-    ``r`` = the motion from ``a`` to ``b`` minus the odometry increment."""
+    """``1/2 r^T Sigma^-1 r`` of the factor for pose ``a`` and each of ``poses_b``.
+
+    ``r`` is the motion from ``a`` to ``b`` minus the odometry increment.
+
+    Parameters
+    ----------
+    factor : Factor
+        The odometry factor.
+    a : array_like (3,)
+        The earlier pose (m, m, rad).
+    poses_b : array_like (P, 3)
+        Candidate later poses (m, m, rad).
+
+    Returns
+    -------
+    numpy.ndarray (P,)
+        The costs (nats).
+    """
     a = np.asarray(a, float)
     b = np.asarray(poses_b, float).reshape(-1, 3)
     rel = geometry.to_robot(a, b[:, :2])
@@ -203,7 +254,22 @@ def factor_cost(factor: Factor, a, poses_b) -> np.ndarray:
 
 
 def factor_cost_from(factor: Factor, poses_a, b) -> np.ndarray:
-    """The same for each of ``poses_a`` (P, 3) and a fixed later pose ``b``."""
+    """:func:`factor_cost` for each of ``poses_a`` and a fixed later pose ``b``.
+
+    Parameters
+    ----------
+    factor : Factor
+        The odometry factor.
+    poses_a : array_like (P, 3)
+        Candidate earlier poses (m, m, rad).
+    b : array_like (3,)
+        The later pose (m, m, rad).
+
+    Returns
+    -------
+    numpy.ndarray (P,)
+        The costs (nats).
+    """
     pa = np.asarray(poses_a, float).reshape(-1, 3)
     b = np.asarray(b, float)
     c, s = np.cos(pa[:, 2]), np.sin(pa[:, 2])
@@ -216,9 +282,30 @@ def factor_cost_from(factor: Factor, poses_a, b) -> np.ndarray:
 # ---- the sonar likelihood of one scan under a map -------------------------------------------
 def scan_scores(scan, poses, features, model: SensorModel = THESIS_MODEL,
                 params: bayes.BayesParams = bayes.DEFAULT_PARAMS) -> np.ndarray:
-    """Sum of the reading scores (equation 9.5) of ``scan``'s readings under ``features``,
-    with the robot at each of ``poses`` (P, 3): the scan's log likelihood up to a constant.
-    Only features within reach (maximum range + margin) of some pose take part."""
+    """A scan's log likelihood under a map at each candidate pose: its reading scores summed.
+
+    The sum of the reading scores (equations 9.3, 9.5) of ``scan``'s readings under
+    ``features``, up to a constant. Only features within reach (maximum range + margin) of
+    some pose take part.
+
+    Parameters
+    ----------
+    scan : Scan
+        The scan (bearings in rad, ranges in m).
+    poses : array_like (P, 3)
+        Candidate robot poses (m, m, rad).
+    features : list of dict
+        The map (positions in m).
+    model : SensorModel
+        The chapter 8 sensor model.
+    params : BayesParams
+        The mapper's constants (``p_min``, ``reach_margin``).
+
+    Returns
+    -------
+    numpy.ndarray (P,)
+        The log likelihood at each pose (natural log).
+    """
     poses = np.asarray(poses, float).reshape(-1, 3)
     ang = np.asarray(scan.angles, float)
     n = len(ang)
@@ -270,13 +357,41 @@ def place_scan(scan, start, features, before=None, after=None, *, prior=None,
                scale=1.0, weight: float = 1.0, model: SensorModel = THESIS_MODEL,
                bayes_params: bayes.BayesParams = bayes.DEFAULT_PARAMS,
                params: LocaliseParams = DEFAULT_LOCALISE) -> tuple[np.ndarray, float]:
-    """The pose step for one scan: maximise its sonar log likelihood under ``features``
-    minus the odometry factors ``before = (factor, pose of the scan before)`` and
-    ``after = (factor, pose of the scan after)`` and a Gaussian ``prior = (mean,
-    information)`` (any may be None), by a coarse-to-fine grid about ``start``. ``scale``
-    is the first level's spacing (3,) (m, m, rad) or a factor on the defaults; ``weight``
-    multiplies the sonar log likelihood (1: the untempered objective). Returns
-    ``(pose, objective)``, the pose rounded to :data:`POSE_DIGITS`."""
+    """The pose step for one scan, by a coarse-to-fine grid about ``start``.
+
+    Maximises the scan's sonar log likelihood under ``features`` (:func:`scan_scores`,
+    times ``weight``) minus the odometry factors and a Gaussian prior.
+
+    Parameters
+    ----------
+    scan : Scan
+        The scan.
+    start : array_like (3,)
+        The starting pose (m, m, rad).
+    features : list of dict
+        The map (positions in m).
+    before, after : tuple, optional
+        ``(factor, pose of the scan before)`` and ``(factor, pose of the scan after)``.
+    prior : tuple, optional
+        ``(mean (3,), information (3, 3))`` of a Gaussian prior on the pose.
+    scale : float or array_like (3,)
+        The first level's spacing (m, m, rad), or a factor on ``xy_step``, ``theta_step``.
+    weight : float
+        Multiplies the sonar log likelihood (1: the untempered objective).
+    model : SensorModel
+        The chapter 8 sensor model.
+    bayes_params : BayesParams
+        The mapper's constants.
+    params : LocaliseParams
+        The search's constants.
+
+    Returns
+    -------
+    pose : numpy.ndarray (3,)
+        The best pose (m, m, rad), rounded to :data:`POSE_DIGITS`.
+    objective : float
+        Its objective (nats).
+    """
     offs = _offsets(params.grid)
     best = np.asarray(start, float).copy()
     best_val = -math.inf
@@ -297,8 +412,32 @@ def objective_at(scan, cand, features, before=None, after=None, prior=None,
                  model: SensorModel = THESIS_MODEL,
                  bayes_params: bayes.BayesParams = bayes.DEFAULT_PARAMS,
                  weight: float = 1.0) -> np.ndarray:
-    """The pose step's objective at each of ``cand`` (P, 3): ``weight`` times
-    :func:`scan_scores` minus the factors' costs and the Gaussian prior's."""
+    """The pose step's objective at each candidate pose.
+
+    ``weight`` times :func:`scan_scores` minus the factors' costs and the Gaussian prior's.
+
+    Parameters
+    ----------
+    scan : Scan
+        The scan.
+    cand : array_like (P, 3)
+        Candidate poses (m, m, rad).
+    features : list of dict
+        The map (positions in m).
+    before, after, prior : tuple, optional
+        As :func:`place_scan`.
+    model : SensorModel
+        The chapter 8 sensor model.
+    bayes_params : BayesParams
+        The mapper's constants.
+    weight : float
+        Multiplies the sonar log likelihood.
+
+    Returns
+    -------
+    numpy.ndarray (P,)
+        The objective (nats).
+    """
     val = scan_scores(scan, cand, features, model, bayes_params)
     if weight != 1.0:
         val = weight * val
@@ -350,9 +489,26 @@ def _placed(scans, poses) -> list[_Placed]:
 
 
 def map_features(placed, model: SensorModel, params: bayes.BayesParams) -> list[dict]:
-    """The features :func:`bayes.build` finds from ``placed`` (the same steps: viewpoint
-    filter, plausible features, combination) without its free-space grid, which the pose
-    step does not read (impl.: about a twentieth of a build)."""
+    """The features :func:`~thesis_lib.mapping.bayes.build` finds from ``placed``.
+
+    The same steps (viewpoint filter, plausible features, combination) without its
+    free-space grid, which the pose step does not read (impl.: about a twentieth of a
+    build).
+
+    Parameters
+    ----------
+    placed : sequence
+        Scans with a ``best_pose`` (m, m, rad), ``angles`` (rad) and ``ranges`` (m).
+    model : SensorModel
+        The chapter 8 sensor model.
+    params : BayesParams
+        The mapper's constants.
+
+    Returns
+    -------
+    list of dict
+        The chosen features (positions in m).
+    """
     positions = np.array([np.asarray(s.best_pose, float)[:2] for s in placed]).reshape(-1, 2)
     kept = bayes.filter_viewpoints(positions, params.filter_radius)
     readings = bayes.readings_from_scans([placed[k] for k in kept], model, params)
@@ -401,12 +557,27 @@ def localise(scans, *, model: SensorModel | None = None,
              bayes_params: bayes.BayesParams | None = None) -> LocaliseResult:
     """Estimate every scan's pose together with the chapter 9 map (module docstring).
 
-    ``scans`` are :class:`~thesis_lib.trace.Scan` in order; their ``odometry`` gives the
-    motion prior, their ``pose`` (where not null) the starting estimate, else odometry
-    composed from the previous estimate; ``true_pose`` is never read. One forward pass
-    per :attr:`LocaliseParams.sonar_weights`; the first is returned unless a later one's
-    objective ``J`` (its poses, its final map) is higher than the kept one's by more than
-    :attr:`LocaliseParams.switch_margin` times the number of scans.
+    Their ``odometry`` gives the motion prior, their ``pose`` (where not null) the starting
+    estimate, else odometry composed from the previous estimate; ``true_pose`` is never
+    read. One forward pass per :attr:`LocaliseParams.sonar_weights`; the first is returned
+    unless a later one's objective ``J`` (its poses, its final map) is higher than the kept
+    one's by more than :attr:`LocaliseParams.switch_margin` times the number of scans.
+
+    Parameters
+    ----------
+    scans : sequence of Scan
+        :class:`~thesis_lib.trace.Scan` objects in order (poses in m, rad).
+    model : SensorModel, optional
+        The chapter 8 sensor model (default the thesis's).
+    params : LocaliseParams, optional
+        The localisation's constants (default :data:`DEFAULT_LOCALISE`).
+    bayes_params : BayesParams, optional
+        The mapper's constants (default the thesis's).
+
+    Returns
+    -------
+    LocaliseResult
+        The poses (m, m, rad), the map and how they were found.
     """
     model = model or THESIS_MODEL
     params = params or DEFAULT_LOCALISE
@@ -447,8 +618,31 @@ def localise(scans, *, model: SensorModel | None = None,
 
 def objective(scans, poses, features, factors, model: SensorModel = THESIS_MODEL,
               bayes_params: bayes.BayesParams = bayes.DEFAULT_PARAMS, readings=None) -> float:
-    """``J``: the map score (9.4) of the filtered readings at ``poses`` minus the odometry
-    factors' costs (the quantity the alternation raises)."""
+    """``J``: the map score (equation 9.4) of the filtered readings at ``poses`` minus the
+    odometry factors' costs (the quantity the alternation raises).
+
+    Parameters
+    ----------
+    scans : sequence of Scan
+        The scans.
+    poses : array_like (K, 3)
+        Their poses (m, m, rad).
+    features : list of dict
+        The map (positions in m).
+    factors : list of Factor
+        :func:`motion_factors` of the scans.
+    model : SensorModel
+        The chapter 8 sensor model.
+    bayes_params : BayesParams
+        The mapper's constants.
+    readings : Readings, optional
+        The filtered readings at ``poses``, if already built.
+
+    Returns
+    -------
+    float
+        ``J`` (nats).
+    """
     if readings is None:
         placed = _placed(scans, poses)
         kept = bayes.filter_viewpoints(np.asarray(poses)[:, :2], bayes_params.filter_radius)
@@ -462,5 +656,22 @@ def objective(scans, poses, features, factors, model: SensorModel = THESIS_MODEL
 def build_map(scans, *, model: SensorModel | None = None,
               params: LocaliseParams | None = None,
               bayes_params: bayes.BayesParams | None = None) -> SonarMap:
-    """The chapter 9 map with joint localisation (``thesis map bayes --localise``)."""
+    """The chapter 9 map with joint localisation (``thesis map bayes --localise``).
+
+    Parameters
+    ----------
+    scans : sequence of Scan
+        The scans in order (poses in m, rad).
+    model : SensorModel, optional
+        The chapter 8 sensor model.
+    params : LocaliseParams, optional
+        The localisation's constants.
+    bayes_params : BayesParams, optional
+        The mapper's constants.
+
+    Returns
+    -------
+    SonarMap
+        :func:`localise`'s map.
+    """
     return localise(scans, model=model, params=params, bayes_params=bayes_params).sonar_map

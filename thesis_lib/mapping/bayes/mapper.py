@@ -34,7 +34,26 @@ class BayesResult:
 
 def build(scans, *, model: SensorModel | None = None,
           params: BayesParams | None = None) -> BayesResult:
-    """The chapter 9 mapper on a list of :class:`~thesis_lib.trace.Scan`, with its workings."""
+    """The chapter 9 mapper on a list of scans, with its workings.
+
+    Scans sit at their ``best_pose``; the readings are filtered by viewpoint (9.3.5), the
+    plausible features found by the mean-field searches (9.3.3), combined by hill-climbing
+    on the map score (9.3.4, equation 9.4) and the free-space grid drawn from them (9.4.1).
+
+    Parameters
+    ----------
+    scans : sequence of Scan
+        :class:`~thesis_lib.trace.Scan` objects (poses in m, rad; ranges in m).
+    model : SensorModel, optional
+        The chapter 8 sensor model (default the thesis's).
+    params : BayesParams, optional
+        The mapper's constants (default the thesis's).
+
+    Returns
+    -------
+    BayesResult
+        The map and the steps leading to it.
+    """
     import time
 
     model = model or THESIS_MODEL
@@ -64,10 +83,20 @@ def build(scans, *, model: SensorModel | None = None,
 
 def build_map(scans, *, model: SensorModel | None = None,
               params: BayesParams | None = None) -> SonarMap:
-    """The chapter 9 map of a list of :class:`~thesis_lib.trace.Scan` (``thesis map bayes``).
+    """The chapter 9 map of a list of scans (``thesis map bayes``): :func:`build`'s map.
 
-    Scans sit at their ``best_pose``; the readings are filtered by viewpoint (9.3.5), the
-    plausible features found by the mean-field searches (9.3.3), combined by hill-climbing
-    on the map score (9.3.4) and the free-space grid drawn from them (9.4.1).
+    Parameters
+    ----------
+    scans : sequence of Scan
+        :class:`~thesis_lib.trace.Scan` objects (poses in m, rad; ranges in m).
+    model : SensorModel, optional
+        The chapter 8 sensor model (default the thesis's).
+    params : BayesParams, optional
+        The mapper's constants (default the thesis's).
+
+    Returns
+    -------
+    SonarMap
+        The features (m) and the free-space grid.
     """
     return build(scans, model=model, params=params).sonar_map

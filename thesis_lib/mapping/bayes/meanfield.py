@@ -25,6 +25,20 @@ def expected_echo_probabilities(r, params: BayesParams = DEFAULT_PARAMS,
     reading bin below the maximum (0, 0.01, ..., 2.52 m: 253 bins) is equally likely
     (appendix C; errata). A no-echo reading (NaN or at the maximum) gets ``x = 1 - p_expect``
     and ``y = 0`` (censored: its ``B`` term vanishes).
+
+    Parameters
+    ----------
+    r : array_like (N,)
+        Ranges (m; NaN for no echo).
+    params : BayesParams
+        Gives ``p_expect``.
+    model : SensorModel
+        Gives the maximum range and the bin size (m).
+
+    Returns
+    -------
+    x, y : numpy.ndarray (N,)
+        The average feature's ``P(X >= r_alpha)`` and ``P(X > r_alpha)``.
     """
     r = np.asarray(r, dtype=float)
     n = int(round(model.max_range / model.resolution))
@@ -38,9 +52,22 @@ def expected_echo_probabilities(r, params: BayesParams = DEFAULT_PARAMS,
 
 
 def mean_field_coefficients(x, y, lam: float):
-    """``A_alpha = e^-lambda (e^(lambda x) - 1) / x`` and the same for ``B`` in ``y``
-    (appendix C): the sum over the Poisson number of other features of their averaged
-    products. ``x = 0`` gives the limit ``lambda e^-lambda``.
+    """``A_alpha, B_alpha`` of equation 9.6 (appendix C).
+
+    ``A_alpha = e^-lambda (e^(lambda x) - 1) / x`` and the same for ``B`` in ``y``: the sum
+    over the Poisson number (equation 9.2) of other features of their averaged products.
+    ``x = 0`` gives the limit ``lambda e^-lambda``.
+
+    Parameters
+    ----------
+    x, y : array_like (N,)
+        :func:`expected_echo_probabilities` of the readings.
+    lam : float
+        The Poisson mean lambda (``BayesParams.lam``, 10 in the thesis).
+
+    Returns
+    -------
+    A, B : numpy.ndarray (N,)
     """
     x = np.asarray(x, dtype=float)
     y = np.asarray(y, dtype=float)
@@ -53,14 +80,45 @@ def mean_field_coefficients(x, y, lam: float):
 
 
 def mean_field_term(ge, gt, A, B, p_min: float):
-    """One reading's term of equation 9.6 / C.1: ``log[A P(X >= r) - B P(X > r)]``, with the
-    floor ``p_min`` on the bracket (``B = 0`` for a censored reading)."""
+    """One reading's term of equation 9.6 / C.1: ``log[A P(X >= r) - B P(X > r)]``.
+
+    The floor ``p_min`` applies to the bracket (``B = 0`` for a censored reading).
+
+    Parameters
+    ----------
+    ge, gt : array_like
+        The feature's ``P(X_0 >= r_alpha)`` and ``P(X_0 > r_alpha)``.
+    A, B : array_like
+        :func:`mean_field_coefficients` of the readings (broadcast against ``ge``).
+    p_min : float
+        The probability floor limit (``BayesParams.p_min``).
+
+    Returns
+    -------
+    numpy.ndarray
+        The terms (natural log), shaped as ``ge``.
+    """
     return np.log(np.maximum(A * ge - B * gt, p_min))
 
 
 def mean_field_score(readings, features) -> np.ndarray:
-    """Equation 9.6 / C.1 for each single feature (K,): ``sum_alpha log[A P(X >= r) -
-    B P(X > r)]`` over every reading, by the chapter 8 models (the reference version)."""
+    """Mean-field score, equation 9.6 / C.1, of each single feature.
+
+    ``sum_alpha log[A P(X >= r) - B P(X > r)]`` over every reading, by the chapter 8 models
+    (the reference version: no reading skipped).
+
+    Parameters
+    ----------
+    readings : Readings
+        The readings (sensor poses in m, rad; ranges in m).
+    features : list of dict
+        Candidate features, each scored alone (positions in m).
+
+    Returns
+    -------
+    numpy.ndarray (K,)
+        Each feature's mean-field score (natural log).
+    """
     ge, gt = feature_bin_probabilities(readings, features)
     terms = mean_field_term(ge, gt, readings.A[:, None], readings.B[:, None],
                             readings.params.p_min)
@@ -68,19 +126,49 @@ def mean_field_score(readings, features) -> np.ndarray:
 
 
 def mean_field_edge_scores(readings, points) -> np.ndarray:
-    """Mean-field score (9.6) of an edge at each point ``(M, 2)``: the landscape of
-    figures 9.4-9.6 and 9.15. Fast: only the readings whose beam can reach a point count,
-    the rest add their feature-free term."""
+    """Mean-field score (equation 9.6) of an edge at each point: figures 9.4-9.6 and 9.15.
+
+    Fast: only the readings whose beam can reach a point count (``edges.edge_gains``), the
+    rest add their feature-free term.
+
+    Parameters
+    ----------
+    readings : Readings
+        The readings (sensor poses in m, rad; ranges in m).
+    points : array_like (M, 2)
+        Edge positions (m).
+
+    Returns
+    -------
+    numpy.ndarray (M,)
+        The score of an edge at each point (natural log).
+    """
     gain = edges.edge_gains(readings, np.asarray(points, float).reshape(-1, 2))
     return gain + float(readings.base.sum())
 
 
 def mean_field_wall_scores(readings, r_h, theta_h, surface: str = "rough"):
-    """Best finite sub-line of each infinite line ``(r_h, theta_h)`` (m, rad; Hough
-    coordinates about the world origin, figure 9.7) by the ``f(l), g(l)`` method of
-    figures 9.8 and 9.9. Returns ``(score, l1, l2)``: the mean-field score (9.6) of the
-    best sub-line (``-inf`` where no sub-line qualifies) and its endpoints along the line
-    (m from the foot of the origin)."""
+    """Mean-field score (equation 9.6) of the best finite sub-line of each infinite line.
+
+    The sub-line by the ``f(l), g(l)`` method of figures 9.8 and 9.9
+    (``walls.wall_line_gains``).
+
+    Parameters
+    ----------
+    readings : Readings
+        The readings (sensor poses in m, rad; ranges in m).
+    r_h, theta_h : array_like (B,)
+        Hough coordinates of the lines about the world origin, figure 9.7 (m, rad).
+    surface : {"rough", "specular"}
+        Which wall model.
+
+    Returns
+    -------
+    score : numpy.ndarray (B,)
+        The best sub-line's score (natural log; ``-inf`` where no sub-line qualifies).
+    l1, l2 : numpy.ndarray (B,)
+        Its endpoints along the line (m from the foot of the origin).
+    """
     r_h = np.atleast_1d(np.asarray(r_h, float))
     theta_h = np.atleast_1d(np.asarray(theta_h, float))
     gain, l1, l2 = walls.wall_line_gains(readings, r_h, theta_h, surface == "specular")

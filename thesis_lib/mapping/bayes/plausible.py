@@ -19,8 +19,23 @@ from thesis_lib.mapping.mapfile import wall as wall_feature
 
 
 def plausible_features(readings: Readings, timings: dict | None = None) -> list[dict]:
-    """The local maxima of the mean-field score (9.3.3): edges and walls of both surfaces,
-    each a feature dict with its ``score`` (equation 9.6), refined and de-duplicated."""
+    """The local maxima of the mean-field score (9.3.3): edges and walls of both surfaces.
+
+    Each is a feature dict with its ``score`` (equation 9.6), refined, rounded by
+    :func:`canonical_point` / :func:`canonical_ends` and de-duplicated, best first.
+
+    Parameters
+    ----------
+    readings : Readings
+        The (filtered) readings.
+    timings : dict, optional
+        Receives the seconds of the ``edges`` and ``walls`` searches.
+
+    Returns
+    -------
+    list of dict
+        The plausible features (positions in m).
+    """
     import time
 
     t0 = time.perf_counter()
@@ -48,20 +63,43 @@ FEATURE_DIGITS = 6  # decimals (m) a found feature is rounded to: 1 micrometre
 
 
 def canonical_point(p) -> np.ndarray:
-    """``p`` (m) rounded to :data:`FEATURE_DIGITS` decimals, ``-0.0`` written as ``0.0``.
+    """``p`` rounded to :data:`FEATURE_DIGITS` decimals, ``-0.0`` written as ``0.0``.
 
     impl.: the simplex searches end at maxima known to about 1e-12 m, and the last digits
     depend on the CPU's vector loops (numpy's AVX2/AVX-512 trigonometry differs from its
     baseline loops by an ulp). Rounding here, before the combination and the free-space
     grid use a feature, keeps those digits out of every map and every count derived from it
-    (docs/decisions.md, Reproducibility)."""
+    (docs/decisions.md, Reproducibility).
+
+    Parameters
+    ----------
+    p : array_like
+        A position (m).
+
+    Returns
+    -------
+    numpy.ndarray
+        The rounded position (m).
+    """
     return np.round(np.asarray(p, float), FEATURE_DIGITS) + 0.0
 
 
 def canonical_ends(a, b) -> tuple[np.ndarray, np.ndarray]:
-    """A wall's ends rounded by :func:`canonical_point` and ordered so that ``a`` is the
-    lexicographically smaller (x, then y): the same wall always has the same ends, whichever
-    way round the search (or a sign of zero in ``arctan2``) described it."""
+    """A wall's ends rounded by :func:`canonical_point`, the lexicographically smaller first.
+
+    Ordered by (x, then y), so that the same wall always has the same ends, whichever way
+    round the search (or a sign of zero in ``arctan2``) described it.
+
+    Parameters
+    ----------
+    a, b : array_like (2,)
+        The wall's endpoints (m).
+
+    Returns
+    -------
+    tuple of numpy.ndarray (2,)
+        ``(a, b)`` rounded and ordered (m).
+    """
     a, b = canonical_point(a), canonical_point(b)
     return (a, b) if (a[0], a[1]) <= (b[0], b[1]) else (b, a)
 

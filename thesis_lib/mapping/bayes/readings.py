@@ -28,10 +28,26 @@ from thesis_lib.sonar.model import THESIS_MODEL, SensorModel
 class Readings:
     """Readings flattened from scans, with the per-reading terms of appendix C.
 
-    ``sensor`` (N, 3) is ``[x, y, beam heading]`` (m, rad); ``r`` (N,) the range (m, NaN
-    = no echo); ``scan`` (N,) the index of the scan each came from. Derived: ``censored``
-    (no echo), the bin edges ``lo, hi`` (m), and ``A, B`` (appendix C) with ``base`` the
-    mean-field term of a reading that the candidate feature cannot reach.
+    Parameters
+    ----------
+    sensor : array_like (N, 3)
+        Each reading's sensor pose ``[x, y, beam heading]`` (m, m, rad).
+    r : array_like (N,)
+        Range (m; NaN = no echo).
+    scan : array_like of int (N,)
+        Index of the scan each reading came from.
+    model : SensorModel
+        The chapter 8 sensor model (maximum range, bin size).
+    params : BayesParams
+        The mapper's constants.
+
+    Notes
+    -----
+    Derived on construction: ``censored`` (no echo), the bin edges ``lo, hi`` (m), ``top``
+    (m: an echo mean must come below it to change ``P(X >= r)`` or ``P(X > r)``), ``A, B``
+    (appendix C, :func:`~thesis_lib.mapping.bayes.meanfield.mean_field_coefficients`) with
+    ``base`` the mean-field term of a reading that the candidate feature cannot reach, and
+    the cosine and sine of each heading.
     """
 
     sensor: np.ndarray
@@ -63,6 +79,7 @@ class Readings:
         return len(self.r)
 
     def subset(self, keep) -> Readings:
+        """The readings ``keep`` (an index or boolean mask) as new :class:`Readings`."""
         keep = np.asarray(keep)
         return Readings(self.sensor[keep], self.r[keep], self.scan[keep], self.model,
                         self.params)
@@ -74,6 +91,20 @@ def readings_from_scans(scans, model: SensorModel = THESIS_MODEL,
 
     Each scan sits at its ``best_pose``; the sonar is at the robot centre, so a reading's
     sensor pose is ``(x, y, theta + bearing)``.
+
+    Parameters
+    ----------
+    scans : sequence of Scan
+        The scans (poses in m, rad; bearings in rad; ranges in m, NaN for no echo).
+    model : SensorModel
+        The chapter 8 sensor model.
+    params : BayesParams
+        The mapper's constants.
+
+    Returns
+    -------
+    Readings
+        One row per reading, scan by scan.
     """
     sensor, r, idx = [], [], []
     for k, sc in enumerate(scans):
@@ -92,8 +123,20 @@ def filter_viewpoints(positions, radius: float) -> np.ndarray:
     """The reading filter of 9.3.5 on viewpoints: indices of the scans kept.
 
     Scans are examined newest first; a scan is kept unless a kept scan was taken within
-    ``radius`` (m) of it (errata: every return of a scan shares its viewpoint, so the filter
-    keeps or drops whole scans). Returns the kept indices in increasing order.
+    ``radius`` of it (errata: every return of a scan shares its viewpoint, so the filter
+    keeps or drops whole scans).
+
+    Parameters
+    ----------
+    positions : array_like (K, 2)
+        Each scan's viewpoint (m), oldest first.
+    radius : float
+        The filter radius (m; ``BayesParams.filter_radius``, 0.2 in the thesis).
+
+    Returns
+    -------
+    numpy.ndarray of int64
+        The kept indices in increasing order.
     """
     pos = np.asarray(positions, dtype=float).reshape(-1, 2)
     kept: list[int] = []

@@ -35,27 +35,52 @@ KERNELS = True
 
 
 def kernel_inputs(readings):
-    """``(reading table, constants, edge reach table)`` for the kernels, cached on the
-    readings object."""
-    cache = readings.__dict__.get("kernel_inputs")
+    """The readings as :mod:`~thesis_lib.mapping.bayes.search_kernels` takes them, cached on them.
+
+    Parameters
+    ----------
+    readings : Readings
+        The readings.
+
+    Returns
+    -------
+    tuple
+        ``(reading table (N, 11), constants vector, edge reach table (rad))``:
+        ``search_kernels.reading_table``, ``search_kernels.constants`` and
+        ``bounds.edge_reach_table``.
+    """
+    cache = readings.__dict__.get("_kernel_inputs")
     if cache is None:
         _, table = bounds.edge_reach_table(readings.model, readings.params)
         cache = (kern.reading_table(readings), kern.constants(readings.model, readings.params),
                  np.ascontiguousarray(table, dtype=np.float64))
-        readings.__dict__["kernel_inputs"] = cache
+        readings.__dict__["_kernel_inputs"] = cache
     return cache
 
 
 def i64(a):
+    """``a`` as a C-contiguous int64 array (what the kernels take)."""
     return np.ascontiguousarray(a, dtype=np.int64)
 
 
 def f64(a):
+    """``a`` as a C-contiguous float64 array (what the kernels take)."""
     return np.ascontiguousarray(a, dtype=np.float64)
 
 
 def ragged(lo, counts):
-    """For rows with integer ranges ``lo .. lo + counts - 1``: (row, value) of every item."""
+    """Flatten integer ranges ``lo .. lo + counts - 1``, one per row.
+
+    Parameters
+    ----------
+    lo, counts : array_like of int (R,)
+        Each row's first value and number of values (negative counts as 0).
+
+    Returns
+    -------
+    rows, values : numpy.ndarray of int64
+        The row and the value of every item, row by row.
+    """
     counts = np.maximum(counts, 0).astype(np.int64)
     rows = np.repeat(np.arange(len(counts)), counts)
     start = np.cumsum(counts) - counts
@@ -64,8 +89,27 @@ def ragged(lo, counts):
 
 
 def gain_terms(readings, ridx, p, mu, sigma):
-    """Each pair's change of its reading's mean-field term (equation 9.6) from the
-    feature-free term: ``log max(A ge - B gt, p_min) - log max(A - B, p_min)``."""
+    """Each pair's change of its reading's mean-field term (equation 9.6).
+
+    ``log max(A ge - B gt, p_min) - log max(A - B, p_min)``, the feature's
+    ``ge = P(X_0 >= r)``, ``gt = P(X_0 > r)`` from its Gaussian echo over the reading's bin.
+
+    Parameters
+    ----------
+    readings : Readings
+        The readings.
+    ridx : array_like of int (K,)
+        Each pair's reading.
+    p : array_like (K,)
+        The feature's echo probability for the pair.
+    mu, sigma : array_like (K,)
+        Mean and standard deviation of the echo's range (m).
+
+    Returns
+    -------
+    numpy.ndarray (K,)
+        The gains (natural log).
+    """
     lo = readings.lo[ridx]
     hi = readings.hi[ridx]
     sig = np.maximum(sigma, 1e-9)
@@ -78,11 +122,29 @@ def gain_terms(readings, ridx, p, mu, sigma):
 
 
 def produces(readings, ridx, p, mu, sigma):
-    """Whether the feature *produces* each pair's reading: its own probability of an echo
-    in the reading's bin, ``P(X_0 = r) = P(X_0 >= r) - P(X_0 > r)``, exceeds ``p_min``
-    (the criterion of 9.4.1). A reading it does not produce is figure 9.2's case C (the
-    feature predicts a longer reading, or none): its gain is at most a rounding-size
-    remnant of the Gaussian's tail and it does not support the feature (9.3.3)."""
+    """Whether the feature *produces* each pair's reading (the criterion of 9.4.1).
+
+    Its own probability of an echo in the reading's bin, ``P(X_0 = r) = P(X_0 >= r) -
+    P(X_0 > r)``, exceeds ``p_min``. A reading it does not produce is figure 9.2's case C
+    (the feature predicts a longer reading, or none): its gain is at most a rounding-size
+    remnant of the Gaussian's tail and it does not support the feature (9.3.3).
+
+    Parameters
+    ----------
+    readings : Readings
+        The readings.
+    ridx : array_like of int (K,)
+        Each pair's reading.
+    p : array_like (K,)
+        The feature's echo probability for the pair.
+    mu, sigma : array_like (K,)
+        Mean and standard deviation of the echo's range (m).
+
+    Returns
+    -------
+    numpy.ndarray of bool (K,)
+        False for censored (no-echo) readings.
+    """
     lo = readings.lo[ridx]
     hi = readings.hi[ridx]
     sig = np.maximum(sigma, 1e-9)
@@ -92,8 +154,22 @@ def produces(readings, ridx, p, mu, sigma):
 
 
 def local_maxima(values, min_value: float, wrap_rows: bool = False):
-    """Indices (K, 2) of the cells of a 2-D array at least as high as their 8 neighbours
-    and above ``min_value``; ``wrap_rows`` joins the first and last rows (angles)."""
+    """The grid local maxima of 9.3.3: cells at least as high as their 8 neighbours.
+
+    Parameters
+    ----------
+    values : array_like (ny, nx)
+        The grid's scores.
+    min_value : float
+        A maximum must be above this.
+    wrap_rows : bool
+        Join the first and last rows (rows of angles).
+
+    Returns
+    -------
+    numpy.ndarray of int (K, 2)
+        ``(row, column)`` of each maximum.
+    """
     v = np.asarray(values, float)
     pad = np.pad(v, 1, constant_values=-np.inf)
     if wrap_rows:
@@ -112,11 +188,29 @@ def local_maxima(values, min_value: float, wrap_rows: bool = False):
 def nelder_mead_batch(fun, x0, steps, ftol: float, max_iter: int):
     """Minimise many functions at once by the downhill simplex (Press et al. 1993, 10.4).
 
-    ``fun(x (K, D), which (K,)) -> (K,)`` evaluates search ``which[k]`` at ``x[k]``. Each
-    search starts from ``x0[b]`` with a simplex of the given ``steps`` along each axis and
-    stops when ``2 |f_hi - f_lo| / (|f_hi| + |f_lo|) < ftol`` (Press's fractional
-    tolerance, as 9.3.3). Returns ``(x_best (B, D), f_best (B,), converged (B,))``;
-    ``converged`` is False for searches that took more than ``max_iter`` iterations.
+    Each search starts from ``x0[b]`` with a simplex of the given ``steps`` along each axis
+    and stops when ``2 |f_hi - f_lo| / (|f_hi| + |f_lo|) < ftol`` (Press's fractional
+    tolerance, as 9.3.3).
+
+    Parameters
+    ----------
+    fun : callable
+        ``fun(x (K, D), which (K,)) -> (K,)`` evaluates search ``which[k]`` at ``x[k]``.
+    x0 : array_like (B, D)
+        The starting points (the units of ``fun``'s arguments: m, or m and rad).
+    steps : array_like (D,)
+        The initial simplex's size along each axis (same units).
+    ftol : float
+        The fractional tolerance (``BayesParams.nm_ftol``, 0.05 in the thesis).
+    max_iter : int
+        Searches taking more iterations are abandoned (``BayesParams.nm_max_iter``, 50).
+
+    Returns
+    -------
+    x_best : numpy.ndarray (B, D)
+    f_best : numpy.ndarray (B,)
+    converged : numpy.ndarray of bool (B,)
+        False for searches that took more than ``max_iter`` iterations.
     """
     x0 = np.asarray(x0, float)
     b, dim = x0.shape

@@ -44,6 +44,7 @@ import numba
 import numpy as np
 
 from thesis_lib.mapping.bayes import bounds
+from thesis_lib.mapping.bayes.bounds import BEAM_END_SPAN
 from thesis_lib.sonar.model import MAX_RETURN_ANGLE
 
 # ---- the packed inputs ------------------------------------------------------------------------
@@ -57,7 +58,6 @@ X, Y, HEAD, COS, SIN, LO, HI, TOP, A, B, BASE = range(11)
 
 _HALF_PI = math.pi / 2
 _TWO_PI = 2 * math.pi
-_SPAN = 450.0  # m: beam ends beyond this are "never" (as walls._grouped_best)
 
 
 def reading_table(readings) -> np.ndarray:
@@ -431,10 +431,10 @@ def _line_best_into(left, right, gain, sup, m, tiny, work):
     for i in range(m):
         g = gain[i]
         if g > 0 and g > tiny and sup[i]:
-            if abs(left[i]) < _SPAN:
+            if abs(left[i]) < BEAM_END_SPAN:
                 cl[nl] = left[i]
                 nl += 1
-            if abs(right[i]) < _SPAN:
+            if abs(right[i]) < BEAM_END_SPAN:
                 cr[nr] = right[i]
                 nr += 1
     if nl == 0 or nr == 0:
@@ -451,8 +451,8 @@ def _line_best_into(left, right, gain, sup, m, tiny, work):
         g = gain[i]
         if not abs(g) > tiny:
             continue
-        fs[_count_below(cl, nl, min(max(left[i], -_SPAN), _SPAN), False)] += g
-        gs[_count_below(cr, nr, min(max(right[i], -_SPAN), _SPAN), True)] += g
+        fs[_count_below(cl, nl, min(max(left[i], -BEAM_END_SPAN), BEAM_END_SPAN), False)] += g
+        gs[_count_below(cr, nr, min(max(right[i], -BEAM_END_SPAN), BEAM_END_SPAN), True)] += g
     # sweep the l2 candidates up, keeping min g(l1) over the l1 candidates below
     best = -np.inf
     gmin = np.inf

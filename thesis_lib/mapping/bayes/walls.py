@@ -137,7 +137,7 @@ def _grouped_best(group, left, right, gain, n_groups: int, support=None):
     if len(gain) == 0:
         return out
     support = gain > 0 if support is None else np.asarray(support, bool) & (gain > 0)
-    span = 450.0
+    span = bounds.BEAM_END_SPAN
     L = np.clip(left, -span, span)
     R = np.clip(right, -span, span)
     big = 2.0 * span + 10.0
@@ -180,17 +180,29 @@ def _grouped_best(group, left, right, gain, n_groups: int, support=None):
 def best_subline(left, right, gain, support=None):
     """The best sub-line of one infinite line by the f(l), g(l) method (figures 9.8, 9.9).
 
-    ``left, right`` (K,) are where each reading's figure 9.3 beam meets the line (m along
-    it; infinite where the beam's edge never does), ``gain`` (K,) each reading's change of
-    mean-field term. ``f(l) = sum gain[left <= l]``, ``g(l) = sum gain[right < l]``; the
-    score of ``[l1, l2]`` is ``f(l2) - g(l1)``. Local maxima have ``l1`` at a step up of
-    ``g`` (the right end of a reading with positive gain) and ``l2`` at a step up of ``f``
-    (a left end), ``l1 < l2``: the shortest wall with that score. Only readings the wall
-    supports can place an end (``support`` (K,) bool: the wall produces the reading,
-    :func:`produces`; default every reading with a positive gain): a reading it does not
-    produce leaves the score unchanged (figure 9.2 C) however far along the line its beam
-    lies. Returns ``(gain, l1, l2)``, ``(-inf, nan, nan)`` when no pair qualifies
-    (figure 9.9 B).
+    ``f(l) = sum gain[left <= l]``, ``g(l) = sum gain[right < l]``; the score of
+    ``[l1, l2]`` is ``f(l2) - g(l1)``. Local maxima have ``l1`` at a step up of ``g`` (the
+    right end of a reading with positive gain) and ``l2`` at a step up of ``f`` (a left end),
+    ``l1 < l2``: the shortest wall with that score. Only readings the wall supports can place
+    an end: a reading it does not produce leaves the score unchanged (figure 9.2 C) however
+    far along the line its beam lies.
+
+    Parameters
+    ----------
+    left, right : array_like (K,)
+        Where each reading's figure 9.3 beam meets the line (m along it; infinite where the
+        beam's edge never does).
+    gain : array_like (K,)
+        Each reading's change of mean-field term (natural log).
+    support : array_like of bool (K,), optional
+        Whether the wall produces each reading (:func:`~thesis_lib.mapping.bayes.search.produces`);
+        default every reading with a positive gain.
+
+    Returns
+    -------
+    tuple of float
+        ``(gain, l1, l2)`` (l in m), ``(-inf, nan, nan)`` when no pair qualifies
+        (figure 9.9 B).
     """
     left = np.asarray(left, float)
     right = np.asarray(right, float)
@@ -216,9 +228,24 @@ def best_subline(left, right, gain, support=None):
 
 
 def wall_grid_gains(readings, specular: bool):
-    """The exhaustive wall search of 9.3.3 for one surface: the best sub-line gain of every
-    Hough line ``(r_h, theta_h)`` on the grid. Returns ``(gain (T, J), r_h (J,),
-    theta_h (T,))``."""
+    """The exhaustive wall search of 9.3.3 for one surface, on the Hough grid (figure 9.7).
+
+    Parameters
+    ----------
+    readings : Readings
+        The readings.
+    specular : bool
+        The specular wall model, else the rough one.
+
+    Returns
+    -------
+    gain : numpy.ndarray (T, J)
+        The best sub-line gain (natural log) of each line ``(r_h[j], theta_h[t])``.
+    r_h : numpy.ndarray (J,)
+        Multiples of ``r_h_step`` (m).
+    theta_h : numpy.ndarray (T,)
+        Multiples of ``theta_h_step`` in ``[0, 2 pi)`` (rad).
+    """
     params, model = readings.params, readings.model
     n = len(readings)
     thetas = np.arange(0.0, 2 * np.pi - 1e-9, params.theta_h_step)
@@ -318,8 +345,27 @@ def _wall_prefilter(readings, ridx, side, d, cth, sth, specular: bool):
 
 
 def wall_line_gains(readings, r_h, theta_h, specular: bool, ridx_of=None):
-    """Best sub-line gain and endpoints ``(gain, l1, l2)`` (B,) of arbitrary lines (kernel
-    ``wall_line_ends``; ``ridx_of`` limits each line's readings, reference version only)."""
+    """Best sub-line gain and endpoints of arbitrary lines (kernel ``wall_line_ends``).
+
+    Parameters
+    ----------
+    readings : Readings
+        The readings.
+    r_h, theta_h : array_like (B,)
+        Hough coordinates of the lines (m, rad).
+    specular : bool
+        The specular wall model, else the rough one.
+    ridx_of : tuple, optional
+        ``(offsets, counts, readings)``: limits each line's readings (reference version
+        only).
+
+    Returns
+    -------
+    gain : numpy.ndarray (B,)
+        The best sub-line's gain (natural log; ``-inf`` where none qualifies).
+    l1, l2 : numpy.ndarray (B,)
+        Its endpoints along the line (m from the foot of the origin; NaN where none).
+    """
     r_h = np.asarray(r_h, float)
     theta_h = np.asarray(theta_h, float)
     if search.KERNELS and ridx_of is None and len(readings):
@@ -358,19 +404,43 @@ def _wall_objective_gains_reference(readings, r_h, theta_h, specular, ridx_of):
 
 
 def line_endpoints(r_h, theta_h, l1, l2):
-    """Wall endpoints ``a, b`` (2,) of the sub-line ``[l1, l2]`` of Hough line (r_h, theta_h)."""
+    """Wall endpoints of the sub-line ``[l1, l2]`` of a Hough line (figure 9.7).
+
+    Parameters
+    ----------
+    r_h, theta_h : float
+        The line (m, rad).
+    l1, l2 : float
+        Positions along the line (m from the foot of the origin).
+
+    Returns
+    -------
+    a, b : numpy.ndarray (2,)
+        The endpoints (m).
+    """
     n = np.array([np.cos(theta_h), np.sin(theta_h)])
     t = np.array([-np.sin(theta_h), np.cos(theta_h)])
     return r_h * n + l1 * t, r_h * n + l2 * t
 
 
 def find_walls(readings):
-    """Plausible walls (9.3.3): ``[(a, b, specular, gain), ...]`` for both surfaces.
+    """Plausible walls (9.3.3), for both surfaces.
 
     Exhaustive search over the Hough grid (``r_h`` every 10 cm, ``theta_h`` every 30
     degrees) of the best finite sub-line of each infinite line; every grid local maximum
-    refined by Nelder-Mead over the infinite line (the objective is the best sub-line
-    gain); endpoints of the result by the f(l), g(l) method, reaching ``END_SLACK`` past them.
+    refined by Nelder-Mead over the infinite line (the objective is the best sub-line gain;
+    ``nm_ftol``, ``nm_max_iter``); endpoints of the result by the f(l), g(l) method,
+    reaching ``END_SLACK`` past them.
+
+    Parameters
+    ----------
+    readings : Readings
+        The readings.
+
+    Returns
+    -------
+    list of (numpy.ndarray (2,), numpy.ndarray (2,), bool, float)
+        ``(a, b, specular, gain)``: each wall's endpoints (m), surface and gain.
     """
     params = readings.params
     out = []
