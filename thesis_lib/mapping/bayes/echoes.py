@@ -5,9 +5,9 @@ figure 9.3, sharp edges) give each (reading, feature) pair an echo probability `
 Gaussian range ``(mu, sigma)``; integrated over the reading's 1 cm bin they give
 ``P(X_i >= r_alpha)`` and ``P(X_i > r_alpha)``, the terms of equations 9.3, 9.5 and 9.6.
 
-Each function runs as its compiled kernel in :mod:`~thesis_lib.mapping.bayes.map_kernels`
-(``feature_echoes``, ``bin_probabilities``) unless ``search.KERNELS`` is False, when the
-numpy reference here runs.
+:func:`feature_echoes` and :func:`feature_bin_probabilities` run as the kernels
+``feature_echoes`` and ``bin_probabilities`` of :mod:`~thesis_lib.mapping.bayes.map_kernels`
+unless ``search.KERNELS`` is False, when the numpy reference here runs.
 
 ``readings`` is a :class:`~thesis_lib.mapping.bayes.readings.Readings` throughout.
 """
