@@ -35,6 +35,8 @@ class Wall:
 
     @property
     def length(self) -> float:
+        """Length of the wall (m).
+        """
         return float(np.hypot(self.b[0] - self.a[0], self.b[1] - self.a[1]))
 
 
@@ -60,7 +62,26 @@ class Edge:
 
 @dataclass
 class Environment:
-    """A room: walls, cylinders, listed edges, start poses and the water-maze goal."""
+    """A room: walls, cylinders, listed edges, start poses and the water-maze goal.
+
+    All coordinates are in the room frame (m); headings in rad.
+
+    Parameters
+    ----------
+    name, description : str
+    walls : list of Wall
+    cylinders : list of Cylinder
+    edges : list of Edge
+        The edges listed in the file (not those walls make: :meth:`edge_reflectors`).
+    starts : list of (float, float, float)
+        Start poses ``(x, y, heading)`` (m, rad).
+    goal : (float, float), optional
+        The water-maze goal (m).
+    goal_radius : float, optional
+        Its radius (m).
+    path : Path, optional
+        The file it was read from.
+    """
 
     name: str
     description: str
@@ -75,26 +96,42 @@ class Environment:
     # ---- array views -------------------------------------------------------------------
     @property
     def wall_a(self) -> np.ndarray:
+        """Start points of the walls, shape (W, 2) (m, room frame).
+        """
         return np.array([w.a for w in self.walls], dtype=float).reshape(-1, 2)
 
     @property
     def wall_b(self) -> np.ndarray:
+        """End points of the walls, shape (W, 2) (m, room frame).
+        """
         return np.array([w.b for w in self.walls], dtype=float).reshape(-1, 2)
 
     @property
     def wall_specular(self) -> np.ndarray:
+        """Whether each wall is specular, shape (W,) bool.
+        """
         return np.array([w.surface == "specular" for w in self.walls], dtype=bool)
 
     @property
     def cylinder_centers(self) -> np.ndarray:
+        """Centres of the cylinders, shape (C, 2) (m, room frame).
+        """
         return np.array([c.center for c in self.cylinders], dtype=float).reshape(-1, 2)
 
     @property
     def cylinder_radii(self) -> np.ndarray:
+        """Radii of the cylinders, shape (C,) (m).
+        """
         return np.array([c.radius for c in self.cylinders], dtype=float)
 
     def bounds(self) -> tuple[np.ndarray, np.ndarray]:
-        """Lower-left and upper-right corners of the box around every feature (m)."""
+        """Lower-left and upper-right corners of the box around every feature (m).
+
+        Returns
+        -------
+        lo, hi : ndarray, shape (2,)
+            ``(x, y)`` of the corners (m, room frame).
+        """
         pts = [self.wall_a, self.wall_b]
         if self.cylinders:
             r = self.cylinder_radii[:, None]
@@ -111,6 +148,13 @@ class Environment:
         A wall end is *free* when no other wall touches it. Where walls meet, the corner
         is convex from inside any angular gap between them wider than pi; it acts as an
         edge for a sensor in that gap, if that side of the corner is open space.
+
+        Returns
+        -------
+        list of Edge
+            The listed edges first, then the derived ones (``source`` ``free-end`` or
+            ``convex-corner``, with the ``walls`` that make them and the ``sector``
+            ``(start, width)`` (rad, room frame) they are seen from).
         """
         out = list(self.edges)
         a, b = self.wall_a, self.wall_b
@@ -197,6 +241,19 @@ class Environment:
         Cells containing a feature are occupied; cells of the room's open space within
         ``danger`` (one ARNE width) of a feature are dangerous; the rest of the open space
         is free; everything outside the room stays unknown.
+
+        Parameters
+        ----------
+        resolution : float
+            Cell size (m).
+        danger : float
+            Distance from a feature within which open space is dangerous (m).
+
+        Returns
+        -------
+        Grid
+            Covering the room's box (room frame), marks ``FREE``, ``DANGEROUS``, ``OCCUPIED``
+            or unknown.
         """
         lo, hi = self.bounds()
         g = Grid.covering(lo, hi, resolution)
@@ -235,7 +292,18 @@ class Environment:
         return out
 
     def distance_to_features(self, points) -> np.ndarray:
-        """Distance (m) from each point ``(N, 2)`` to the nearest wall, cylinder or edge."""
+        """Distance (m) from each point ``(N, 2)`` to the nearest wall, cylinder or edge.
+
+        Parameters
+        ----------
+        points : array_like, shape (N, 2)
+            Points (m, room frame).
+
+        Returns
+        -------
+        ndarray, shape (N,)
+            Distance (m); to a cylinder's surface, not its centre; ``inf`` with no features.
+        """
         p = np.asarray(points, dtype=float).reshape(-1, 2)
         best = np.full(len(p), np.inf)
         if self.walls:
@@ -252,6 +320,12 @@ class Environment:
 
     # ---- serialisation -----------------------------------------------------------------
     def to_json(self) -> dict:
+        """The environment file's JSON object (``docs/formats.md``).
+
+        Returns
+        -------
+        dict
+        """
         feats: list[dict] = []
         for w in self.walls:
             feats.append({"id": w.id, "kind": "wall", "surface": w.surface,
@@ -272,9 +346,25 @@ class Environment:
         return obj
 
     def save(self, path: str | Path) -> None:
+        """Write the environment file (``docs/formats.md``).
+
+        Parameters
+        ----------
+        path : str or Path
+        """
         write_json(path, self.to_json())
 
     def summary(self) -> dict:
+        """Counts and sizes of the room, for ``thesis env`` and reports.
+
+        Returns
+        -------
+        dict
+            ``name``; counts of ``walls``, ``specular_walls``, ``rough_walls``, ``cylinders``,
+            ``edges_listed``, ``edge_reflectors``, ``starts``; ``wall_length_m``,
+            ``width_m``, ``height_m`` (m) and ``free_area_m2`` (m^2, free cells of
+            :meth:`ideal_grid`), rounded to 3 decimals; ``has_goal``.
+        """
         lo, hi = self.bounds()
         grid = self.ideal_grid()
         refl = self.edge_reflectors()
@@ -296,7 +386,23 @@ class Environment:
 
 
 def resolve(env: str | Path) -> Path:
-    """The file of ``ENV``: a bundled environment's name, or a path to a file."""
+    """The file of ``ENV``: a bundled environment's name, or a path to a file.
+
+    Parameters
+    ----------
+    env : str or Path
+        A bundled name (``walls``) or a path (anything ending ``.json``, holding a ``/``,
+        or an existing file).
+
+    Returns
+    -------
+    Path
+
+    Raises
+    ------
+    InputError
+        If ``env`` is a name with no bundled environment.
+    """
     p = Path(env)
     # a file, not a folder: `walls` means the bundled room even beside a folder `walls/`
     if p.suffix == ".json" or p.is_file() or "/" in str(env):
@@ -310,18 +416,57 @@ def resolve(env: str | Path) -> Path:
 
 
 def bundled_names() -> list[str]:
-    """Names of the bundled environments, sorted."""
+    """Names of the bundled environments, sorted.
+
+    Returns
+    -------
+    list of str
+    """
     return sorted(p.stem for p in paths.ENVIRONMENTS.glob("*.json"))
 
 
 def load_environment(env: str | Path) -> Environment:
-    """Load and validate an environment by bundled name or path (formats.md)."""
+    """Load and validate an environment by bundled name or path (formats.md).
+
+    Parameters
+    ----------
+    env : str or Path
+        A bundled name or a path (:func:`resolve`).
+
+    Returns
+    -------
+    Environment
+
+    Raises
+    ------
+    InputError
+        If the file is missing or invalid (:func:`parse_environment`).
+    """
     path = resolve(env)
     return parse_environment(load_json(path), path=path)
 
 
 def parse_environment(obj, *, path=None) -> Environment:
-    """Validate a parsed environment object; every problem names ``path`` and the field."""
+    """Validate a parsed environment object; every problem names ``path`` and the field.
+
+    Parameters
+    ----------
+    obj : object
+        A parsed JSON value.
+    path : str or Path, optional
+        The file it came from, named in errors and kept as ``Environment.path``.
+
+    Returns
+    -------
+    Environment
+
+    Raises
+    ------
+    InputError
+        If the object is not an environment of this format and version, or a feature,
+        start, goal or goal radius is malformed (duplicate id, unknown kind or surface,
+        zero-length wall, non-positive radius, no features at all).
+    """
     if not isinstance(obj, dict):
         raise InputError("expected a JSON object at the top level", path=path)
     fmt = require(obj, "format", str, path=path, field="")

@@ -169,6 +169,20 @@ def established_lines(features, params: ControlParams, xy=None) -> np.ndarray:
     within ``corner_overhang`` of that end) is cut at the corner; and, seen from ``xy``,
     a line hidden entirely behind another (both ends and the middle) -- a multipath image
     behind a specular wall -- is left out.
+
+    Parameters
+    ----------
+    features : list of Feature
+        The map-maker's features (m, its frame); only lines are used.
+    params : ControlParams
+        ``min_line_points``, ``min_line_length`` (m) and ``corner_overhang`` (m).
+    xy : array_like, shape (2,), optional
+        The robot's position (m, map-maker's frame); without it no line is hidden.
+
+    Returns
+    -------
+    ndarray, shape (L, 2, 2)
+        Line segments (m, map-maker's frame).
     """
     segs = [f.segment.copy() for f in features if f.kind == "line"
             and len(f.points) >= params.min_line_points and f.length >= params.min_line_length]
@@ -221,6 +235,13 @@ class ControlSystem:
 
     One instance is one visit to a room: the map-maker starts empty in the frame of the
     robot's start pose; the ``hippocampus`` is shared across visits.
+
+    Parameters
+    ----------
+    hippocampus : Hippocampus
+        The place units, shared across visits.
+    params : ControlParams, optional
+        Default: ``ControlParams()``.
     """
 
     def __init__(self, hippocampus: Hippocampus, params: ControlParams | None = None):
@@ -263,33 +284,83 @@ class ControlSystem:
 
     # -- the neocortex -------------------------------------------------------------------
     def confirmed_lines(self) -> np.ndarray:
-        """The map-maker's line features ``(L, 2, 2)`` (m, its frame)."""
+        """The map-maker's line features ``(L, 2, 2)`` (m, its frame).
+
+        Returns
+        -------
+        ndarray, shape (L, 2, 2)
+        """
         segs = [f.segment for f in self.mapper.features if f.kind == "line"]
         return np.array(segs, float).reshape(-1, 2, 2)
 
     def hippocampus_lines(self) -> np.ndarray:
-        """The established confirmed lines ``(L, 2, 2)``: those the hippocampus receives."""
+        """The established confirmed lines ``(L, 2, 2)``: those the hippocampus receives.
+
+        Returns
+        -------
+        ndarray, shape (L, 2, 2)
+            Line segments (m, map-maker's frame; :func:`established_lines`).
+        """
         return established_lines(self.mapper.features, self.params, self.x[:2])
 
     def local_map(self, phi: float | None = None, grid: Grid | None = None):
-        """The confirmed map as the hippocampus receives it (6.1.3)."""
+        """The confirmed map as the hippocampus receives it (6.1.3).
+
+        Parameters
+        ----------
+        phi : float, optional
+            Rotational angle (rad); default the current one.
+        grid : Grid, optional
+            The free-space map to convert (map-maker's frame); default the map-maker's.
+
+        Returns
+        -------
+        LocalMap
+            Robot-centred, rotated by ``phi``, with the confirmed goal if any.
+        """
         hp = self.hippocampus.params
         g = self.mapper.grid() if grid is None else grid
         return egocentric_map(self.hippocampus_lines(), g, self.goal, self.x[:2],
                               self.phi if phi is None else phi, hp.resolution, hp.window)
 
     def merged_grid(self) -> Grid:
-        """Confirmed and provisional free-space marks (for planning and map quality)."""
+        """Confirmed and provisional free-space marks (for planning and map quality).
+
+        Returns
+        -------
+        Grid
+            Map-maker's frame (:meth:`Overlay.merged_grid`).
+        """
         return self.overlay.merged_grid(self.mapper.grid())
 
     def camera_signal(self, fraction: float | None = None) -> None:
         """The overhead camera saw ARNE (6.1.2), ``fraction`` of the way along the last
-        move (None: where it stands). The goal is set at the next scan's estimate."""
+        move (None: where it stands). The goal is set at the next scan's estimate.
+
+        Parameters
+        ----------
+        fraction : float, optional
+            Fraction in [0, 1] of the last move at which the camera saw the robot.
+        """
         self._pending_goal = 1.0 if fraction is None else float(fraction)
 
     # -- one time step -------------------------------------------------------------------
     def process_scan(self, odometry, angles, ranges) -> StepInfo:
-        """Fold one scan into the map and run the hippocampus and the modes (6.2, 6.3)."""
+        """Fold one scan into the map and run the hippocampus and the modes (6.2, 6.3).
+
+        Parameters
+        ----------
+        odometry : array_like, shape (3,)
+            Odometry pose ``[x, y, heading]`` (m, rad, map-maker's frame: the start pose).
+        angles : array_like, shape (B,)
+            Sensor bearings (rad, robot frame).
+        ranges : array_like, shape (B,)
+            Readings (m; NaN for no echo).
+
+        Returns
+        -------
+        StepInfo
+        """
         prm = self.params
         self.overlay.now = self.steps
         odo = np.asarray(odometry, float)
@@ -464,7 +535,12 @@ class ControlSystem:
 
     @property
     def discredited(self) -> np.ndarray:
-        """Which angles a disproved goal discredited within the last ``discredit_steps``."""
+        """Which angles a disproved goal discredited within the last ``discredit_steps``.
+
+        Returns
+        -------
+        ndarray of bool, shape (head_directions,)
+        """
         return self.steps - self._discredited_at < self.params.discredit_steps
 
     def _discredit_angle(self) -> bool:
@@ -604,6 +680,19 @@ class ControlSystem:
         The path is the distance-transform planner's (4.5.4) through free cells (then,
         failing that, free or dangerous cells); with no path at all, the straight line.
         The move is shortened to keep ``safety`` clear of the last scan's echoes.
+
+        Parameters
+        ----------
+        grid : Grid
+            The merged free-space map (map-maker's frame).
+        goal : array_like, shape (2,)
+            The goal (m, map-maker's frame).
+
+        Returns
+        -------
+        list of Command
+            A turn (if needed) and a forward move; empty if the move would be shorter than
+            ``min_step``.
         """
         prm = self.params
         here = self.x[:2]
@@ -632,12 +721,29 @@ class ControlSystem:
         return cmds + [Command.forward(d)]
 
     def next_command(self) -> Command | None:
+        """The next motion: the goal-directed plan's in recall mode, else the wall follower's.
+
+        Returns
+        -------
+        Command or None
+            None when this time step's motion is done.
+        """
         if self._plan_source == "goal":
             return self._plan[0] if self._plan else None
         return self.follower.next_command()
 
     def outcome(self, cmd: Command, measured: float, bumped: bool = False) -> None:
-        """Report the result of :meth:`next_command`."""
+        """Report the result of :meth:`next_command`.
+
+        Parameters
+        ----------
+        cmd : Command
+            The command carried out.
+        measured : float
+            What the encoders measured (m for a move, rad for a turn).
+        bumped : bool
+            Whether a move ended on a bump.
+        """
         if self._plan_source == "goal":
             self._plan.pop(0)
             if bumped:
@@ -663,6 +769,8 @@ class SessionResult:
 
     @property
     def modes(self) -> list[str]:
+        """The mode after each step.
+        """
         return [i.mode for i in self.infos]
 
     @property
@@ -691,6 +799,33 @@ def run_session(env, start, hippocampus: Hippocampus, steps: int, seed: int, *,
     ``system`` drives the visit with a control system already set up (its own hippocampus
     and params; the tests put one in recall mode with a provisional goal) instead of a new
     one.
+
+    Parameters
+    ----------
+    env : Environment
+        The room (m, room frame).
+    start : array_like, shape (3,)
+        True start pose ``[x, y, heading]`` (m, rad, room frame).
+    hippocampus : Hippocampus
+    steps : int
+        Time steps (scans) to run.
+    seed : int
+        Seed of the simulated robot (and recorded in the trace header).
+    params : ControlParams, optional
+    stop_at_goal : bool
+    trace_path : str or Path, optional
+    header_extra : dict, optional
+        More trace header keys.
+    robot : SimulatedArne, optional
+        The robot to drive instead of a new one.
+    on_step : callable, optional
+    ideal_odometry : bool
+    world : World, optional
+    system : ControlSystem, optional
+
+    Returns
+    -------
+    SessionResult
     """
     from thesis_lib.robot.arne import SimulatedArne
 
@@ -789,6 +924,20 @@ def replay_scans(scans, hippocampus: Hippocampus, params: ControlParams | None =
 
     Odometry is re-based to the first scan's (the map-maker's frame is the start pose).
     Yields ``(info, system)`` after every scan; the robot's motion is the recorded one.
+
+    Parameters
+    ----------
+    scans : iterable of Scan
+        The recorded scans (odometry in m, rad; bearings in rad, robot frame; ranges in m).
+    hippocampus : Hippocampus
+    params : ControlParams, optional
+    on_step : callable, optional
+        Called as ``on_step(k)`` after scan ``k``.
+
+    Yields
+    ------
+    info : StepInfo
+    system : ControlSystem
     """
     system = ControlSystem(hippocampus, params)
     o0 = None

@@ -42,6 +42,8 @@ class LocalMap:
 
     @property
     def n_lines(self) -> int:
+        """Number of line features.
+        """
         return len(self.lines)
 
 
@@ -50,19 +52,61 @@ def to_egocentric(points, xy, phi: float) -> np.ndarray:
 
     ``q = R(phi) (p - xy)``; ``xy`` is the robot's position (m), ``phi`` the rotational
     angle (rad) between the map-maker's frame and the room's stored orientation.
+
+    Parameters
+    ----------
+    points : array_like, shape (N, 2)
+        Points in the map-maker's frame (m).
+    xy : array_like, shape (2,)
+        The robot's position in that frame (m).
+    phi : float
+        The rotational angle (rad).
+
+    Returns
+    -------
+    ndarray, shape (N, 2)
+        Robot-centred, head-direction-oriented coordinates (m).
     """
     p = np.asarray(points, dtype=float).reshape(-1, 2)
     return (p - np.asarray(xy, float)) @ geometry.rotation(phi).T
 
 
 def from_egocentric(points, xy, phi: float) -> np.ndarray:
-    """The inverse of :func:`to_egocentric`: ``p = xy + R(-phi) q`` (m)."""
+    """The inverse of :func:`to_egocentric`: ``p = xy + R(-phi) q`` (m).
+
+    Parameters
+    ----------
+    points : array_like, shape (N, 2)
+        Robot-centred, head-direction-oriented points (m).
+    xy : array_like, shape (2,)
+        The robot's position in the map-maker's frame (m).
+    phi : float
+        The rotational angle (rad).
+
+    Returns
+    -------
+    ndarray, shape (N, 2)
+        Points in the map-maker's frame (m).
+    """
     q = np.asarray(points, dtype=float).reshape(-1, 2)
     return q @ geometry.rotation(-phi).T + np.asarray(xy, float)
 
 
 def lattice_centres(cells, resolution: float) -> np.ndarray:
-    """Centres (m) of robot-centred lattice cells ``(K, 2)`` given as ``(i, j)``."""
+    """Centres (m) of robot-centred lattice cells ``(K, 2)`` given as ``(i, j)``.
+
+    Parameters
+    ----------
+    cells : array_like of int, shape (K, 2)
+        Lattice indices ``(i, j)``: ``i`` along y, ``j`` along x.
+    resolution : float
+        Lattice cell size (m).
+
+    Returns
+    -------
+    ndarray, shape (K, 2)
+        ``(x, y)`` robot-centred (m).
+    """
     c = np.asarray(cells, dtype=float).reshape(-1, 2)
     return np.column_stack([(c[:, 1] + 0.5) * resolution, (c[:, 0] + 0.5) * resolution])
 
@@ -85,6 +129,12 @@ def egocentric_map(lines, grid: Grid | None, goal, xy, phi: float,
         The rotational angle (rad).
     resolution, window : float
         Lattice cell size and half-width of the square kept around the robot (m).
+
+    Returns
+    -------
+    LocalMap
+        The lines, marked lattice cells and goal in robot-centred coordinates rotated by
+        ``phi``.
     """
     lines = np.asarray(lines, dtype=float).reshape(-1, 2, 2)
     ego_lines = to_egocentric(lines.reshape(-1, 2), xy, phi).reshape(-1, 2, 2)
@@ -100,6 +150,25 @@ def egocentric_cells(grid: Grid | None, xy, phis, resolution: float = 0.1,
 
     Each lattice cell within ``window`` (m) takes the mark of the map cell under its
     centre; only marked cells are kept.
+
+    Parameters
+    ----------
+    grid : Grid or None
+        The free-space map in the map-maker's frame; None or all unknown gives empty sets.
+    xy : array_like, shape (2,)
+        The robot's position in the map-maker's frame (m).
+    phis : sequence of float
+        Rotational angles (rad).
+    resolution : float
+        Lattice cell size (m).
+    window : float
+        Half-width of the square of lattice cells considered (m).
+
+    Returns
+    -------
+    list of (ndarray, ndarray)
+        Per angle, ``cells`` (K, 2) int lattice indices ``(i, j)`` and ``marks`` (K,)
+        uint8.
     """
     empty = (np.zeros((0, 2), np.int64), np.zeros(0, np.uint8))
     if grid is None or grid.marks.size == 0 or not (grid.marks != UNKNOWN).any():
@@ -129,6 +198,25 @@ def room_map(local: LocalMap, xy, phi: float, resolution: float = 0.1
     Returns ``(lines (L, 2, 2), cell centres (K, 2), marks (K,), goal (2,) or None)``,
     all in metres in the map-maker's frame of a robot at ``xy`` with rotational angle
     ``phi``.
+
+    Parameters
+    ----------
+    local : LocalMap
+        A map in robot-centred coordinates.
+    xy : array_like, shape (2,)
+        The robot's position in the map-maker's frame (m).
+    phi : float
+        The rotational angle (rad).
+    resolution : float
+        The lattice cell size ``local`` was made with (m).
+
+    Returns
+    -------
+    lines : ndarray, shape (L, 2, 2)
+    centres : ndarray, shape (K, 2)
+        Centres of the marked lattice cells (m).
+    marks : ndarray, shape (K,)
+    goal : ndarray, shape (2,), or None
     """
     lines = from_egocentric(local.lines.reshape(-1, 2), xy, phi).reshape(-1, 2, 2)
     centres = from_egocentric(lattice_centres(local.cells, resolution), xy, phi)
@@ -153,6 +241,19 @@ class CameraParams:
 def camera_sees(p, q, goal, radius: float) -> bool:
     """Whether the robot's centre, moving straight from ``p`` to ``q`` (m), passes within
     ``radius`` (m) of the camera's spot ``goal``: the overhead camera watches all the time.
+
+    Parameters
+    ----------
+    p, q : array_like
+        Start and end poses or positions of the move (m, room frame; only ``x, y`` used).
+    goal : array_like, shape (2,), or None
+        The spot under the camera (m, room frame); None: no camera.
+    radius : float
+        The camera's field (m).
+
+    Returns
+    -------
+    bool
     """
     if goal is None:
         return False

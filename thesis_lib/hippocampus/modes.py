@@ -37,13 +37,29 @@ class ModeParams:
 
 
 class RunningAverage:
-    """``a_t = keep * a_(t-1) + (1 - keep) * x_t`` from ``a = 0`` (6.3)."""
+    """``a_t = keep * a_(t-1) + (1 - keep) * x_t`` from ``a = 0`` (6.3).
+
+    Parameters
+    ----------
+    keep : float
+        Weight of the previous average, in [0, 1] (:attr:`ModeParams.keep`).
+    """
 
     def __init__(self, keep: float = 0.7):
         self.keep = keep
         self.value = 0.0
 
     def update(self, x: float) -> float:
+        """Add one observation ``x``; the new average.
+
+        Parameters
+        ----------
+        x : float
+
+        Returns
+        -------
+        float
+        """
         self.value = self.keep * self.value + (1.0 - self.keep) * float(x)
         return self.value
 
@@ -57,6 +73,28 @@ def next_mode(mode: str, map_quality: float, recall_quality: float, lines: int,
     quality >= 1.0 (at exactly 1.0 with map quality >= 0.4 both hold: the thesis lists
     exploration first, and so do we). From exploration: to recall when recall quality
     exceeds 3.0. Recall mode is kept.
+
+    Parameters
+    ----------
+    mode : str
+        ``orientation``, ``exploration`` or ``recall``.
+    map_quality : float
+        The running average of the fraction of readings ascribed to features.
+    recall_quality : float
+        The running average of the number of place units firing.
+    lines : int
+        Line features in the map.
+    params : ModeParams
+        The thresholds.
+
+    Returns
+    -------
+    str
+
+    Raises
+    ------
+    ValueError
+        If ``mode`` is unknown.
     """
     if mode not in MODES:
         raise ValueError(f"unknown mode {mode!r}")

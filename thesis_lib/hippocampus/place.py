@@ -43,7 +43,13 @@ NAIVE, TRAINED = "naive", "trained"
 
 @dataclass(frozen=True)
 class HippocampusParams:
-    """Constants of the simulated hippocampus (6.2.1, 6.3, figure 6.1)."""
+    """Constants of the simulated hippocampus (6.2.1, 6.3, figure 6.1).
+
+    Raises
+    ------
+    ValueError
+        If ``angle_subdivisions`` is not an odd number >= 1 or ``shift_cells`` is negative.
+    """
 
     fire_threshold: float = 0.6  # a trained unit fires above this score (6.2.1)
     head_directions: int = 32  # angles searched in orientation mode: 1/32 revolution (6.3)
@@ -81,6 +87,20 @@ def overlap_matrix(l, m, params: OverlapParams = _OVERLAP) -> np.ndarray:
     by the projection of ``l``, ``d1, d2`` the distances (m) of ``l``'s endpoints from the
     line through ``m`` and ``theta`` the angle between the lines (the same function as
     :func:`thesis_lib.mapping.features.overlap`, over arrays).
+
+    Parameters
+    ----------
+    l : array_like, shape (A, 2, 2)
+        Segments ``[[x0, y0], [x1, y1]]`` (m), any one frame.
+    m : array_like, shape (B, 2, 2)
+        Segments (m), same frame.
+    params : OverlapParams
+        ``C`` (rad) and ``D`` (m).
+
+    Returns
+    -------
+    ndarray, shape (A, B)
+        Overlaps in [0, 1]; pairs whose angle factor is below 1e-12 are 0.
     """
     l = np.asarray(l, dtype=float).reshape(-1, 2, 2)
     m = np.asarray(m, dtype=float).reshape(-1, 2, 2)
@@ -152,6 +172,16 @@ def free_space_score(stored_marks: np.ndarray, input_marks: np.ndarray) -> np.nd
     """The free-space score (6.2.1): the fraction of the input's marked cells that the
     stored map marks the same. ``stored_marks`` ``(U, K)`` are the stored marks looked up at
     the input's ``K`` cells, ``input_marks`` ``(K,)``; 0 for an input with no marked cells.
+
+    Parameters
+    ----------
+    stored_marks : ndarray, shape (U, K)
+    input_marks : ndarray, shape (K,)
+
+    Returns
+    -------
+    ndarray, shape (U,)
+        Scores in [0, 1].
     """
     if input_marks.size == 0:
         return np.zeros(stored_marks.shape[0])
@@ -164,6 +194,19 @@ def line_score(overlaps: np.ndarray, owner: np.ndarray, units: int,
 
     ``overlaps`` ``(N, M)`` holds overlap(stored line, input line) for the N stored lines of
     all units, ``owner`` ``(N,)`` the unit of each stored line; 0 when the input has no line.
+
+    Parameters
+    ----------
+    overlaps : ndarray, shape (N, M)
+    owner : ndarray of int, shape (N,)
+    units : int
+        Number of units ``U``.
+    n_input : int
+        Number of input lines ``|I|``.
+
+    Returns
+    -------
+    ndarray, shape (U,)
     """
     if n_input == 0 or overlaps.size == 0:
         return np.zeros(units)
@@ -186,6 +229,11 @@ class Hippocampus:
     :meth:`scores` and :meth:`firing` evaluate every trained unit for an input
     :class:`LocalMap`; :meth:`train` copies an input map into the next naive unit;
     :meth:`search` is orientation mode's head-direction search (6.3).
+
+    Parameters
+    ----------
+    params : HippocampusParams, optional
+        Default: ``HippocampusParams()``.
     """
 
     def __init__(self, params: HippocampusParams | None = None):
@@ -200,10 +248,14 @@ class Hippocampus:
     # -- the pool ------------------------------------------------------------------------
     @property
     def trained(self) -> int:
+        """Number of trained units.
+        """
         return len(self.units)
 
     @property
     def naive(self) -> int:
+        """Number of naive units left (``capacity`` minus :attr:`trained`).
+        """
         return self.params.capacity - self.trained
 
     def train(self, local: LocalMap, **where) -> PlaceUnit | None:
@@ -211,6 +263,17 @@ class Hippocampus:
 
         Only line features and the free-space map are stored (point features "did not
         improve performance"); the goal is stored with them (figure 6.3B).
+
+        Parameters
+        ----------
+        local : LocalMap
+            The input map (robot-centred).
+        **where
+            Kept as the unit's ``trained_at`` (e.g. pose and step).
+
+        Returns
+        -------
+        PlaceUnit or None
         """
         if self.naive <= 0:
             return None
@@ -236,7 +299,13 @@ class Hippocampus:
 
     @property
     def goals(self) -> np.ndarray:
-        """Stored goals ``(U, 2)`` (m, NaN where a unit stored none)."""
+        """Stored goals ``(U, 2)`` (m, NaN where a unit stored none).
+
+        Returns
+        -------
+        ndarray, shape (U, 2)
+            Robot-centred, as stored.
+        """
         out = np.full((self.trained, 2), np.nan)
         for u in self.units:
             if u.stored.goal is not None:
@@ -245,7 +314,19 @@ class Hippocampus:
 
     # -- scoring -------------------------------------------------------------------------
     def scores(self, local: LocalMap) -> np.ndarray:
-        """The score of every trained unit for input ``local``: ``(U,)`` in [0, ~1] (6.2.1)."""
+        """The score of every trained unit for input ``local``: ``(U,)`` in [0, ~1] (6.2.1).
+
+        Each score is the mean of the free-space score and the line score.
+
+        Parameters
+        ----------
+        local : LocalMap
+            The input map (robot-centred).
+
+        Returns
+        -------
+        ndarray, shape (U,)
+        """
         u = self.trained
         if u == 0:
             return np.zeros(0)
@@ -258,7 +339,16 @@ class Hippocampus:
         return 0.5 * (free + lines)
 
     def firing(self, local: LocalMap) -> np.ndarray:
-        """Which trained units fire for ``local``: score above the threshold, ``(U,)`` bool."""
+        """Which trained units fire for ``local``: score above the threshold, ``(U,)`` bool.
+
+        Parameters
+        ----------
+        local : LocalMap
+
+        Returns
+        -------
+        ndarray of bool, shape (U,)
+        """
         return self.scores(local) > self.params.fire_threshold
 
     def search(self, lines, grid, goal, xy, *, candidates=None
@@ -269,6 +359,28 @@ class Hippocampus:
         units fire wins (ties: the larger summed score, then the smaller k -- our choice).
         Returns ``(phi, scores at phi (U,), number firing at each angle (32,))``. All
         angles are scored at once (one lattice lookup, one overlap matrix).
+
+        Parameters
+        ----------
+        lines : array_like, shape (L, 2, 2)
+            Line features in the map-maker's frame (m).
+        grid : Grid or None
+            The free-space map in the map-maker's frame.
+        xy : array_like, shape (2,)
+            The robot's position in the map-maker's frame (m).
+        goal : array_like or None
+            Not used by the search.
+        candidates : array_like, optional
+            Rotational angles to try instead (rad).
+
+        Returns
+        -------
+        phi : float
+            The winning rotational angle (rad).
+        scores : ndarray, shape (U,)
+            Every unit's score at ``phi``.
+        firing : ndarray of int, shape (n_angles,)
+            Units firing at each angle tried.
         """
         n = self.params.head_directions
         phis = 2.0 * np.pi * np.arange(n) / n if candidates is None else np.asarray(candidates)
@@ -285,7 +397,23 @@ class Hippocampus:
         """Scores ``(U,)`` of every unit for the map-maker's map seen from ``xy`` (map frame)
         at rotational angle ``phi``: the thesis's score of the converted map (6.1.3,
         6.2.1), or with a neighbourhood (``angle_subdivisions``, ``shift_cells``) the best
-        over it."""
+        over it.
+
+        Parameters
+        ----------
+        lines : array_like, shape (L, 2, 2)
+            Line features in the map-maker's frame (m).
+        grid : Grid or None
+            The free-space map in the map-maker's frame.
+        xy : array_like, shape (2,)
+            The robot's position in the map-maker's frame (m).
+        phi : float
+            The rotational angle (rad).
+
+        Returns
+        -------
+        ndarray, shape (U,)
+        """
         hp = self.params
         if hp.faithful:
             from thesis_lib.hippocampus.frames import egocentric_map
@@ -296,7 +424,15 @@ class Hippocampus:
 
     def neighbourhood(self) -> tuple[np.ndarray, np.ndarray]:
         """The poses a unit is scored over round a given angle and position: angle offsets
-        ``(S,)`` (rad) and lattice shifts ``(T, 2)`` (cells ``(di, dj)``)."""
+        ``(S,)`` (rad) and lattice shifts ``(T, 2)`` (cells ``(di, dj)``).
+
+        Returns
+        -------
+        offsets : ndarray, shape (S,)
+            Angle offsets (rad), ``S = angle_subdivisions``, centred on 0.
+        shifts : ndarray of int, shape (T, 2)
+            Lattice shifts ``(di, dj)``, ``T = (2 shift_cells + 1)^2``.
+        """
         hp = self.params
         s = hp.angle_subdivisions
         step = 2.0 * np.pi / hp.head_directions / s
@@ -315,6 +451,27 @@ class Hippocampus:
         With ``poses``, also returns where each unit's best was found: the angle offset
         ``(P, U)`` (rad) and the displacement of the input map ``(P, U, 2)`` (m, robot
         frame) -- what :meth:`matched_pose` turns into the pose a recalled map returns at.
+
+        Parameters
+        ----------
+        lines : array_like, shape (L, 2, 2)
+            Line features in the map-maker's frame (m).
+        grid : Grid or None
+            The free-space map in the map-maker's frame.
+        xy : array_like, shape (2,)
+            The robot's position in the map-maker's frame (m).
+        phis : array_like, shape (P,)
+            Rotational angles (rad).
+        poses : bool
+            Also return where each best was found.
+
+        Returns
+        -------
+        scores : ndarray, shape (P, U)
+        angle_offset : ndarray, shape (P, U)
+            With ``poses`` only (rad).
+        displacement : ndarray, shape (P, U, 2)
+            With ``poses`` only (m, robot frame).
         """
         hp = self.params
         u = self.trained
@@ -370,7 +527,26 @@ class Hippocampus:
     def matched_pose(xy, phi: float, angle_offset: float, disp) -> tuple[np.ndarray, float]:
         """The robot position and rotational angle at which a unit's stored map matched
         the input (:meth:`scores_at` with ``poses``): the stored map returns to the room
-        frame as from a robot there (``from_egocentric(stored, xy', phi')``)."""
+        frame as from a robot there (``from_egocentric(stored, xy', phi')``).
+
+        Parameters
+        ----------
+        xy : array_like, shape (2,)
+            The robot's position in the map-maker's frame (m).
+        phi : float
+            The rotational angle given (rad).
+        angle_offset : float
+            The best angle offset (rad; :meth:`scores_at`).
+        disp : array_like, shape (2,)
+            The best displacement of the input map (m, robot frame).
+
+        Returns
+        -------
+        xy : ndarray, shape (2,)
+            The matched position (m, map-maker's frame).
+        phi : float
+            The matched rotational angle (rad).
+        """
         from thesis_lib.hippocampus.frames import from_egocentric
 
         phi2 = float(phi) + float(angle_offset)

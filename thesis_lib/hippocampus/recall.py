@@ -50,19 +50,58 @@ class RecallParams:
 
 
 def mutual_overlap_matrix(a, b, params: OverlapParams = _OVERLAP) -> np.ndarray:
-    """``max(overlap(a_i, b_j), overlap(b_j, a_i))``: the merging criterion (6.1.1), ``(A, B)``."""
+    """``max(overlap(a_i, b_j), overlap(b_j, a_i))``: the merging criterion (6.1.1), ``(A, B)``.
+
+    Parameters
+    ----------
+    a : array_like, shape (A, 2, 2)
+        Segments (m).
+    b : array_like, shape (B, 2, 2)
+        Segments (m), same frame.
+    params : OverlapParams
+        ``C`` (rad) and ``D`` (m).
+
+    Returns
+    -------
+    ndarray, shape (A, B)
+    """
     return np.maximum(overlap_matrix(a, b, params), overlap_matrix(b, a, params).T)
 
 
 def world_cells(points, resolution: float) -> np.ndarray:
-    """Map-frame cell indices ``(i, j)`` (row from y, column from x) of points ``(N, 2)``."""
+    """Map-frame cell indices ``(i, j)`` (row from y, column from x) of points ``(N, 2)``.
+
+    Parameters
+    ----------
+    points : array_like, shape (N, 2)
+        Points in the map-maker's frame (m).
+    resolution : float
+        Cell size (m).
+
+    Returns
+    -------
+    ndarray of int, shape (N, 2)
+        Cell ``(i, j)`` holds ``j res <= x < (j + 1) res`` and ``i res <= y < (i + 1) res``.
+    """
     p = np.asarray(points, float).reshape(-1, 2)
     return np.column_stack([np.floor(p[:, 1] / resolution + 1e-9),
                             np.floor(p[:, 0] / resolution + 1e-9)]).astype(np.int64)
 
 
 def confirmed_marks_at(grid: Grid | None, cells: np.ndarray) -> np.ndarray:
-    """The confirmed grid's marks at map-frame cells ``(K, 2)`` (unknown off the grid)."""
+    """The confirmed grid's marks at map-frame cells ``(K, 2)`` (unknown off the grid).
+
+    Parameters
+    ----------
+    grid : Grid or None
+        The map-maker's free-space map (its origin on the same lattice as ``cells``).
+    cells : ndarray of int, shape (K, 2)
+        Cells ``(i, j)`` (:func:`world_cells`).
+
+    Returns
+    -------
+    ndarray of uint8, shape (K,)
+    """
     out = np.zeros(len(cells), np.uint8)
     if grid is None or grid.marks.size == 0 or len(cells) == 0:
         return out
@@ -88,7 +127,13 @@ class OverlayCounts:
 
 
 class Overlay:
-    """The provisional elements of the map-maker's map (6.2.1), in the map-maker's frame."""
+    """The provisional elements of the map-maker's map (6.2.1), in the map-maker's frame.
+
+    Parameters
+    ----------
+    params : RecallParams, optional
+        Default: ``RecallParams()``.
+    """
 
     def __init__(self, params: RecallParams | None = None):
         self.params = params or RecallParams()
@@ -110,6 +155,21 @@ class Overlay:
         ``goals`` ``(G, 2)`` come from every firing unit; ``confirmed_lines`` and
         ``confirmed_grid`` are the map-maker's own. Several units returning one cell:
         the most cautious mark wins (occupied over dangerous over free; our choice).
+
+        Parameters
+        ----------
+        lines : array_like, shape (L, 2, 2)
+            Returned line features (m).
+        centres : array_like, shape (K, 2)
+            Centres of the returned cells (m).
+        marks : array_like, shape (K,)
+            Their marks.
+        goals : array_like, shape (G, 2)
+            Returned goals (m); non-finite rows are skipped.
+        confirmed_lines : array_like, shape (C, 2, 2)
+            The map-maker's lines (m).
+        confirmed_grid : Grid or None
+            The map-maker's free-space map.
         """
         p = self.params
         lines = np.asarray(lines, float).reshape(-1, 2, 2)
@@ -158,6 +218,19 @@ class Overlay:
         Cells the map-maker has now marked lose their provisional mark; a provisional line
         crossed by a reading's central ray short of the reading's range (by
         ``beam_margin``) is deleted; one that a confirmed line merges with is dropped.
+
+        Parameters
+        ----------
+        confirmed_grid : Grid or None
+            The map-maker's free-space map.
+        confirmed_lines : array_like, shape (C, 2, 2)
+            The map-maker's lines (m).
+        sensor_xy : array_like, shape (2,), optional
+            The sensor's position (m, map-maker's frame); without it no line is cut.
+        heading : float
+            The robot's heading the bearings are added to (rad, map-maker's frame).
+        rcds : Rcds, optional
+            The scan's readings (ranges in m, bearings in rad, robot frame).
         """
         p = self.params
         if len(self.cells):
@@ -208,6 +281,16 @@ class Overlay:
         """Confirmed marks, and provisional marks where the map-maker has none.
 
         The result's ``confirmed`` flags are False on the provisional cells (grid.py).
+
+        Parameters
+        ----------
+        confirmed : Grid or None
+            The map-maker's free-space map.
+
+        Returns
+        -------
+        Grid
+            Covering both parts (map-maker's frame); empty (shape (0, 0)) if both are.
         """
         res = self.params.resolution
         have = confirmed is not None and confirmed.marks.size > 0

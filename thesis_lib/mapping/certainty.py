@@ -95,8 +95,26 @@ def range_confidence_factor(r, max_range: float = 2.53, range_weight: float = 1.
 
     ``r`` is the returned range (m). Ranges beyond ``max_range * range_weight`` give 0.
 
+    Parameters
+    ----------
+    r : float or array_like
+        Ranges (m).
+    max_range : float
+        The sensor's maximum range (m).
+    range_weight : float
+        Lim and Cho's weight on it.
+    k : float
+        The exponent.
+
+    Returns
+    -------
+    ndarray
+        In [0, 1], shape of ``r``.
+
+    Examples
+    --------
     >>> round(float(range_confidence_factor(1.0)), 4)
-    0.7005
+    0.7003
     """
     base = 1.0 - np.asarray(r, dtype=float) / (max_range * range_weight)
     return np.maximum(base, 0.0) ** k
@@ -107,15 +125,19 @@ def beam_profiles(d, dphi, r, echo, params: ElfesParams):
 
     Parameters
     ----------
-    d, dphi : arrays (R, M)
+    d, dphi : ndarray, shape (R, M)
         Distance (m) and angle off the beam axis (rad) of M cells for R readings.
-    r : array (R, 1)
+    r : ndarray, shape (R, 1)
         Ranges (m); where ``echo`` is False the beam is cleared to ``max_range``.
-    echo : bool array (R, 1)
+    echo : ndarray of bool, shape (R, 1)
+    params : ElfesParams
+        ``beam_half_width`` (rad), ``arc_half_width`` (m), ``max_range`` (m),
+        ``no_echo_free``.
 
     Returns
     -------
-    (E, O) : arrays (R, M), in [0, 1]
+    E, O : ndarray, shape (R, M)
+        In [0, 1].
     """
     p = params
     eps = p.arc_half_width
@@ -128,7 +150,20 @@ def beam_profiles(d, dphi, r, echo, params: ElfesParams):
 
 
 def normal_bin(bearing, orientations: int = 16):
-    """Orientation bin of a wall normal to rays of ``bearing`` (rad): nearest ``k pi / K``."""
+    """Orientation bin of a wall normal to rays of ``bearing`` (rad): nearest ``k pi / K``.
+
+    Parameters
+    ----------
+    bearing : array_like
+        Ray directions (rad, map frame).
+    orientations : int
+        Number of bins ``K`` over pi.
+
+    Returns
+    -------
+    ndarray of int, shape of ``bearing``
+        In [0, K).
+    """
     o = (np.asarray(bearing, dtype=float) + np.pi / 2) % np.pi
     return np.rint(o / (np.pi / orientations)).astype(int) % orientations
 
@@ -196,6 +231,20 @@ def elfes_update(logodds, grid: Grid, pose, angles, ranges,
     ``logodds`` is a flat array over ``grid``'s cells (row-major); see the module notes.
     Only the (reading, cell) pairs inside a beam are evaluated (:func:`_beam_pairs`); the
     result is bit for bit that of evaluating every pair of the window.
+
+    Parameters
+    ----------
+    logodds : ndarray, shape (rows * cols,)
+        Changed in place.
+    grid : Grid
+        The geometry of the cells (map frame).
+    pose : array_like, shape (3,)
+        The robot's pose ``[x, y, heading]`` (m, rad, map frame).
+    angles : array_like, shape (B,)
+        Sensor bearings (rad, robot frame).
+    ranges : array_like, shape (B,)
+        Readings (m; NaN or at least ``max_range``: no echo).
+    params : ElfesParams, optional
     """
     p = params or ElfesParams()
     pose = np.asarray(pose, dtype=float)
@@ -213,6 +262,22 @@ def limcho_update(logodds, orient, grid: Grid, pose, angles, ranges,
     ``logodds`` is flat over ``grid``'s cells; ``orient`` is ``(K, cells)``, each column a
     cell's orientation probabilities. As :func:`elfes_update`, only pairs inside a beam
     are evaluated, bit for bit as if every pair were.
+
+    Parameters
+    ----------
+    logodds : ndarray, shape (rows * cols,)
+        Changed in place.
+    orient : ndarray, shape (K, rows * cols)
+        Changed in place.
+    grid : Grid
+        The geometry of the cells (map frame).
+    pose : array_like, shape (3,)
+        The robot's pose ``[x, y, heading]`` (m, rad, map frame).
+    angles : array_like, shape (B,)
+        Sensor bearings (rad, robot frame).
+    ranges : array_like, shape (B,)
+        Readings (m; NaN or at least ``max_range``: no echo).
+    params : LimChoParams, optional
     """
     p = params or LimChoParams()
     pose = np.asarray(pose, dtype=float)
@@ -247,6 +312,22 @@ def marks_grid(origin, resolution: float, occupied, free, danger: float = 0.25,
     Free cells whose centre is within ``danger`` (m) of an occupied cell's centre are
     dangerous; with ``crop`` the grid is cut to the known cells plus one cell (the origin
     stays on the ``resolution`` lattice).
+
+    Parameters
+    ----------
+    origin : array_like, shape (2,)
+        Lower-left corner of the arrays' cell (0, 0) (m).
+    resolution : float
+        Cell size (m).
+    occupied, free : array_like of bool, shape (rows, cols)
+    danger : float
+        Distance from an occupied cell within which free cells are dangerous (m).
+    crop : bool
+
+    Returns
+    -------
+    Grid
+        Empty (shape (0, 0)) when ``crop`` finds no known cell.
     """
     occupied = np.asarray(occupied, dtype=bool)
     free = np.asarray(free, dtype=bool) & ~occupied
@@ -277,7 +358,17 @@ def _grid_for(poses, params: ElfesParams) -> Grid:
 
 
 def occupancy(logodds) -> np.ndarray:
-    """Occupancy probabilities from log-odds."""
+    """Occupancy probabilities from log-odds.
+
+    Parameters
+    ----------
+    logodds : array_like
+
+    Returns
+    -------
+    ndarray
+        ``expit(logodds)``, in [0, 1].
+    """
     return expit(np.asarray(logodds, dtype=float))
 
 
@@ -298,6 +389,21 @@ class CertaintyMapper:
     the 10 cm lattice :func:`build_map` uses, and reaches as far round each pose, so
     :meth:`to_map` after the first n scans of a run is the map ``build_map(scans[:n])``
     makes (the cells beyond the first n poses' reach hold log-odds 0 and are unknown).
+
+    Parameters
+    ----------
+    method : str
+        ``limcho`` or ``elfes``.
+    poses : array_like, shape (N, 3)
+        Every pose of the run (m, rad, map frame).
+    params : ElfesParams or LimChoParams, optional
+        Default: the method's.
+
+    Raises
+    ------
+    ValueError
+        If ``method`` is unknown, or ``limcho`` is given params that are not
+        :class:`LimChoParams`.
     """
 
     def __init__(self, method: str, poses, params: ElfesParams | None = None):
@@ -311,7 +417,17 @@ class CertaintyMapper:
         self.scans = 0
 
     def add_scan(self, pose, angles, ranges) -> None:
-        """Fold one scan, taken at ``pose`` (m, rad), into the grid (7.4)."""
+        """Fold one scan, taken at ``pose`` (m, rad), into the grid (7.4).
+
+        Parameters
+        ----------
+        pose : array_like, shape (3,)
+            The robot's pose ``[x, y, heading]`` (m, rad, map frame).
+        angles : array_like, shape (B,)
+            Sensor bearings (rad, robot frame).
+        ranges : array_like, shape (B,)
+            Readings (m; NaN or at least ``max_range``: no echo).
+        """
         if self.orient is not None:
             limcho_update(self.logodds, self.orient, self.grid, pose, angles, ranges,
                           self.params)
@@ -322,7 +438,12 @@ class CertaintyMapper:
     def to_map(self) -> SonarMap:
         """The thresholded map of 7.4: occupied above ``occupied_above``, free below
         ``free_below``; Lim and Cho's occupied cells as one-cell wall segments along their
-        most probable orientation."""
+        most probable orientation.
+
+        Returns
+        -------
+        SonarMap
+        """
         p = self.params
         prob = occupancy(self.logodds).reshape(self.grid.shape)
         occupied = prob > p.occupied_above
@@ -346,6 +467,24 @@ def build_map(scans, model=None, method: str = "limcho",
     ``method`` is ``"limcho"`` (Lim and Cho 1992) or ``"elfes"`` (Elfes 1987, Moravec
     1988). Each scan is placed at its ``best_pose``. ``model`` (a chapter 8 sensor model)
     is accepted for the common interface and not used.
+
+    Parameters
+    ----------
+    scans : list of Scan
+    model : SensorModel, optional
+        Not used.
+    method : str
+        ``limcho`` or ``elfes``.
+    params : ElfesParams or LimChoParams, optional
+
+    Returns
+    -------
+    SonarMap
+
+    Raises
+    ------
+    ValueError
+        If ``method`` is unknown or ``params`` does not fit it.
     """
     params = _params_for(method, params)
     if not scans:

@@ -63,7 +63,19 @@ class EkfParams:
 
 
 def odometry_increment(odo_prev, odo_next) -> np.ndarray:
-    """The motion ``[dx, dy, dtheta]`` in the frame of ``odo_prev`` that reaches ``odo_next``."""
+    """The motion ``[dx, dy, dtheta]`` in the frame of ``odo_prev`` that reaches ``odo_next``.
+
+    Parameters
+    ----------
+    odo_prev, odo_next : array_like, shape (3,)
+        Odometry poses ``[x, y, heading]`` (m, rad, odometry frame).
+
+    Returns
+    -------
+    ndarray, shape (3,)
+        ``[dx, dy, dtheta]`` (m, m, rad), ``dx, dy`` robot-centred at ``odo_prev`` and
+        ``dtheta`` wrapped to [-pi, pi).
+    """
     a = np.asarray(odo_prev, float)
     b = np.asarray(odo_next, float)
     dxy = geometry.to_robot(a, b[None, :2])[0]
@@ -77,6 +89,17 @@ def plant_noise(delta, params: EkfParams = EkfParams()) -> np.ndarray:
     ``(turn_sd |dtheta| + turn_floor)^2 + wander_sd^2 d + (wander_bias d)^2``; lateral
     s.d. ``d`` times half the driving part of the heading s.d. (the heading error acts,
     on average, half-way along the move).
+
+    Parameters
+    ----------
+    delta : array_like, shape (3,)
+        The increment ``[dx, dy, dtheta]`` (m, rad; :func:`odometry_increment`).
+    params : EkfParams
+
+    Returns
+    -------
+    ndarray, shape (3, 3)
+        Covariance of ``[dx, dy, dtheta]`` (m^2, m rad, rad^2).
     """
     dx, dy, dth = (float(v) for v in delta)
     d = float(np.hypot(dx, dy))
@@ -95,7 +118,26 @@ def plant_noise(delta, params: EkfParams = EkfParams()) -> np.ndarray:
 
 
 def predict(x, p, delta, params: EkfParams = EkfParams()) -> tuple[np.ndarray, np.ndarray]:
-    """The plant model: compose ``delta`` onto pose ``x`` (covariance ``p``)."""
+    """The plant model: compose ``delta`` onto pose ``x`` (covariance ``p``).
+
+    Parameters
+    ----------
+    x : array_like, shape (3,)
+        Pose estimate ``[x, y, heading]`` (m, rad, map frame: the odometry frame at the
+        start).
+    p : ndarray, shape (3, 3)
+        Its covariance (m^2, m rad, rad^2).
+    delta : array_like, shape (3,)
+        The odometry increment (m, rad, robot-centred at ``x``).
+    params : EkfParams
+
+    Returns
+    -------
+    x : ndarray, shape (3,)
+        The predicted pose.
+    p : ndarray, shape (3, 3)
+        Its covariance (symmetrised).
+    """
     x = np.asarray(x, float)
     c, s = np.cos(x[2]), np.sin(x[2])
     dx, dy, _ = delta
@@ -118,7 +160,33 @@ class Correction:
 
 def update(x, p, rcds, features, params: EkfParams = EkfParams()
            ) -> tuple[np.ndarray, np.ndarray, Correction]:
-    """The measurement model and Kalman update for one scan's RCDs (section 4.5.5)."""
+    """The measurement model and Kalman update for one scan's RCDs (section 4.5.5).
+
+    Readings are associated to features by the 4.5.3 criteria with the range window
+    ``search_window``, then gated on the innovation; only readings with exactly one feature
+    inside the gate correct the pose.
+
+    Parameters
+    ----------
+    x : array_like, shape (3,)
+        Pose estimate ``[x, y, heading]`` (m, rad, map frame: the odometry frame at the
+        start).
+    p : ndarray, shape (3, 3)
+        Its covariance (m^2, m rad, rad^2).
+    rcds : Rcds
+        The scan's RCDs (ranges in m, bearings in rad, robot frame).
+    features : list of Feature
+        The map-maker's features (m, map frame).
+    params : EkfParams
+
+    Returns
+    -------
+    x : ndarray, shape (3,)
+        The corrected pose (heading wrapped).
+    p : ndarray, shape (3, 3)
+        Its covariance (Joseph form, symmetrised).
+    correction : Correction
+    """
     x = np.asarray(x, float)
     report = Correction(readings=len(rcds))
     if len(rcds) == 0 or not features:
@@ -173,6 +241,17 @@ def localise(scans, params: EkfParams | None = None) -> LocalisationResult:
 
     ``scans`` are :class:`~thesis_lib.trace.Scan` in order; only their ``odometry``,
     ``angles`` and ``ranges`` are used (never ``true_pose``).
+
+    Parameters
+    ----------
+    scans : iterable of Scan
+    params : EkfParams, optional
+        Default: ``EkfParams()``.
+
+    Returns
+    -------
+    LocalisationResult
+        Poses in the map frame (the first scan's odometry).
     """
     params = params or EkfParams()
     mapper = LeeRecceMapper(params.mapper)
@@ -198,7 +277,20 @@ def localise(scans, params: EkfParams | None = None) -> LocalisationResult:
 
 
 def pose_errors(poses, truth) -> tuple[np.ndarray, np.ndarray]:
-    """Position error (m) and absolute heading error (rad) of each pose against truth."""
+    """Position error (m) and absolute heading error (rad) of each pose against truth.
+
+    Parameters
+    ----------
+    poses, truth : array_like, shape (N, 3)
+        Poses ``[x, y, heading]`` (m, rad), same frame.
+
+    Returns
+    -------
+    position : ndarray, shape (N,)
+        Distance (m).
+    heading : ndarray, shape (N,)
+        ``|wrapped heading difference|`` (rad).
+    """
     poses = np.asarray(poses, float).reshape(-1, 3)
     truth = np.asarray(truth, float).reshape(-1, 3)
     pos = np.hypot(*(poses[:, :2] - truth[:, :2]).T)

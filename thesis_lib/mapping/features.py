@@ -33,6 +33,20 @@ def overlap(l, m, params: OverlapParams = OverlapParams()) -> float:
     distances (m) from the endpoints of ``l`` to the infinite line through ``m``;
     ``theta`` (rad, in ``[0, pi/2]``) is the angle between the lines.
 
+    Parameters
+    ----------
+    l, m : array_like, shape (2, 2)
+        Segments (m), one frame.
+    params : OverlapParams
+        ``C`` (rad) and ``D`` (m).
+
+    Returns
+    -------
+    float
+        In [0, 1]; 0 if ``m`` has zero length.
+
+    Examples
+    --------
     >>> overlap([[0, 0], [1, 0]], [[0, 0], [2, 0]])
     0.5
     >>> round(overlap([[0, 0], [2, 0]], [[0, 0], [1, 0]]), 6)
@@ -59,6 +73,16 @@ def mutual_overlap(l, m, params: OverlapParams = OverlapParams()) -> float:
 
     6.1.1 is cut at a page break where it says which line's fraction counts; we take the
     larger, so a short new line lying on a long old one merges with it.
+
+    Parameters
+    ----------
+    l, m : array_like, shape (2, 2)
+        Segments (m), one frame.
+    params : OverlapParams
+
+    Returns
+    -------
+    float
     """
     return max(overlap(l, m, params), overlap(m, l, params))
 
@@ -73,6 +97,22 @@ def fit_line(points, prior_normal: float | None = None,
     robot saw the wall only head-on) their direction means nothing, and the line keeps
     the normal ``prior_normal`` (rad) of its previous geometry. ``normal_angle`` is the
     direction of the line's unit normal (rad); its sign is arbitrary.
+
+    Parameters
+    ----------
+    points : array_like, shape (N, 2)
+        Reflection points (m, map frame).
+    prior_normal : float, optional
+        Normal angle kept when the points spread too little (rad).
+    min_spread : float
+        Least spread along the line that fixes its direction (m).
+
+    Returns
+    -------
+    a, b : ndarray, shape (2,)
+        Endpoints (m).
+    normal_angle : float
+        Direction of the unit normal (rad).
     """
     p = np.asarray(points, dtype=float).reshape(-1, 2)
     centre = p.mean(axis=0)
@@ -108,7 +148,13 @@ class Feature:
     cuts: int = 0  # scans whose readings saw through the line (chapter 6 option cut_lines)
 
     def refit(self) -> None:
-        """Recompute the geometry from the reflection points (4.5.3)."""
+        """Recompute the geometry from the reflection points (4.5.3).
+
+        Returns
+        -------
+        None
+            Sets ``position`` (point) or ``a``, ``b``, ``normal_angle`` (line).
+        """
         pts = np.asarray(self.points, dtype=float)
         if self.kind == "point":
             self.position = pts.mean(axis=0)
@@ -118,10 +164,14 @@ class Feature:
 
     @property
     def segment(self) -> np.ndarray:
+        """The line's endpoints ``[a, b]``, shape (2, 2) (m).
+        """
         return np.array([self.a, self.b])
 
     @property
     def length(self) -> float:
+        """The line's length (m); 0 for a point.
+        """
         return float(np.hypot(*(self.b - self.a))) if self.kind == "line" else 0.0
 
 
@@ -132,6 +182,19 @@ def merge_lines(features: list[Feature], changed: Feature,
     When ``mutual_overlap`` of ``changed`` and another line exceeds the threshold, both are
     replaced in ``features`` (in place) by one line whose reflection list holds both
     lists; the check is then repeated for the new line. Returns the final line.
+
+    Parameters
+    ----------
+    features : list of Feature
+        The map's features, changed in place.
+    changed : Feature
+        A line of ``features`` that was just added or refitted.
+    params : OverlapParams
+        ``C``, ``D`` and ``merge_threshold``.
+
+    Returns
+    -------
+    Feature
     """
     while True:
         best, best_f = params.merge_threshold, None

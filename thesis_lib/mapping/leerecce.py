@@ -104,6 +104,17 @@ class Rcds:
         return geometry.wrap_angle(self.lo + 0.5 * geometry.wrap_angle(self.hi - self.lo))
 
     def subset(self, keep) -> Rcds:
+        """The RCDs selected by ``keep``.
+
+        Parameters
+        ----------
+        keep : array_like
+            Indices or boolean mask of length R.
+
+        Returns
+        -------
+        Rcds
+        """
         keep = np.asarray(keep)
         return Rcds(self.range[keep], self.lo[keep], self.hi[keep], self.first[keep],
                     self.count[keep])
@@ -118,6 +129,24 @@ def extract_rcds(angles, ranges, tolerance: float = 0.03,
     ``max_range``) belong to no RCD. A scan that goes all the way round (its last bearing
     one spacing short of its first) is treated as a ring, so an RCD may wrap round.
 
+    Parameters
+    ----------
+    angles : array_like, shape (B,)
+        Sensor bearings (rad, robot frame).
+    ranges : array_like, shape (B,)
+        Readings (m; NaN or at least ``max_range``: no echo).
+    tolerance : float
+        Largest spread of ranges within one RCD (m).
+    max_range : float
+        The sensor's maximum range (m).
+
+    Returns
+    -------
+    Rcds
+        In the order of the scan (from just after a break for a ring).
+
+    Examples
+    --------
     >>> r = extract_rcds(np.radians([0, 18, 36, 54]), [1.0, 1.02, 1.5, np.nan])
     >>> r.count.tolist(), r.range.tolist()
     ([2, 1], [1.0, 1.5])
@@ -174,6 +203,21 @@ def beam_interval(rcds: Rcds, heading: float, half_width: float) -> tuple[np.nda
 
     The beam of an RCD spans its returns' bearings widened by the beam's half-width on
     each side.
+
+    Parameters
+    ----------
+    rcds : Rcds
+    heading : float
+        The robot's heading (rad, map frame).
+    half_width : float
+        The beam's half-width (rad).
+
+    Returns
+    -------
+    centre : ndarray, shape (R,)
+        Beam centres (rad, map frame).
+    half : ndarray, shape (R,)
+        Half-widths (rad).
     """
     span = geometry.wrap_angle(rcds.hi - rcds.lo)
     centre = geometry.wrap_angle(heading + rcds.lo + 0.5 * span)
@@ -208,6 +252,21 @@ def circle_test(views: list[Viewpoint], tolerance: float = 0.03,
 
     Returns the accepted hypotheses ``(kind, (i, j, k), residual, contact_points (3, 2))``,
     best first, no reading used twice; ``kind`` is ``"line"`` or ``"point"``.
+
+    Parameters
+    ----------
+    views : list of Viewpoint
+        Three consecutive viewpoints (m, rad, map frame).
+    tolerance : float
+        Largest miss of the middle circle (m).
+    min_baseline, max_baseline : float
+        Bounds on the first-to-last distance (m).
+
+    Returns
+    -------
+    list of (str, (int, int, int), float, ndarray)
+        Kind, RCD index in each viewpoint, residual (m), contact points (3, 2) (m, map
+        frame).
     """
     va, vb, vc = views
     if min(len(va.rcds), len(vb.rcds), len(vc.rcds)) == 0:
@@ -291,7 +350,12 @@ class Match:
             self.rough = np.zeros(self.feasible.shape, bool)
 
     def unique(self) -> np.ndarray:
-        """For each reading, the one feature it is ascribed to, or -1 (none or several)."""
+        """For each reading, the one feature it is ascribed to, or -1 (none or several).
+
+        Returns
+        -------
+        ndarray of int, shape (R,)
+        """
         if self.feasible.shape[1] == 0:
             return np.full(self.feasible.shape[0], -1)
         n = self.feasible.sum(axis=1)
@@ -304,6 +368,20 @@ def feature_geometry(features: list[Feature], position) -> tuple[np.ndarray, np.
     For a line: its perpendicular distance, and its normal pointing towards it (a line
     is taken to reflect sound perpendicularly, 4.5.3). For a point: the distance and
     direction to it.
+
+    Parameters
+    ----------
+    features : list of Feature
+        The map's features (m, map frame).
+    position : array_like, shape (2,)
+        The sensor's position (m, map frame).
+
+    Returns
+    -------
+    predicted : ndarray, shape (F,)
+        Range (m).
+    direction : ndarray, shape (F, 2)
+        Unit vectors (map frame).
     """
     s = np.asarray(position, dtype=float)
     f = len(features)
@@ -332,6 +410,20 @@ def match(features: list[Feature], pose, rcds: Rcds,
     no further than ``endpoint_tolerance`` beyond the line's ends. The contact point is
     at the reading's range along the feature's bearing (sonar range is trusted, its
     bearing is not).
+
+    Parameters
+    ----------
+    features : list of Feature
+        The map's features (m, map frame).
+    pose : array_like, shape (3,)
+        The robot's pose ``[x, y, heading]`` (m, rad, map frame).
+    rcds : Rcds
+        The scan's RCDs (bearings in rad, robot frame; ranges in m).
+    params : LeeRecceParams
+
+    Returns
+    -------
+    Match
     """
     pose = np.asarray(pose, dtype=float)
     s = pose[:2]
@@ -448,6 +540,12 @@ def chain_points(features: list[Feature], p: LeeRecceParams) -> int:
     ``chain_tolerance`` of one straight line, neighbours no more than ``chain_gap`` apart,
     becomes one line holding all their reflection points, which is merged as in 6.1.1.
     Returns the number of point features absorbed.
+
+    Parameters
+    ----------
+    features : list of Feature
+        The map's features (m, map frame), changed in place.
+    p : LeeRecceParams
     """
     absorbed = 0
     while True:
@@ -527,6 +625,12 @@ def merge_fragments(features: list[Feature], p: LeeRecceParams) -> int:
     Two lines merge when they are within ``fragment_angle`` of parallel, the shorter's ends
     lie within ``double_offset`` of the longer's infinite line, and along it they overlap
     or leave a gap of at most ``fragment_gap``. Returns the number of merges.
+
+    Parameters
+    ----------
+    features : list of Feature
+        The map's features (m, map frame), changed in place.
+    p : LeeRecceParams
     """
     merges = 0
     while True:
@@ -574,6 +678,16 @@ def cut_lines(features: list[Feature], pose, rcds: Rcds, p: LeeRecceParams) -> i
     ``d + cut_margin`` saw past the line: the scan counts against the line, and a line
     counted against in ``cut_min`` scans is deleted, as 6.2.1 deletes a provisional line a
     reading cuts through. Returns the number of lines deleted.
+
+    Parameters
+    ----------
+    features : list of Feature
+        The map's features (m, map frame), changed in place.
+    pose : array_like, shape (3,)
+        The robot's pose ``[x, y, heading]`` (m, rad, map frame).
+    rcds : Rcds
+        The scan's RCDs.
+    p : LeeRecceParams
     """
     lines = [f for f in features if f.kind == "line" and f.length > 0]
     if not lines or len(rcds) == 0:
@@ -613,6 +727,23 @@ def beam_cells(position, centre: float, half: float, reach: float,
 
     The sector has its apex at ``position`` (m), spans ``centre +- half`` (rad) and
     reaches ``reach`` (m). Cell (i, j) has its lower-left corner at ``(j, i) * resolution``.
+
+    Parameters
+    ----------
+    position : array_like, shape (2,)
+        Apex (m, map frame).
+    centre : float
+        Beam centre (rad, map frame).
+    half : float
+        Half-width (rad).
+    reach : float
+        Radius (m); nothing if not positive.
+    resolution : float
+        Cell size (m).
+
+    Returns
+    -------
+    ndarray of int, shape (K, 2)
     """
     if reach <= 0:
         return np.zeros((0, 2), dtype=np.int64)
@@ -627,7 +758,20 @@ def beam_cells(position, centre: float, half: float, reach: float,
 
 
 def path_cells(p, q, resolution: float) -> np.ndarray:
-    """World cell indices ``(K, 2)`` the straight path ``p``-``q`` (m) passes through."""
+    """World cell indices ``(K, 2)`` the straight path ``p``-``q`` (m) passes through.
+
+    Parameters
+    ----------
+    p, q : array_like, shape (2,)
+        Ends (m, map frame).
+    resolution : float
+        Cell size (m); cells as :func:`beam_cells`.
+
+    Returns
+    -------
+    ndarray of int, shape (K, 2)
+        With repeats, in order along the path.
+    """
     p = np.asarray(p, float)
     q = np.asarray(q, float)
     n = max(2, int(np.ceil(np.hypot(*(q - p)) / (resolution / 5))) + 1)
@@ -653,6 +797,11 @@ class LeeRecceMapper:
 
     Call :meth:`add_scan` with each scan's pose; read the map with :meth:`features_map`,
     :meth:`grid` or :meth:`to_map` at any time.
+
+    Parameters
+    ----------
+    params : LeeRecceParams, optional
+        Default: ``LeeRecceParams()``.
     """
 
     def __init__(self, params: LeeRecceParams | None = None):
@@ -667,7 +816,21 @@ class LeeRecceMapper:
 
     # -- one scan ---------------------------------------------------------------------
     def add_scan(self, pose, angles, ranges) -> ScanReport:
-        """Fold one scan taken at ``pose`` (m, rad) into the map (4.5.3, 4.5.4)."""
+        """Fold one scan taken at ``pose`` (m, rad) into the map (4.5.3, 4.5.4).
+
+        Parameters
+        ----------
+        pose : array_like, shape (3,)
+            The robot's pose ``[x, y, heading]`` (m, rad, map frame).
+        angles : array_like, shape (B,)
+            Sensor bearings (rad, robot frame).
+        ranges : array_like, shape (B,)
+            Readings (m; NaN or at least ``max_range``: no echo).
+
+        Returns
+        -------
+        ScanReport
+        """
         p = self.params
         pose = np.asarray(pose, dtype=float)
         s = pose[:2]
@@ -750,7 +913,13 @@ class LeeRecceMapper:
 
     # -- reading the map ----------------------------------------------------------------
     def grid(self) -> Grid:
-        """The free-space map (4.5.4) on a world-aligned 10 cm grid covering every mark."""
+        """The free-space map (4.5.4) on a world-aligned 10 cm grid covering every mark.
+
+        Returns
+        -------
+        Grid
+            Map frame; empty (shape (0, 0)) before any mark.
+        """
         p = self.params
         res = p.grid_resolution
         beam = np.vstack([np.zeros((0, 2), np.int64)] + self._free_beam)
@@ -790,7 +959,18 @@ class LeeRecceMapper:
                                 np.floor(q[:, 0] / res)]).astype(np.int64)
 
     def distance_to_features(self, points) -> np.ndarray:
-        """Distance (m) from each point ``(N, 2)`` to the nearest mapped feature."""
+        """Distance (m) from each point ``(N, 2)`` to the nearest mapped feature.
+
+        Parameters
+        ----------
+        points : array_like, shape (N, 2)
+            Points (m, map frame).
+
+        Returns
+        -------
+        ndarray, shape (N,)
+            ``inf`` with no features.
+        """
         q = np.asarray(points, float).reshape(-1, 2)
         best = np.full(len(q), np.inf)
         lines = [f for f in self.features if f.kind == "line"]
@@ -805,13 +985,24 @@ class LeeRecceMapper:
         return best
 
     def feature_dicts(self) -> list[dict]:
-        """The features as map-file dicts: lines as walls (surface unknown), points as edges."""
+        """The features as map-file dicts: lines as walls (surface unknown), points as edges.
+
+        Returns
+        -------
+        list of dict
+        """
         out = []
         for ft in self.features:
             out.append(wall(ft.a, ft.b, "unknown") if ft.kind == "line" else edge(ft.position))
         return out
 
     def to_map(self) -> SonarMap:
+        """The map file's map: features, free-space grid and the run's RCD counts.
+
+        Returns
+        -------
+        SonarMap
+        """
         t = self.totals
         return SonarMap("leerecce", self.scans, self.feature_dicts(), self.grid(),
                         {"leerecce": {"rcds": t.rcds, "ascribed": t.ascribed,
@@ -824,6 +1015,17 @@ def build_map(scans, model=None, params: LeeRecceParams | None = None) -> SonarM
     Each scan is placed at its ``best_pose`` (pose if localised, else odometry). ``model``
     (a chapter 8 sensor model) is accepted for the common interface and not used: this
     method has no probabilistic sensor model.
+
+    Parameters
+    ----------
+    scans : list of Scan
+    model : SensorModel, optional
+        Not used.
+    params : LeeRecceParams, optional
+
+    Returns
+    -------
+    SonarMap
     """
     mapper = LeeRecceMapper(params)
     for sc in scans:

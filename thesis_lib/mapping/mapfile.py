@@ -24,7 +24,20 @@ SURFACES = ("specular", "rough", "unknown")
 
 @dataclass
 class SonarMap:
-    """A map: ``features`` as format dicts, and the free-space ``grid`` (or None)."""
+    """A map: ``features`` as format dicts, and the free-space ``grid`` (or None).
+
+    Parameters
+    ----------
+    method : str
+        The mapping method that made it.
+    scans : int
+        Scans it was built from.
+    features : list of dict
+        ``wall`` (``a``, ``b`` in m, ``surface``) and ``edge`` (``position`` in m) dicts,
+        room or map frame as the scans' poses.
+    grid : Grid, optional
+    extra : dict
+    """
 
     method: str
     scans: int
@@ -34,23 +47,44 @@ class SonarMap:
 
     @property
     def walls(self) -> list[dict]:
+        """The wall feature dicts.
+        """
         return [f for f in self.features if f["kind"] == "wall"]
 
     @property
     def edges(self) -> list[dict]:
+        """The edge feature dicts.
+        """
         return [f for f in self.features if f["kind"] == "edge"]
 
     def wall_arrays(self) -> tuple[np.ndarray, np.ndarray]:
-        """Endpoints ``a, b`` of the mapped walls as ``(K, 2)`` arrays (m)."""
+        """Endpoints ``a, b`` of the mapped walls as ``(K, 2)`` arrays (m).
+
+        Returns
+        -------
+        a, b : ndarray, shape (K, 2)
+        """
         w = self.walls
         a = np.array([f["a"] for f in w], float).reshape(-1, 2)
         b = np.array([f["b"] for f in w], float).reshape(-1, 2)
         return a, b
 
     def edge_array(self) -> np.ndarray:
+        """Positions of the mapped edges, shape (K, 2) (m).
+
+        Returns
+        -------
+        ndarray, shape (K, 2)
+        """
         return np.array([f["position"] for f in self.edges], float).reshape(-1, 2)
 
     def to_json(self) -> dict:
+        """The map file's JSON object (``docs/formats.md``), coordinates rounded to 5 decimals.
+
+        Returns
+        -------
+        dict
+        """
         obj = {"format": FORMAT, "version": VERSION, "method": self.method,
                "scans": int(self.scans), "features": [_round_feature(f) for f in self.features]}
         if self.grid is not None:
@@ -59,17 +93,45 @@ class SonarMap:
         return obj
 
     def save(self, path: str | Path) -> None:
+        """Write the map file (compact JSON).
+
+        Parameters
+        ----------
+        path : str or Path
+        """
         write_json(path, self.to_json(), indent=None)
 
 
 def wall(a, b, surface: str = "unknown") -> dict:
-    """A wall feature dict."""
+    """A wall feature dict.
+
+    Parameters
+    ----------
+    a, b : array_like, shape (2,)
+        Endpoints (m).
+    surface : str
+        ``specular``, ``rough`` or ``unknown``.
+
+    Returns
+    -------
+    dict
+    """
     return {"kind": "wall", "surface": surface, "a": [float(a[0]), float(a[1])],
             "b": [float(b[0]), float(b[1])]}
 
 
 def edge(position) -> dict:
-    """An edge (point) feature dict."""
+    """An edge (point) feature dict.
+
+    Parameters
+    ----------
+    position : array_like, shape (2,)
+        Position (m).
+
+    Returns
+    -------
+    dict
+    """
     return {"kind": "edge", "position": [float(position[0]), float(position[1])]}
 
 
@@ -82,7 +144,23 @@ def _round_feature(f: dict) -> dict:
 
 
 def load_map(path: str | Path) -> SonarMap:
-    """Read and validate a map file."""
+    """Read and validate a map file.
+
+    Parameters
+    ----------
+    path : str or Path
+
+    Returns
+    -------
+    SonarMap
+
+    Raises
+    ------
+    InputError
+        If the file is not a map of this format and version, a feature is malformed or
+        of unknown kind or surface, a coordinate lies beyond :data:`MAX_EXTENT`, or the
+        grid is invalid or its resolution outside :data:`RESOLUTION_BOUNDS`.
+    """
     path = Path(path)
     obj = load_json(path)
     if not isinstance(obj, dict):

@@ -154,6 +154,20 @@ def free_space_receptive_field(reflection, neuron, params: NeuralParams | None =
     beam and the bearing to the neuron, for returns farther from the robot than the neuron
     and within the beam's half-width ``omega`` of its bearing; 0 elsewhere. Arguments and
     units as :func:`line_receptive_field`.
+
+    Parameters
+    ----------
+    reflection : array_like, shape (..., 2)
+        Sonar reflection points (m, robot frame).
+    neuron : array_like, shape (2,) or broadcastable (..., 2)
+        The neuron's position (m, robot frame).
+    params : NeuralParams, optional
+        Default: ``NeuralParams()``.
+
+    Returns
+    -------
+    ndarray, shape (...)
+        The input (dimensionless; the firing threshold is 1).
     """
     p = params or NeuralParams()
     q = np.asarray(reflection, dtype=float)
@@ -204,6 +218,15 @@ def cell_positions(params: NeuralParams | None = None) -> np.ndarray:
 
     Cell ``[i, j]`` is row i (y) and column j (x); the robot is within half a cell of the
     centre cell ``[size // 2, size // 2]``.
+
+    Parameters
+    ----------
+    params : NeuralParams, optional
+        Default: ``NeuralParams()``.
+
+    Returns
+    -------
+    ndarray, shape (size, size, 2)
     """
     p = params or NeuralParams()
     c = p.size // 2
@@ -342,6 +365,18 @@ def connection_box(orientation: float, params: NeuralParams | None = None) -> np
 
     Cells whose centres lie within ``sigma_par`` along and ``sigma_perp`` across the
     orientation ``orientation`` (rad) from the kernel's centre cell (the neuron's own).
+
+    Parameters
+    ----------
+    orientation : float
+        The neuron's preferred orientation (rad, grid axes).
+    params : NeuralParams, optional
+        Default: ``NeuralParams()``.
+
+    Returns
+    -------
+    ndarray of bool, shape (h, h)
+        ``h = 2 ceil(sigma_par / resolution) + 1``, centred on the neuron's cell.
     """
     p = params or NeuralParams()
     w = int(np.ceil(p.sigma_par / p.resolution))
@@ -355,7 +390,18 @@ def connection_box(orientation: float, params: NeuralParams | None = None) -> np
 
 
 def connection_kernels(params: NeuralParams | None = None) -> np.ndarray:
-    """The boxes of :func:`connection_box` for every orientation, ``(K, h, h)`` float."""
+    """The boxes of :func:`connection_box` for every orientation, ``(K, h, h)`` float.
+
+    Parameters
+    ----------
+    params : NeuralParams, optional
+        Default: ``NeuralParams()``.
+
+    Returns
+    -------
+    ndarray, shape (K, h, h)
+        One 0/1 kernel per orientation of :attr:`NeuralParams.orientation_angles`.
+    """
     p = params or NeuralParams()
     return np.stack([connection_box(t, p) for t in p.orientation_angles]).astype(float)
 
@@ -466,7 +512,18 @@ def _recurrent_block(y_line, y_fs, kernels, p: NeuralParams):
 
 # ---- following the robot (7.3.6) -----------------------------------------------------------
 def motion(pose_from, pose_to) -> np.ndarray:
-    """The move ``[dx, dy, dtheta]`` from ``pose_from`` to ``pose_to``, in ``pose_from``'s frame."""
+    """The move ``[dx, dy, dtheta]`` from ``pose_from`` to ``pose_to``, in ``pose_from``'s frame.
+
+    Parameters
+    ----------
+    pose_from, pose_to : array_like, shape (3,)
+        Poses ``[x, y, heading]`` (m, rad), one frame.
+
+    Returns
+    -------
+    ndarray, shape (3,)
+        ``[dx, dy, dtheta]`` (m, rad; robot-centred at ``pose_from``, ``dtheta`` wrapped).
+    """
     a = np.asarray(pose_from, dtype=float)
     b = np.asarray(pose_to, dtype=float)
     d = geometry.to_robot(a, b[None, :2])[0]
@@ -478,6 +535,16 @@ def shift_cells(a, di: int, dj: int) -> np.ndarray:
 
     Cells shifted in from beyond the grid are 0. Nothing else changes: a potential is
     carried exactly, or dropped when its cell leaves the grid.
+
+    Parameters
+    ----------
+    a : array_like, shape (..., n_i, n_j)
+    di, dj : int
+        Shift in rows and columns (cells).
+
+    Returns
+    -------
+    ndarray, shape of ``a``
     """
     a = np.asarray(a, dtype=float)
     out = np.zeros_like(a)
@@ -501,6 +568,11 @@ class NeuralMapper:
     The potentials live on a grid whose axes and orientation channels keep fixed bearings
     (the pose frame's) and whose centre cell follows the robot by whole cells; see the
     module's docstring. The robot starts at pose ``[0, 0, 0]``.
+
+    Parameters
+    ----------
+    params : NeuralParams, optional
+        Default: ``NeuralParams()``.
     """
 
     def __init__(self, params: NeuralParams | None = None):
@@ -516,7 +588,12 @@ class NeuralMapper:
 
     # -- where the grid lies ----------------------------------------------------------------
     def centre_position(self) -> np.ndarray:
-        """The centre cell's centre in the pose frame (m): on the map's lattice."""
+        """The centre cell's centre in the pose frame (m): on the map's lattice.
+
+        Returns
+        -------
+        ndarray, shape (2,)
+        """
         res = self.params.resolution
         return (self.centre[::-1] + 0.5) * res
 
@@ -539,22 +616,47 @@ class NeuralMapper:
 
         The grid is shifted by the whole cells the robot has crossed; the sub-cell
         remainder and the turn only change where the robot is within the grid.
+
+        Parameters
+        ----------
+        pose : array_like, shape (3,)
+            ``[x, y, heading]`` (m, rad, pose frame).
         """
         self.pose = np.array([float(v) for v in np.asarray(pose, dtype=float)[:3]])
         self._recentre()
 
     def move(self, delta) -> None:
-        """Follow a move ``[dx, dy, dtheta]`` (robot frame, m and rad) (7.3.6)."""
+        """Follow a move ``[dx, dy, dtheta]`` (robot frame, m and rad) (7.3.6).
+
+        Parameters
+        ----------
+        delta : array_like, shape (3,)
+            ``[dx, dy, dtheta]`` (m, rad, robot frame).
+        """
         self.go_to(geometry.compose(self.pose, delta))
 
     # -- the execution cycle ----------------------------------------------------------------
     def firing(self) -> tuple[np.ndarray, np.ndarray]:
-        """The binary outputs ``y = Theta(x - threshold)`` of the line and free-space neurons."""
+        """The binary outputs ``y = Theta(x - threshold)`` of the line and free-space neurons.
+
+        Returns
+        -------
+        y_line : ndarray of bool, shape (K, size, size)
+        y_fs : ndarray of bool, shape (size, size)
+        """
         t = self.params.threshold
         return self.line >= t, self.fs >= t
 
     def step(self, angles, ranges) -> None:
-        """One time step (7.3.6): integrate the scan's input, fire, recurrent connections once."""
+        """One time step (7.3.6): integrate the scan's input, fire, recurrent connections once.
+
+        Parameters
+        ----------
+        angles : array_like, shape (R,)
+            Beam bearings (rad, robot frame).
+        ranges : array_like, shape (R,)
+            Ranges (m); NaN (or at least ``max_range``) for no echo.
+        """
         (lr, lc, zl), (fr, fc, zf) = _feedforward_blocks(
             angles, ranges, self.params, self.offset, float(self.pose[2]))
         if zl is not None:  # feedforward_input, on the only cells it reaches
@@ -571,12 +673,33 @@ class NeuralMapper:
 
     def add_scan(self, pose, angles, ranges) -> None:
         """Move to ``pose`` and take one scan there: the interface every mapper fed scan by
-        scan shares (:func:`thesis_lib.mapping.registry.incremental`)."""
+        scan shares (:func:`thesis_lib.mapping.registry.incremental`).
+
+        Parameters
+        ----------
+        pose : array_like, shape (3,)
+            ``[x, y, heading]`` (m, rad, pose frame).
+        angles : array_like, shape (R,)
+            Beam bearings (rad, robot frame).
+        ranges : array_like, shape (R,)
+            Ranges (m); NaN (or at least ``max_range``) for no echo.
+        """
         self.go_to(pose)
         self.step(angles, ranges)
 
     def run(self, scans) -> np.ndarray | None:
-        """Feed a list of :class:`~thesis_lib.trace.Scan` in order; returns the last pose used."""
+        """Feed a list of :class:`~thesis_lib.trace.Scan` in order; returns the last pose used.
+
+        Parameters
+        ----------
+        scans : iterable of Scan
+            Each taken at its ``best_pose``.
+
+        Returns
+        -------
+        ndarray, shape (3,), or None
+            None for no scans.
+        """
         last = None
         for sc in scans:
             last = np.asarray(sc.best_pose, dtype=float)
@@ -592,7 +715,13 @@ class NeuralMapper:
 
     def firing_line_neurons(self) -> tuple[np.ndarray, np.ndarray]:
         """Every firing line neuron as the robot sees it: cell centres (m, robot frame) and
-        preferred orientations (rad, robot frame, in ``[0, pi)``), one row per neuron."""
+        preferred orientations (rad, robot frame, in ``[0, pi)``), one row per neuron.
+
+        Returns
+        -------
+        centres : ndarray, shape (F, 2)
+        orientations : ndarray, shape (F,)
+        """
         p = self.params
         y_line, _ = self.firing()
         k, flat = np.divmod(np.flatnonzero(y_line.ravel()), p.size * p.size)
@@ -601,7 +730,13 @@ class NeuralMapper:
 
     def segments(self) -> tuple[np.ndarray, np.ndarray]:
         """Firing cells' centres (m, robot frame) and their most active firing orientation
-        (rad, robot frame, in ``[0, pi)``): the egocentric map of 7.3.2."""
+        (rad, robot frame, in ``[0, pi)``): the egocentric map of 7.3.2.
+
+        Returns
+        -------
+        centres : ndarray, shape (C, 2)
+        orientations : ndarray, shape (C,)
+        """
         p = self.params
         y_line, _ = self.firing()
         cells = np.flatnonzero(y_line.any(axis=0).ravel())
@@ -616,6 +751,16 @@ class NeuralMapper:
         Firing line neurons become one-cell wall segments (surface unknown) and occupied
         cells; firing free-space neurons become free cells (dangerous within ``danger``
         of an occupied cell), on the map's lattice of the same resolution.
+
+        Parameters
+        ----------
+        pose : array_like, shape (3,), optional
+            Where to place the robot (m, rad); the map moves rigidly with it.
+
+        Returns
+        -------
+        SonarMap
+            ``extra`` holds the counts of firing line and free-space neurons.
         """
         p = self.params
         y_line, y_fs = self.firing()
@@ -655,6 +800,18 @@ def build_map(scans, model=None, params: NeuralParams | None = None) -> SonarMap
 
     Each scan is taken at its ``best_pose``; the map is output in the pose frame.
     ``model`` (a chapter 8 sensor model) is accepted for the common interface and not used.
+
+    Parameters
+    ----------
+    scans : list of Scan
+    model : SensorModel, optional
+        Not used.
+    params : NeuralParams, optional
+        Default: ``NeuralParams()``.
+
+    Returns
+    -------
+    SonarMap
     """
     mapper = NeuralMapper(params)
     last = mapper.run(scans)

@@ -36,6 +36,17 @@ class CellGraph:
     ``nodes`` are the flat (row-major) indices of the passable cells; ``node_of`` maps a
     flat cell index to its node number (-1 where the cell is blocked); ``matrix`` is the
     symmetric sparse adjacency with step lengths in cells.
+
+    Parameters
+    ----------
+    passable : array_like of bool, shape (rows, cols)
+    connectivity : int
+        4 or 8.
+
+    Raises
+    ------
+    ValueError
+        If ``connectivity`` is not 4 or 8.
     """
 
     def __init__(self, passable: np.ndarray, connectivity: int = 8):
@@ -66,7 +77,17 @@ class CellGraph:
                                                       np.concatenate(dst))), shape=(n, n))
 
     def node(self, i, j) -> np.ndarray:
-        """Node numbers of cells ``(i, j)`` (arrays), -1 where a cell is not passable."""
+        """Node numbers of cells ``(i, j)`` (arrays), -1 where a cell is not passable.
+
+        Parameters
+        ----------
+        i, j : array_like of int
+            Row and column of cells on the grid.
+
+        Returns
+        -------
+        ndarray of int
+        """
         return self.node_of[np.asarray(i) * self.shape[1] + np.asarray(j)]
 
 
@@ -101,6 +122,15 @@ def any_on_path(parent: np.ndarray, flag: np.ndarray) -> np.ndarray:
     ``parent`` is the ``(S, n)`` predecessor array of :func:`distance_transform` and
     ``flag`` an ``(n,)`` boolean array; the path runs from the target back to the source,
     both ends included. Pointer jumping: ``log2(longest path)`` vectorised passes.
+
+    Parameters
+    ----------
+    parent : ndarray of int, shape (S, n)
+    flag : array_like of bool, shape (n,)
+
+    Returns
+    -------
+    ndarray of bool, shape (S, n)
     """
     s, n = parent.shape
     hit = np.broadcast_to(np.asarray(flag, dtype=bool), (s, n)).copy()
@@ -116,7 +146,19 @@ def any_on_path(parent: np.ndarray, flag: np.ndarray) -> np.ndarray:
 
 
 def path_nodes(parent_row: np.ndarray, target: int) -> list[int]:
-    """The node numbers of the planned path from the source to ``target`` (inclusive)."""
+    """The node numbers of the planned path from the source to ``target`` (inclusive).
+
+    Parameters
+    ----------
+    parent_row : ndarray of int, shape (n,)
+        One row of :func:`distance_transform`'s ``parent``.
+    target : int
+        A node reachable from that row's source.
+
+    Returns
+    -------
+    list of int
+    """
     path = [int(target)]
     while parent_row[path[-1]] >= 0:
         path.append(int(parent_row[path[-1]]))
@@ -130,6 +172,23 @@ def plan_path(grid: Grid, start, goal, *, passable_marks=(FREE,),
     Returns the ``(K, 2)`` cell centres (m) from the start's cell to the goal's cell, or
     ``None`` when either point is off the grid or not free, or no path exists.
 
+    Parameters
+    ----------
+    grid : Grid
+        The free-space map (m, its frame).
+    start, goal : array_like, shape (2,)
+        Points (m, the grid's frame).
+    passable_marks : tuple of int
+        The marks a path may cross.
+    connectivity : int
+        4 or 8.
+
+    Returns
+    -------
+    ndarray, shape (K, 2), or None
+
+    Examples
+    --------
     >>> g = Grid.empty([0, 0], (3, 4)); g.marks[:] = FREE; g.marks[0:2, 1] = 0
     >>> plan_path(g, [0.05, 0.05], [0.35, 0.05]).round(2).tolist()[1]
     [0.05, 0.15]

@@ -53,7 +53,21 @@ class JourneySet:
 
 
 def journey_points(env: Environment, ideal: Grid, spacing: float = 0.3) -> np.ndarray:
-    """Centres of the 300 mm squares tiling the room's box whose cell is free (m)."""
+    """Centres of the 300 mm squares tiling the room's box whose cell is free (m).
+
+    Parameters
+    ----------
+    env : Environment
+    ideal : Grid
+        The room's ideal map (:meth:`Environment.ideal_grid`).
+    spacing : float
+        Side of the squares (m).
+
+    Returns
+    -------
+    ndarray, shape (P, 2)
+        Points (m, room frame).
+    """
     lo, hi = env.bounds()
     nx, ny = np.floor((hi - lo) / spacing + 1e-9).astype(int)
     xs = lo[0] + spacing * (np.arange(max(nx, 1)) + 0.5)
@@ -67,7 +81,18 @@ def journey_points(env: Environment, ideal: Grid, spacing: float = 0.3) -> np.nd
 
 
 def make_journeys(env: Environment, params: QualityParams = QualityParams()) -> JourneySet:
-    """The ideal map, journey points and test journeys of a room (4.5.6)."""
+    """The ideal map, journey points and test journeys of a room (4.5.6).
+
+    Parameters
+    ----------
+    env : Environment
+    params : QualityParams
+        ``journey_spacing`` (m) and ``connectivity``.
+
+    Returns
+    -------
+    JourneySet
+    """
     ideal = env.ideal_grid()
     pts = journey_points(env, ideal, params.journey_spacing)
     i, j, _ = ideal.cell_of(pts)
@@ -83,7 +108,19 @@ def make_journeys(env: Environment, params: QualityParams = QualityParams()) -> 
 
 
 def resample(grid: Grid | None, onto: Grid) -> np.ndarray:
-    """The marks of ``grid`` at the cell centres of ``onto`` (unknown off ``grid``)."""
+    """The marks of ``grid`` at the cell centres of ``onto`` (unknown off ``grid``).
+
+    Parameters
+    ----------
+    grid : Grid or None
+        The robot's map (room frame).
+    onto : Grid
+        The grid to sample on.
+
+    Returns
+    -------
+    ndarray of uint8, shape ``onto.shape``
+    """
     out = np.full(onto.shape, UNKNOWN, dtype=np.uint8)
     if grid is None or grid.marks.size == 0:
         return out
@@ -100,6 +137,22 @@ def map_quality(grid: Grid | None, journeys: JourneySet,
     Returns ``(quality, journeys, succeeded)``; the quality of a room with no test
     journeys is 0. The planned path of a journey from point i to point j (i < j) follows
     the distance transform from i back down from j.
+
+    Parameters
+    ----------
+    grid : Grid or None
+        The robot's free-space map (room frame).
+    journeys : JourneySet
+        From :func:`make_journeys`.
+    params : QualityParams
+        ``connectivity`` of the planner.
+
+    Returns
+    -------
+    quality : float
+        Fraction of journeys that succeed, in [0, 1].
+    journeys : int
+    succeeded : int
     """
     n = len(journeys.pairs)
     if n == 0:
@@ -124,13 +177,39 @@ def map_quality(grid: Grid | None, journeys: JourneySet,
 
 # ---- the modern measures ------------------------------------------------------------------
 def sample_true_features(env: Environment, step: float = 0.01) -> np.ndarray:
-    """Points (m) every ``step`` along the true walls, cylinder surfaces and listed edges."""
+    """Points (m) every ``step`` along the true walls, cylinder surfaces and listed edges.
+
+    Parameters
+    ----------
+    env : Environment
+    step : float
+        Spacing (m).
+
+    Returns
+    -------
+    ndarray, shape (N, 2)
+        Points (m, room frame); cylinder centres included.
+    """
     return np.vstack([np.zeros((0, 2))] + env._feature_samples(step))
 
 
 def sample_map_features(walls_a: np.ndarray, walls_b: np.ndarray, edges: np.ndarray,
                         step: float = 0.01) -> np.ndarray:
-    """Points (m) every ``step`` along mapped walls, and the mapped edge points."""
+    """Points (m) every ``step`` along mapped walls, and the mapped edge points.
+
+    Parameters
+    ----------
+    walls_a, walls_b : array_like, shape (K, 2)
+        Endpoints of the mapped walls (m, room frame).
+    edges : array_like, shape (E, 2)
+        Mapped edge points (m).
+    step : float
+        Spacing (m).
+
+    Returns
+    -------
+    ndarray, shape (N, 2)
+    """
     out = [np.zeros((0, 2)), np.asarray(edges, float).reshape(-1, 2)]
     for a, b in zip(walls_a, walls_b, strict=True):
         n = max(2, int(np.ceil(np.hypot(*(b - a)) / step)) + 1)
@@ -140,7 +219,22 @@ def sample_map_features(walls_a: np.ndarray, walls_b: np.ndarray, edges: np.ndar
 
 
 def distance_to_map_features(points, walls_a, walls_b, edges) -> np.ndarray:
-    """Distance (m) from each point to the nearest mapped wall segment or edge point."""
+    """Distance (m) from each point to the nearest mapped wall segment or edge point.
+
+    Parameters
+    ----------
+    points : array_like, shape (N, 2)
+        Points (m, room frame).
+    walls_a, walls_b : array_like, shape (K, 2)
+        Endpoints of the mapped walls (m, room frame).
+    edges : ndarray, shape (E, 2)
+        Mapped edge points (m).
+
+    Returns
+    -------
+    ndarray, shape (N,)
+        ``inf`` for a map with no features.
+    """
     p = np.asarray(points, float).reshape(-1, 2)
     best = np.full(len(p), np.inf)
     if len(walls_a):
@@ -162,6 +256,20 @@ def chamfer(env: Environment, walls_a, walls_b, edges,
     along the mapped walls (and the mapped edge points), of the distance to the nearest
     true wall, cylinder surface or listed edge. Long features weigh in proportion to
     their length.
+
+    Parameters
+    ----------
+    env : Environment
+    walls_a, walls_b : array_like, shape (K, 2)
+        Endpoints of the mapped walls (m, room frame).
+    edges : array_like, shape (E, 2)
+        Mapped edge points (m, room frame).
+    step : float
+        Sampling spacing (m).
+
+    Returns
+    -------
+    true_to_map, map_to_true : float or None
     """
     walls_a = np.asarray(walls_a, float).reshape(-1, 2)
     walls_b = np.asarray(walls_b, float).reshape(-1, 2)
@@ -185,6 +293,26 @@ def wall_accuracy(env: Environment, walls_a, walls_b, tolerance: float = 0.05,
     ``tolerance`` m of a true wall (``None`` for a map with no walls). Cylinders, edges and
     mapped edge points take no part: this measures walls only, independently of the
     journeys (our measure; 5 cm by default).
+
+    Parameters
+    ----------
+    env : Environment
+    walls_a, walls_b : array_like, shape (K, 2)
+        Endpoints of the mapped walls (m, room frame).
+    tolerance : float
+        Distance counted as on a wall (m).
+    step : float
+        Sampling spacing (m).
+
+    Returns
+    -------
+    true_within : float
+    mapped_within : float or None
+
+    Raises
+    ------
+    ValueError
+        If ``env`` has no walls.
     """
     walls_a = np.asarray(walls_a, float).reshape(-1, 2)
     walls_b = np.asarray(walls_b, float).reshape(-1, 2)
@@ -208,6 +336,19 @@ def occupancy_scores(marks: np.ndarray, ideal: Grid) -> tuple[float | None, floa
     marks none); recall the fraction of the ideal map's occupied cells the robot marks
     occupied; spurious obstacle cells are robot-occupied cells that the ideal map marks
     free (true open space away from every feature).
+
+    Parameters
+    ----------
+    marks : ndarray of uint8, shape ``ideal.shape``
+        The robot's marks (:func:`resample`).
+    ideal : Grid
+        The ideal map.
+
+    Returns
+    -------
+    precision : float or None
+    recall : float
+    spurious : int
     """
     mine = marks == OCCUPIED
     true = ideal.marks == OCCUPIED
@@ -226,6 +367,19 @@ def assess(sonar_map, env: Environment, journeys: JourneySet | None = None,
     succeeded, chamfer_true_to_map, chamfer_map_to_true (m, ``None`` with no features),
     occupied_precision (``None`` with no occupied cells), occupied_recall,
     spurious_obstacle_cells.
+
+    Parameters
+    ----------
+    sonar_map : SonarMap
+        The map (room frame).
+    env : Environment
+    journeys : JourneySet, optional
+        Computed from ``env`` when not given.
+    params : QualityParams
+
+    Returns
+    -------
+    dict
     """
     if journeys is None:
         journeys = make_journeys(env, params)

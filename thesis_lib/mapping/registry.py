@@ -34,7 +34,22 @@ _SHARED = {"limcho", "elfes"}
 
 
 def module(method: str):
-    """The module of :mod:`thesis_lib.mapping` that builds ``method`` (imported)."""
+    """The module of :mod:`thesis_lib.mapping` that builds ``method`` (imported).
+
+    Parameters
+    ----------
+    method : str
+        One of :data:`thesis_lib.mapping.METHODS`.
+
+    Returns
+    -------
+    module
+
+    Raises
+    ------
+    ValueError
+        If ``method`` is unknown.
+    """
     if method not in METHODS:
         raise ValueError(f"unknown mapping method {method!r} (have {', '.join(METHODS)})")
     return importlib.import_module(f"thesis_lib.mapping.{MODULES[method]}")
@@ -53,6 +68,15 @@ def build_map(method: str, scans: list, model=None, params=None):
         The chapter 8 sensor model; only ``bayes`` uses it (None: its default).
     params : optional
         The method's parameter dataclass (None: the method's defaults).
+
+    Returns
+    -------
+    SonarMap
+
+    Raises
+    ------
+    ValueError
+        If ``method`` is unknown.
     """
     mod = module(method)
     kwargs = {"model": model}
@@ -81,6 +105,11 @@ def incremental(method: str, poses=None, params=None):
     object or None
         With ``add_scan(pose, angles, ranges)`` and ``to_map() -> SonarMap``; its map after
         the first n scans of a run is :func:`build_map` of those scans.
+
+    Raises
+    ------
+    ValueError
+        If ``method`` is unknown, or ``limcho`` or ``elfes`` is given no ``poses``.
     """
     mod = module(method)
     if method == "bayes":

@@ -57,6 +57,18 @@ def scan_bearings(design: CalibrationDesign = CalibrationDesign()) -> np.ndarray
     A full turn holds ``2 pi / step`` (200) readings; the ``missing`` (17) centred behind
     the robot are left out, leaving 183 bearings from -163.8 to +163.8 degrees.
 
+    Parameters
+    ----------
+    design : CalibrationDesign
+        The experiment's layout (m, rad).
+
+    Returns
+    -------
+    ndarray, shape (B,)
+        Bearings (rad, robot frame), ascending.
+
+    Examples
+    --------
     >>> b = scan_bearings()
     >>> len(b), round(float(np.degrees(b[-1])), 1)
     (183, 163.8)
@@ -67,7 +79,19 @@ def scan_bearings(design: CalibrationDesign = CalibrationDesign()) -> np.ndarray
 
 
 def room_a(design: CalibrationDesign = CalibrationDesign()) -> Environment:
-    """The room of figure 8.1A: smooth wood north wall (specular), rough brick west wall."""
+    """The room of figure 8.1A: smooth wood north wall (specular), rough brick west wall.
+
+    Parameters
+    ----------
+    design : CalibrationDesign
+        The experiment's layout (m, rad).
+
+    Returns
+    -------
+    Environment
+        Named ``calibration-walls`` (room frame: origin at the south-west corner, m), its
+        start the first measuring position.
+    """
     w, h = design.room_a_size
     walls = [Wall("north", (0.0, h), (w, h), "specular"),
              Wall("west", (0.0, 0.0), (0.0, h), "rough"),
@@ -81,7 +105,19 @@ def room_a(design: CalibrationDesign = CalibrationDesign()) -> Environment:
 
 def room_a_positions(design: CalibrationDesign = CalibrationDesign()) -> np.ndarray:
     """Sensor poses ``(K, 3)`` of figure 8.1A: a 40 cm grid from the west and north walls,
-    heading north (the sensor's zero angle set on the north wall)."""
+    heading north (the sensor's zero angle set on the north wall).
+
+    Parameters
+    ----------
+    design : CalibrationDesign
+        The experiment's layout (m, rad).
+
+    Returns
+    -------
+    ndarray, shape (K, 3)
+        ``[x, y, heading]`` (m, rad, room frame), ``K = rough_distances *
+        specular_distances``, row by row from the north wall.
+    """
     _, h = design.room_a_size
     xs = design.grid * np.arange(1, design.rough_distances + 1)
     ys = h - design.grid * np.arange(1, design.specular_distances + 1)
@@ -89,14 +125,40 @@ def room_a_positions(design: CalibrationDesign = CalibrationDesign()) -> np.ndar
 
 
 def room_b_pose(design: CalibrationDesign = CalibrationDesign()) -> np.ndarray:
-    """The fixed robot pose of figure 8.1B: mid-room, facing the south wall."""
+    """The fixed robot pose of figure 8.1B: mid-room, facing the south wall.
+
+    Parameters
+    ----------
+    design : CalibrationDesign
+        The experiment's layout (m, rad).
+
+    Returns
+    -------
+    ndarray, shape (3,)
+        ``[x, y, heading]`` (m, rad, room frame).
+    """
     w, h = design.room_b_size
     return np.array([w / 2, h / 2, -np.pi / 2])
 
 
 def room_b(reflector: str, distance: float,
            design: CalibrationDesign = CalibrationDesign()) -> Environment:
-    """The room of figure 8.1B with one edge reflector ``distance`` (m) south of the robot."""
+    """The room of figure 8.1B with one edge reflector ``distance`` (m) south of the robot.
+
+    Parameters
+    ----------
+    reflector : str
+        The reflector's name (``rule`` or ``cabinet``), used in the room's name.
+    distance : float
+        Distance from the robot to the reflector (m).
+    design : CalibrationDesign
+        The experiment's layout (m, rad).
+
+    Returns
+    -------
+    Environment
+        Named ``calibration-edge-<reflector>-<distance in cm>`` (m, room frame).
+    """
     w, h = design.room_b_size
     x, y, _ = room_b_pose(design)
     walls = [Wall("north", (0.0, h), (w, h), "rough"),
@@ -111,7 +173,19 @@ def room_b(reflector: str, distance: float,
 
 
 def experiment(design: CalibrationDesign = CalibrationDesign()):
-    """Every trace of the experiment as ``(trace name, environment, sensor pose)``."""
+    """Every trace of the experiment as ``(trace name, environment, sensor pose)``.
+
+    Parameters
+    ----------
+    design : CalibrationDesign
+        The experiment's layout (m, rad).
+
+    Returns
+    -------
+    list of (str, Environment, ndarray)
+        Room A's positions first, then each reflector at each distance; poses
+        ``[x, y, heading]`` (m, rad, room frame).
+    """
     runs = []
     env = room_a(design)
     for k, pose in enumerate(room_a_positions(design)):
@@ -124,7 +198,20 @@ def experiment(design: CalibrationDesign = CalibrationDesign()):
 
 
 def scan_poses(pose, bearings) -> np.ndarray:
-    """World sensor poses ``(B, 3)`` ``[x, y, beam heading]`` of one scan from ``pose``."""
+    """World sensor poses ``(B, 3)`` ``[x, y, beam heading]`` of one scan from ``pose``.
+
+    Parameters
+    ----------
+    pose : array_like, shape (3,)
+        Robot pose ``[x, y, heading]`` (m, rad, room frame).
+    bearings : array_like, shape (B,)
+        Sensor bearings (rad, robot frame).
+
+    Returns
+    -------
+    ndarray, shape (B, 3)
+        Sensor poses (m, rad, room frame).
+    """
     pose = np.asarray(pose, dtype=float)
     out = np.empty((len(bearings), 3))
     out[:, :2] = pose[:2]
@@ -144,6 +231,28 @@ def simulate_calibration(out_dir: str | Path, rng: np.random.Generator, *, seed:
     optional ``callable(n)`` called after each trace. ``sonar_for(env)`` may give another
     world's sonar (anything with ``ping(poses, rng)``, e.g. ``physics.PhysicalSonar``), with
     its ``notes`` and ``header_extra`` for the trace headers. Returns the files written.
+
+    Parameters
+    ----------
+    out_dir : str or Path
+        Folder to write (created if missing).
+    rng : numpy.random.Generator
+    seed : int
+        Recorded in the trace headers.
+    model : SensorModel
+        The true sensor of the default sonar.
+    design : CalibrationDesign
+    progress : callable, optional
+    sonar_for : callable, optional
+    notes : str, optional
+        The headers' ``notes`` (default: names the model's source).
+    header_extra : dict, optional
+        More header keys.
+
+    Returns
+    -------
+    list of Path
+        The environment files and traces written, in that order.
     """
     if sonar_for is None:
         from thesis_lib.sonar.simulate import Sonar

@@ -77,6 +77,16 @@ class Interval:
     high: float
 
     def contains(self, x: float) -> bool:
+        """Whether ``x`` lies in the interval, ends included.
+
+        Parameters
+        ----------
+        x : float
+
+        Returns
+        -------
+        bool
+        """
         return bool(self.low <= x <= self.high)
 
 
@@ -92,7 +102,13 @@ class SensorFit:
     warnings: list[str] = field(default_factory=list)
 
     def intervals(self) -> dict[str, Interval]:
-        """``"group.key"`` -> :class:`Interval` for every fitted value."""
+        """``"group.key"`` -> :class:`Interval` for every fitted value.
+
+        Returns
+        -------
+        dict of str to Interval
+            One entry per key of ``model.ci95``, valued at the model's value.
+        """
         out = {}
         for key, (lo, hi) in self.model.ci95.items():
             group, name = key.split(".")
@@ -108,6 +124,24 @@ def load_calibration(directory: str | Path, every: int = 1):
     ``every``-th scan of each trace (subsampling for quick runs). Every trace's
     header ``environment`` must name an environment file of the folder and every scan
     must carry ``true_pose``; otherwise an :class:`InputError` names the file.
+
+    Parameters
+    ----------
+    directory : str or Path
+        The calibration folder: environment files (``*.json``) and traces (``*.jsonl``).
+    every : int
+        Keep every ``every``-th scan of each trace.
+
+    Returns
+    -------
+    list of (Environment, Trace)
+
+    Raises
+    ------
+    InputError
+        If the folder is missing or has no traces or environments, two environments share
+        a name, a trace names an environment not in the folder, or a scan lacks
+        ``true_pose``.
     """
     directory = Path(directory)
     rel = paths.relative(directory)
@@ -188,19 +222,26 @@ def beam_test(env: Environment, sensor, params: FitParams = FitParams(), reflect
 
     Parameters
     ----------
-    env : the room.
-    sensor : (N, 3) sensor poses ``[x, y, beam heading]`` (m, rad).
-    reflectors : ``env.edge_reflectors()``, if already computed.
+    env : Environment
+        The room (m, room frame).
+    sensor : array_like, shape (N, 3)
+        Sensor poses ``[x, y, beam heading]`` (m, rad, room frame).
+    params : FitParams
+        Gives ``beam_half_angle`` (rad) and ``edge_margin`` (m).
+    reflectors : list of Edge, optional
+        ``env.edge_reflectors()``, if already computed.
 
     Returns
     -------
-    walls : dict of (N,) arrays ``wall`` (index, -1 where the reading fails the test),
+    walls : dict of ndarray, each shape (N,)
+        ``wall`` (index, -1 where the reading fails the test),
         ``d`` (perpendicular distance, m) and ``theta`` (incidence ``theta_b``, rad).
         A reading passes when the rays at +-``beam_half_angle`` meet the same wall as the
         centre ray, first, and no cylinder or edge reflector (listed, free wall end or
         convex corner) lies inside the beam before that wall (8.2.1). Walls of surface
         ``unknown`` are never assigned.
-    edges : dict of (N,) arrays ``edge`` (index into the listed edges, -1 for none),
+    edges : dict of ndarray, each shape (N,)
+        ``edge`` (index into the listed edges, -1 for none),
         ``d`` (distance, m) and ``theta`` (off-axis angle, rad). A reading belongs to a
         listed edge ahead of the beam (``|theta| < 90 deg``) when none of the three rays
         meets a wall or cylinder nearer than the edge plus ``edge_margin`` and no other
@@ -270,6 +311,19 @@ def readings_table(runs, params: FitParams = FitParams()) -> pd.DataFrame:
     ``bearing`` (index in the scan), ``position`` (trace and pose, for grouping),
     ``kind`` (rough, specular, edge), ``feature`` (its id), ``d`` (m), ``theta`` (rad),
     ``r`` (m, NaN = no echo).
+
+    Parameters
+    ----------
+    runs : list of (Environment, Trace)
+        From :func:`load_calibration`; each scan's ``true_pose`` places the sensor.
+    params : FitParams
+        The beam tests' settings (:func:`beam_test`).
+
+    Returns
+    -------
+    pandas.DataFrame
+        The columns above, one row per (reading, reflector); empty with those columns when
+        no reading passes.
     """
     frames = []
     reflectors: dict[int, list] = {}  # edge_reflectors() once per room
@@ -324,26 +378,81 @@ def readings_table(runs, params: FitParams = FitParams()) -> pd.DataFrame:
 
 
 def direct_returns(r, d, window: float = 0.10) -> np.ndarray:
-    """A *direct return* is an echo within ``window`` (m) of the distance ``d`` (8.3.3)."""
+    """A *direct return* is an echo within ``window`` (m) of the distance ``d`` (8.3.3).
+
+    Parameters
+    ----------
+    r : array_like
+        Readings (m); NaN for no echo.
+    d : array_like
+        Distance to the reflector (m), broadcast with ``r``.
+    window : float
+        Half-width of the band (m; :attr:`FitParams.direct_window`).
+
+    Returns
+    -------
+    ndarray of bool
+        True for a direct return.
+    """
     r = np.asarray(r, dtype=float)
     with np.errstate(invalid="ignore"):
         return np.isfinite(r) & (np.abs(r - np.asarray(d)) <= window + 1e-9)
 
 
 def angle_bins(theta, step: float) -> np.ndarray:
-    """Index of the ``step``-wide bin of ``|theta|`` (bin k is centred on ``k * step``)."""
+    """Index of the ``step``-wide bin of ``|theta|`` (bin k is centred on ``k * step``).
+
+    Parameters
+    ----------
+    theta : array_like
+        Angles (rad).
+    step : float
+        Bin width (rad).
+
+    Returns
+    -------
+    ndarray of int, shape of ``theta``
+    """
     return np.rint(np.abs(np.asarray(theta, dtype=float)) / step).astype(int)
 
 
 # ---- rough walls (8.3.2) -----------------------------------------------------------------
 def return_angle_from_range(d, r) -> np.ndarray:
-    """``theta_r = arccos(d / r)`` (figure 8.5), NaN where there is no echo, 0 if ``r < d``."""
+    """``theta_r = arccos(d / r)`` (figure 8.5), NaN where there is no echo, 0 if ``r < d``.
+
+    Parameters
+    ----------
+    d : array_like
+        Perpendicular distance to the wall (m).
+    r : array_like
+        Readings (m), broadcast with ``d``.
+
+    Returns
+    -------
+    ndarray
+        ``theta_r`` (rad, in [0, pi/2]).
+    """
     with np.errstate(invalid="ignore", divide="ignore"):
         return np.arccos(np.clip(np.asarray(d) / np.asarray(r), -1.0, 1.0))
 
 
 def dead_zone(theta_b, phi):
-    """``theta_r`` of equation 8.1 and its derivative with respect to ``phi``."""
+    """``theta_r`` of equation 8.1 and its derivative with respect to ``phi``.
+
+    Parameters
+    ----------
+    theta_b : array_like
+        Incidence: beam centre minus the wall normal (rad).
+    phi : float
+        Dead zone half-width (rad).
+
+    Returns
+    -------
+    theta_r : ndarray
+        Return angle (rad), shape of ``theta_b``.
+    dtheta_r : ndarray
+        ``d theta_r / d phi``: ``-sign(theta_b)`` outside the dead zone, 0 inside.
+    """
     tb = np.asarray(theta_b, dtype=float)
     out = np.abs(tb) > phi
     tr = np.where(out, tb - np.sign(tb) * phi, 0.0)
@@ -360,6 +469,25 @@ def fit_phi(d, theta_b, r, weights=None, phi_max: float = 0.5) -> Interval:
     ~10 degrees at d = 40 cm, and its noise is lopsided, which would bias the intercepts.
     The interval comes from the weighted regression of the residuals on the derivative
     of the prediction (Gauss-Newton linearisation, statsmodels WLS).
+
+    Parameters
+    ----------
+    d : array_like, shape (N,)
+        Perpendicular distance to the wall (m).
+    theta_b : array_like, shape (N,)
+        Incidence (rad).
+    r : array_like, shape (N,)
+        Readings (m), all echoes.
+    weights : array_like, shape (N,), optional
+        Least-squares weights (:func:`fit_rough` gives inverse variances, m^-2); equal
+        when omitted.
+    phi_max : float
+        Upper end of the grid searched for ``phi`` (rad).
+
+    Returns
+    -------
+    Interval
+        ``phi`` (rad) with its 95% interval.
     """
     d, tb, r = (np.asarray(x, dtype=float) for x in (d, theta_b, r))
     w = np.ones_like(r) if weights is None else np.asarray(weights, dtype=float)
@@ -382,7 +510,20 @@ def fit_phi(d, theta_b, r, weights=None, phi_max: float = 0.5) -> Interval:
 
 
 def rough_sigma_regressor(d, theta_r) -> np.ndarray:
-    """``d |sin theta_r| / cos^2 theta_r`` (m): the s.d. model's slope term (8.3.2)."""
+    """``d |sin theta_r| / cos^2 theta_r`` (m): the s.d. model's slope term (8.3.2).
+
+    Parameters
+    ----------
+    d : array_like
+        Perpendicular distance (m).
+    theta_r : array_like
+        Return angle (rad).
+
+    Returns
+    -------
+    ndarray
+        The regressor (m), ``d`` and ``theta_r`` broadcast.
+    """
     c = np.cos(theta_r)
     return np.asarray(d) * np.abs(np.sin(theta_r)) / (c * c)
 
@@ -401,6 +542,22 @@ def fit_rough_ml(d, theta_b, r, lo, hi, start, resolution: float):
     miss the truth by more than its own interval. ``start`` is ``(phi, dr0, dtheta_r)``.
     Intervals from the observed information (numerical Hessian). Returns three
     :class:`Interval`.
+
+    Parameters
+    ----------
+    d, theta_b, r : array_like, shape (N,)
+        Perpendicular distance (m), incidence (rad) and reading (m) of each echo.
+    lo, hi : array_like, shape (N,)
+        Edges of each reading's kept range (m).
+    start : tuple of float
+        Starting ``(phi, dr0, dtheta_r)`` (rad, m, rad).
+    resolution : float
+        Width of a range bin (m).
+
+    Returns
+    -------
+    phi, dr0, dtheta_r : Interval
+        Each with its 95% interval (rad, m, rad); NaN limits if the Hessian is singular.
     """
     d, tb, r, lo, hi = (np.asarray(v, dtype=float) for v in (d, theta_b, r, lo, hi))
     h = resolution / 2
@@ -444,6 +601,34 @@ def fit_rough(df: pd.DataFrame, resolution: float = 0.01,
     reach (below ``max_range - direct_window``), the fraction that fall in the band within
     ``direct_window`` of that mean is reported as ``p_band`` (figure 8.4A's "all readings
     fit into one of these bands").
+
+    Parameters
+    ----------
+    df : pandas.DataFrame
+        Rows of :func:`readings_table` for one reflector type (``d`` in m, ``theta`` in rad,
+        ``r`` in m, NaN for no echo).
+    resolution : float
+        Width of a range bin (m).
+    params : FitParams
+        ``direct_window`` (m) and ``min_readings``.
+    where : str
+        The data's source, named in errors.
+    max_range : float
+        The sensor's maximum range (m): no echo.
+
+    Returns
+    -------
+    dict
+        ``phi``, ``dr0``, ``dtheta_r`` (:class:`Interval`; rad, m, rad), counts
+        ``readings``, ``echoes``, ``in_reach``, the fraction ``p_band`` and
+        ``intercepts``: ``phi`` fitted on each side of the normal alone
+        (``negative``, ``positive``).
+
+    Raises
+    ------
+    InputError
+        With fewer echoes than ``min_readings``, fewer than 10 readings beyond 10 degrees
+        on either side of normal incidence, or a likelihood with no finite intervals.
     """
     n = len(df)
     echo = df[np.isfinite(df["r"])]
@@ -488,7 +673,25 @@ def fit_rough(df: pd.DataFrame, resolution: float = 0.01,
 
 
 def rough_sd_table(df: pd.DataFrame, phi: float, min_group: int = 3) -> pd.DataFrame:
-    """Per-(position, angle) mean and s.d. of rough-wall ranges, as figure 8.7 plots them."""
+    """Per-(position, angle) mean and s.d. of rough-wall ranges, as figure 8.7 plots them.
+
+    Parameters
+    ----------
+    df : pandas.DataFrame
+        Rows of :func:`readings_table` for one reflector type (``d`` in m, ``theta`` in rad,
+        ``r`` in m, NaN for no echo).
+    phi : float
+        Dead zone half-width (rad).
+    min_group : int
+        Fewest echoes a group needs.
+
+    Returns
+    -------
+    pandas.DataFrame
+        One row per group: ``position``, ``bearing``, ``d`` (m), ``theta`` (rad), ``n``,
+        ``mean`` and ``sd`` of the range (m), ``theta_r`` (rad) and the regressor ``x``
+        (m; :func:`rough_sigma_regressor`).
+    """
     echo = df[np.isfinite(df["r"])]
     g = echo.groupby(["position", "bearing"], sort=True).agg(
         d=("d", "mean"), theta=("theta", "mean"), n=("r", "size"), mean=("r", "mean"),
@@ -503,6 +706,18 @@ def rough_sd_table(df: pd.DataFrame, phi: float, min_group: int = 3) -> pd.DataF
 def first_null(ka: float) -> float:
     """Angle (rad) of the piston's first null, ``arcsin(3.8317 / ka)`` (8.3.3).
 
+    Parameters
+    ----------
+    ka : float
+        Wavenumber times piston radius.
+
+    Returns
+    -------
+    float
+        The null's off-axis angle (rad); pi/2 when ``ka`` is too small to have one.
+
+    Examples
+    --------
     >>> round(float(np.degrees(first_null(15.5))), 1)
     14.3
     """
@@ -582,8 +797,25 @@ def choose_ka(theta, succ, n, params: FitParams = FitParams(), floor: float = 1e
     the same readings. The interval is where twice the log-likelihood drop stays below
     the chi-squared(1) 95% point (3.84).
 
-    Parameters: ``theta`` (G,) group incidence angles (rad); ``succ``, ``n`` (G,) direct
-    returns and readings per group. Returns ``(Interval, grid, profile)``.
+    Parameters
+    ----------
+    theta : array_like, shape (G,)
+        Mean incidence angle of each angle group (rad).
+    succ, n : array_like, shape (G,)
+        Direct returns and readings per group.
+    params : FitParams
+        ``ka_range``, ``ka_step`` and ``angle_bin`` (rad).
+    floor : float
+        Floor of ``P`` before its log (:attr:`SensorModel.power_floor`).
+
+    Returns
+    -------
+    ka : Interval or None
+        The best ``ka`` and its interval; None if no ``ka`` on the grid gives a fit.
+    grid : ndarray
+        The ``ka`` grid.
+    profile : ndarray, shape of ``grid``
+        The log-likelihood at each grid value (``-inf`` where the GLM fails).
     """
     theta, succ, n = (np.asarray(v, dtype=float) for v in (theta, succ, n))
     lo, hi = params.ka_range
@@ -628,6 +860,28 @@ def fit_overestimate(x, delta, resolution: float, where: str = "", what: str = "
     The residual variance is corrected for the 1 cm bins (Sheppard: minus
     ``resolution^2 / 12``), which otherwise inflate a ~1 cm s.d. by several percent; its
     interval is the chi-squared one. Returns ``(eta, zeta, sigma)`` as :class:`Interval`.
+
+    Parameters
+    ----------
+    x : array_like, shape (N,)
+        Log power of each direct return (natural log).
+    delta : array_like, shape (N,)
+        Range minus distance (m).
+    resolution : float
+        Width of a range bin (m).
+    where, what : str
+        Source and reflector type, named in errors.
+
+    Returns
+    -------
+    eta, zeta, sigma : Interval
+        Offset (m), coefficient of ``x^2`` (m) and residual s.d. (m), each with its 95%
+        interval.
+
+    Raises
+    ------
+    InputError
+        If the regression's intervals are not finite.
     """
     x = np.asarray(x, dtype=float)
     X = sm.add_constant(x * x, has_constant="add")
@@ -655,7 +909,28 @@ def fit_overestimate(x, delta, resolution: float, where: str = "", what: str = "
 def empirical_curves(df: pd.DataFrame, x_of, step: float, window: float,
                      by_distance: bool = False) -> pd.DataFrame:
     """Grand averages per angle bin (figures 8.9, 8.10, 8.11): readings, direct returns,
-    ``p``, mean and s.d. of ``delta_mu`` (m), and the log power ``x`` of the bin."""
+    ``p``, mean and s.d. of ``delta_mu`` (m), and the log power ``x`` of the bin.
+
+    Parameters
+    ----------
+    df : pandas.DataFrame
+        Rows of :func:`readings_table` for one reflector type (``d`` in m, ``theta`` in rad,
+        ``r`` in m, NaN for no echo).
+    x_of : callable
+        ``x_of(theta, d)``: log power from mean angle (rad) and distance (m) arrays.
+    step : float
+        Width of the angle bins (rad).
+    window : float
+        Half-width of the direct-return band (m).
+    by_distance : bool
+        Also group by distance (to the cm), as edges need.
+
+    Returns
+    -------
+    pandas.DataFrame
+        One row per group: ``bin`` (and ``d_key``), mean ``|theta|`` (rad), ``d`` (m),
+        ``n``, ``direct``, ``delta_mean`` and ``delta_sd`` (m), ``p`` and ``x``.
+    """
     t = df.copy()
     t["bin"] = angle_bins(t["theta"], step)
     t["direct"] = direct_returns(t["r"], t["d"], window)
@@ -675,7 +950,35 @@ def empirical_curves(df: pd.DataFrame, x_of, step: float, window: float,
 def fit_specular(df: pd.DataFrame, resolution: float = 0.01,
                  params: FitParams = FitParams(), floor: float = 1e-7,
                  where: str = "") -> dict:
-    """The specular-wall model (8.3.3, equation 8.2) from the specular rows."""
+    """The specular-wall model (8.3.3, equation 8.2) from the specular rows.
+
+    Parameters
+    ----------
+    df : pandas.DataFrame
+        Rows of :func:`readings_table` for one reflector type (``d`` in m, ``theta`` in rad,
+        ``r`` in m, NaN for no echo).
+    resolution : float
+        Width of a range bin (m).
+    params : FitParams
+    floor : float
+        Floor of ``P`` before its log.
+    where : str
+        The data's source, named in errors.
+
+    Returns
+    -------
+    dict
+        ``ka``, ``alpha``, ``beta``, ``eta``, ``zeta``, ``sigma`` (:class:`Interval`;
+        ``eta``, ``zeta``, ``sigma`` in m), counts ``readings`` and ``direct``, the left-out
+        angle ``outlier_bin_deg`` (degrees), and ``ka_grid``, ``ka_profile``
+        (:func:`choose_ka`).
+
+    Raises
+    ------
+    InputError
+        With too few readings, direct returns or angle bins (``params``), when no ``ka``
+        gives a fit, or when a regression fails (:func:`fit_overestimate`).
+    """
     if len(df) < params.min_readings:
         raise InputError(f"too few specular-wall readings pass the beam test ({len(df)}; "
                          f"need {params.min_readings})", path=where)
@@ -723,6 +1026,18 @@ def with_ka_uncertainty(given_ka, ka: Interval) -> dict:
     widths get, in quadrature, the change of the value over ``ka``'s interval (delta
     method with a central difference), since the conditional intervals treat ``ka`` as
     known.
+
+    Parameters
+    ----------
+    given_ka : callable
+        ``given_ka(k) -> {name: Interval}``.
+    ka : Interval
+        The fitted ``ka``.
+
+    Returns
+    -------
+    dict of str to Interval
+        The values at ``ka.value`` with the widened intervals.
     """
     at = given_ka(ka.value)
     h = max((ka.high - ka.low) / 2, 1e-4)
@@ -737,7 +1052,26 @@ def with_ka_uncertainty(given_ka, ka: Interval) -> dict:
 
 
 def log_received(theta, d, ka: float, wavelength: float, floor: float = 1e-7):
-    """``log[(lambda / d) P(theta)]`` (8.4), the edge regressions' variable."""
+    """``log[(lambda / d) P(theta)]`` (8.4), the edge regressions' variable.
+
+    Parameters
+    ----------
+    theta : array_like
+        Off-axis angle (rad).
+    d : array_like
+        Distance to the edge (m).
+    ka : float
+        Wavenumber times piston radius.
+    wavelength : float
+        Wavelength (m).
+    floor : float
+        Floor of ``P`` before its log.
+
+    Returns
+    -------
+    ndarray
+        Log received power (natural log), ``theta`` and ``d`` broadcast.
+    """
     return np.log(wavelength / np.asarray(d, dtype=float)) + log_power(theta, ka, floor)
 
 
@@ -746,7 +1080,37 @@ def fit_edge(df: pd.DataFrame, ka, wavelength: float, resolution: float = 0.01,
     """The sharp-edge model (8.4, equation 8.3) from the edge rows, at the transducer's
     ``ka`` (fitted on the specular wall; an :class:`Interval` widens the intervals for its
     uncertainty) and the physical ``wavelength`` (m). No angle is left out: the thesis
-    left one out only for the specular wall."""
+    left one out only for the specular wall.
+
+    Parameters
+    ----------
+    df : pandas.DataFrame
+        Rows of :func:`readings_table` for one reflector type (``d`` in m, ``theta`` in rad,
+        ``r`` in m, NaN for no echo).
+    ka : float or Interval
+        The transducer's ``ka``.
+    wavelength : float
+        Wavelength (m).
+    resolution : float
+        Width of a range bin (m).
+    params : FitParams
+    floor : float
+        Floor of ``P`` before its log.
+    where : str
+        The data's source, named in errors.
+
+    Returns
+    -------
+    dict
+        ``alpha``, ``beta``, ``eta``, ``zeta``, ``sigma`` (:class:`Interval`; the last three
+        in m) and counts ``readings``, ``direct``.
+
+    Raises
+    ------
+    InputError
+        With too few readings, direct returns or (angle, distance) groups, or when a
+        regression fails.
+    """
     if len(df) < params.min_readings:
         raise InputError(f"too few edge-reflector readings pass the beam test ({len(df)}; "
                          f"need {params.min_readings})", path=where)
@@ -795,6 +1159,27 @@ def fit_sensor(directory: str | Path, params: FitParams = FitParams(), *,
     With ``partial``, a reflector type with no usable data keeps ``base``'s values and the
     file says so under ``fit.not_fitted``; otherwise that is an error. ``every`` keeps
     every n-th scan of each trace; ``runs`` (from :func:`load_calibration`) skips reading.
+
+    Parameters
+    ----------
+    directory : str or Path
+        The calibration folder (:func:`load_calibration`).
+    params : FitParams
+    base : SensorModel
+    partial : bool
+    every : int
+    runs : list of (Environment, Trace), optional
+
+    Returns
+    -------
+    SensorFit
+        The rounded model and the readings and curves behind it.
+
+    Raises
+    ------
+    InputError
+        If the folder cannot be read, or (without ``partial``) a reflector type cannot be
+        fitted.
     """
     directory = Path(directory)
     where = paths.relative(directory)

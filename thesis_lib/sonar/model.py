@@ -86,13 +86,23 @@ class SensorModel:
 
     @property
     def ka(self) -> float:
+        """The transducer's ``ka`` (:attr:`SpecularParams.ka`, 8.3.3), dimensionless.
+        """
         return self.specular.ka
 
     def to_json(self) -> dict:
         """The sensor model file (``docs/formats.md``). The optional ``sensor`` object holds
         the fixed properties (:data:`SENSOR_KEYS`) that differ from the Polaroid's defaults
         (a wide-beam sensor's endpoint beam, another sensor's no-echo range); a model with
-        the defaults writes none, so its file is what it always was."""
+        the defaults writes none, so its file is what it always was.
+
+        Returns
+        -------
+        dict
+            The JSON object of the model file: ``format``, ``version``, the ``rough``,
+            ``specular`` and ``edge`` groups, ``ci95``, ``fit`` and, when any differs from its
+            default, ``sensor``.
+        """
         obj = {"format": FORMAT, "version": VERSION, "rough": asdict(self.rough),
                "specular": asdict(self.specular), "edge": asdict(self.edge),
                "ci95": {k: [float(v[0]), float(v[1])] for k, v in sorted(self.ci95.items())},
@@ -104,11 +114,29 @@ class SensorModel:
         return obj
 
     def save(self, path: str | Path) -> None:
+        """Write the model, rounded by :meth:`rounded`, as a sensor model file.
+
+        Parameters
+        ----------
+        path : str or Path
+            The JSON file to write.
+        """
         write_json(path, self.rounded().to_json())
 
     def rounded(self, digits: int = FIT_DIGITS) -> SensorModel:
         """A copy with every model value and 95% limit at ``digits`` significant digits
-        (:mod:`thesis_lib.precision`): what is written, and what every reader uses."""
+        (:mod:`thesis_lib.precision`): what is written, and what every reader uses.
+
+        Parameters
+        ----------
+        digits : int
+            Significant digits kept.
+
+        Returns
+        -------
+        SensorModel
+            The rounded copy.
+        """
         groups = {g: {k: significant(v, digits) for k, v in asdict(getattr(self, g)).items()}
                   for g in ("rough", "specular", "edge")}
         ci = {k: (significant(a, digits), significant(b, digits))
@@ -116,7 +144,19 @@ class SensorModel:
         return replace(self.with_values(**groups), ci95=ci)
 
     def with_values(self, **groups) -> SensorModel:
-        """A copy with some values changed: ``with_values(specular={"ka": 17.2})``."""
+        """A copy with some values changed: ``with_values(specular={"ka": 17.2})``.
+
+        Parameters
+        ----------
+        **groups : dict
+            ``group=values``: for each of ``rough``, ``specular``, ``edge``, a dict of the
+            fields to replace.
+
+        Returns
+        -------
+        SensorModel
+            The changed copy.
+        """
         kw = {g: replace(getattr(self, g), **vals) for g, vals in groups.items()}
         return replace(self, **kw)
 
@@ -129,7 +169,26 @@ SENSOR_KEYS = ("max_range", "resolution", "endpoint_half_width", "power_floor")
 
 
 def model_from_json(obj, *, path=None) -> SensorModel:
-    """Validate a parsed sensor model file; unknown keys are ignored."""
+    """Validate a parsed sensor model file; unknown keys are ignored.
+
+    Parameters
+    ----------
+    obj : object
+        A parsed JSON value (``docs/formats.md``).
+    path : str or Path, optional
+        The file it came from, named in errors.
+
+    Returns
+    -------
+    SensorModel
+        The model, rounded by :meth:`SensorModel.rounded`.
+
+    Raises
+    ------
+    InputError
+        If ``obj`` is not a sensor model object, has the wrong format or version, misses a
+        field, or a value is not a (finite; for ``sensor``, positive) number.
+    """
     if not isinstance(obj, dict):
         raise InputError("expected a JSON object", path=path)
     if obj.get("format") != FORMAT:
@@ -179,13 +238,38 @@ def model_from_json(obj, *, path=None) -> SensorModel:
 
 
 def load_model(path: str | Path) -> SensorModel:
-    """Read a sensor model file."""
+    """Read a sensor model file.
+
+    Parameters
+    ----------
+    path : str or Path
+        The sensor model JSON file.
+
+    Returns
+    -------
+    SensorModel
+
+    Raises
+    ------
+    InputError
+        If the file is not a valid sensor model (:func:`model_from_json`).
+    """
     return model_from_json(load_json(path), path=path)
 
 
 def load_default_model(path: str | Path | None = None) -> SensorModel:
     """``MODEL`` as cli.md defines it: the given file, else the fitted
-    ``data/derived/sensor_model.json`` when it exists, else the thesis's values."""
+    ``data/derived/sensor_model.json`` when it exists, else the thesis's values.
+
+    Parameters
+    ----------
+    path : str or Path, optional
+        A sensor model file to read instead of the defaults.
+
+    Returns
+    -------
+    SensorModel
+    """
     from thesis_lib import paths
 
     if path is not None:
@@ -202,6 +286,20 @@ def piston_power(theta, ka: float = 15.5):
     ``P(theta) = [2 J1(ka sin theta) / (ka sin theta)]^2``. For ``ka = 15.5`` the first
     null is at 14.3 degrees.
 
+    Parameters
+    ----------
+    theta : float or array_like
+        Off-axis angle (rad).
+    ka : float
+        Wavenumber times piston radius (dimensionless).
+
+    Returns
+    -------
+    ndarray
+        ``P(theta)``, shape of ``theta``, in [0, 1].
+
+    Examples
+    --------
     >>> round(float(piston_power(0.0)), 6)
     1.0
     """
@@ -212,19 +310,63 @@ def piston_power(theta, ka: float = 15.5):
 
 
 def log_power(theta, ka: float = 15.5, floor: float = 1e-7):
-    """``log P(theta)`` with ``P`` floored at ``floor`` (its nulls have ``P = 0``)."""
+    """``log P(theta)`` with ``P`` floored at ``floor`` (its nulls have ``P = 0``).
+
+    Parameters
+    ----------
+    theta : float or array_like
+        Off-axis angle (rad).
+    ka : float
+        Wavenumber times piston radius (dimensionless).
+    floor : float
+        Least ``P`` before the log (:attr:`SensorModel.power_floor`).
+
+    Returns
+    -------
+    ndarray
+        ``log max(P(theta), floor)`` (natural log), shape of ``theta``.
+    """
     return np.log(np.maximum(piston_power(theta, ka), floor))
 
 
 def log_received_power(theta, d, model: SensorModel = THESIS_MODEL):
-    """``log P(theta, d) = log(lambda / d) + log P(theta)`` for edges (8.4, equation 8.3)."""
+    """``log P(theta, d) = log(lambda / d) + log P(theta)`` for edges (8.4, equation 8.3).
+
+    Parameters
+    ----------
+    theta : float or array_like
+        Off-axis angle from the beam centre to the edge (rad).
+    d : float or array_like
+        Distance to the edge (m); floored at 1 micrometre.
+    model : SensorModel
+        Gives ``ka``, the wavelength and the power floor.
+
+    Returns
+    -------
+    ndarray
+        ``log P(theta, d)`` (natural log), ``theta`` and ``d`` broadcast.
+    """
     d = np.maximum(np.asarray(d, dtype=float), 1e-6)
     return np.log(model.edge.wavelength / d) + log_power(theta, model.ka, model.power_floor)
 
 
 # ---- the three reflector types (8.5.1) -----------------------------------------------------
 def return_angle(theta_b, phi: float):
-    """``theta_r`` of equation 8.1: the beam portion causing a rough wall's return (rad)."""
+    """``theta_r`` of equation 8.1: the beam portion causing a rough wall's return (rad).
+
+    Parameters
+    ----------
+    theta_b : float or array_like
+        Incidence: beam centre minus the wall normal (rad).
+    phi : float
+        The dead zone half-width (rad; :attr:`RoughParams.phi`).
+
+    Returns
+    -------
+    ndarray
+        ``theta_r`` (rad), shape of ``theta_b``: 0 within ``+-phi``, else ``theta_b`` moved
+        ``phi`` towards 0.
+    """
     tb = np.asarray(theta_b, dtype=float)
     return np.where(tb <= -phi, tb + phi, np.where(tb >= phi, tb - phi, 0.0))
 
@@ -246,7 +388,23 @@ def rough_wall(d, theta_b, model: SensorModel = THESIS_MODEL):
 
 
 def specular_wall(d, theta_b, model: SensorModel = THESIS_MODEL):
-    """``(p, mu, sigma)`` for a specular wall (equation 8.2)."""
+    """``(p, mu, sigma)`` for a specular wall (equation 8.2).
+
+    Parameters
+    ----------
+    d : float or array_like
+        Perpendicular distance from the sensor to the wall (m).
+    theta_b : float or array_like
+        Incidence: beam centre minus the wall normal (rad).
+    model : SensorModel
+        Gives the specular parameters and the power floor.
+
+    Returns
+    -------
+    p, mu, sigma : ndarray
+        Echo probability, mean range (m) and range s.d. (m), ``d`` and ``theta_b``
+        broadcast.
+    """
     s = model.specular
     lp = log_power(theta_b, s.ka, model.power_floor)
     d = np.asarray(d, dtype=float)
@@ -257,7 +415,22 @@ def specular_wall(d, theta_b, model: SensorModel = THESIS_MODEL):
 
 def sharp_edge(d, theta, model: SensorModel = THESIS_MODEL):
     """``(p, mu, sigma)`` for a sharp edge at distance ``d`` (m), off-axis angle ``theta``
-    (rad), on received power ``P(theta, d)`` for both ``p`` and ``mu`` (equation 8.3; errata)."""
+    (rad), on received power ``P(theta, d)`` for both ``p`` and ``mu`` (equation 8.3; errata).
+
+    Parameters
+    ----------
+    d : float or array_like
+        Distance from the sensor to the edge (m).
+    theta : float or array_like
+        Off-axis angle of the edge from the beam centre (rad).
+    model : SensorModel
+        Gives the edge parameters.
+
+    Returns
+    -------
+    p, mu, sigma : ndarray
+        Echo probability, mean range (m) and range s.d. (m), ``d`` and ``theta`` broadcast.
+    """
     e = model.edge
     lp = log_received_power(theta, d, model)
     d = np.asarray(d, dtype=float)
@@ -301,7 +474,24 @@ ENDPOINT_TOLERANCE = 1e-4
 
 def beam_meets_wall(sensor, direction, a, b, half_width: float):
     """Whether any part of each wall lies inside a beam of ``half_width`` (rad) around
-    ``direction`` (N, M) from each sensor position: the endpoint model of figure 9.3."""
+    ``direction`` (N, M) from each sensor position: the endpoint model of figure 9.3.
+
+    Parameters
+    ----------
+    sensor : array_like, shape (N, 3)
+        Sensor poses ``[x, y, heading]`` (m, rad, room frame); only ``x, y`` are used.
+    direction : array_like, shape (N, M)
+        Beam centre for each sensor and wall (rad, room frame).
+    a, b : array_like, shape (M, 2)
+        Wall endpoints (m, room frame).
+    half_width : float
+        Half-width of the beam (rad).
+
+    Returns
+    -------
+    ndarray of bool, shape (N, M)
+        True where some part of the wall is inside the beam.
+    """
     s = np.asarray(sensor, dtype=float).reshape(-1, 3)
     a = np.asarray(a, dtype=float)
     b = np.asarray(b, dtype=float)
@@ -323,6 +513,21 @@ def wall_echo(sensor, a, b, specular, model: SensorModel = THESIS_MODEL):
     plus :data:`ENDPOINT_TOLERANCE`, around ``theta_r`` for rough walls, around the
     perpendicular for specular ones) and the beam faces the wall; otherwise ``p = 0``.
     ``specular`` is an (M,) boolean array.
+
+    Parameters
+    ----------
+    sensor : array_like, shape (N, 3)
+        Sensor poses ``[x, y, beam heading]`` (m, rad, room frame).
+    a, b : array_like, shape (M, 2)
+        Wall endpoints (m, room frame).
+    specular : array_like of bool, shape (M,)
+        True for specular walls, False for rough ones.
+    model : SensorModel
+
+    Returns
+    -------
+    p, mu, sigma : ndarray, shape (N, M)
+        Echo probability, mean range (m) and range s.d. (m).
     """
     d, theta_b, normal = wall_incidence(sensor, a, b)
     spec = np.broadcast_to(np.asarray(specular, dtype=bool), d.shape)
@@ -337,7 +542,23 @@ def wall_echo(sensor, a, b, specular, model: SensorModel = THESIS_MODEL):
 
 
 def edge_echo(sensor, points, model: SensorModel = THESIS_MODEL):
-    """``(p, mu, sigma)`` (N, M) of each edge reflector's echo for each reading (8.5.1)."""
+    """``(p, mu, sigma)`` (N, M) of each edge reflector's echo for each reading (8.5.1).
+
+    An edge behind the sensor (off-axis angle of 90 degrees or more) gives ``p = 0``.
+
+    Parameters
+    ----------
+    sensor : array_like, shape (N, 3)
+        Sensor poses ``[x, y, beam heading]`` (m, rad, room frame).
+    points : array_like, shape (M, 2)
+        Edge positions (m, room frame).
+    model : SensorModel
+
+    Returns
+    -------
+    p, mu, sigma : ndarray, shape (N, M)
+        Echo probability, mean range (m) and range s.d. (m) (:func:`sharp_edge`).
+    """
     s = np.asarray(sensor, dtype=float).reshape(-1, 3)
     pts = np.asarray(points, dtype=float).reshape(-1, 2)
     v = pts[None, :, :] - s[:, None, :2]
@@ -356,7 +577,24 @@ def bin_probabilities(r, p, mu, sigma, model: SensorModel = THESIS_MODEL):
     (``X = infinity``). The first bin (``r <= 0``) reaches down to minus infinity. A reading
     with no echo (``r`` NaN, or at or beyond ``max_range``) is censored (errata): its bin is
     everything from ``max_range - resolution/2`` up, so ``P(X = r) = P(X >= r)`` and
-    ``P(X > r) = 0``. Arguments broadcast.
+    ``P(X > r) = 0``. Arguments broadcast. These are the per-feature terms of equation
+    9.3, ``P(R = r) = prod_i P(X_i >= r) - prod_i P(X_i > r)``.
+
+    Parameters
+    ----------
+    r : float or array_like
+        Readings (m); NaN for no echo.
+    p : float or array_like
+        Probability of a direct echo.
+    mu, sigma : float or array_like
+        Mean and s.d. of the echo's range (m); ``sigma`` floored at 1e-9.
+    model : SensorModel
+        Gives ``resolution`` and ``max_range`` (m).
+
+    Returns
+    -------
+    eq, ge, gt : ndarray
+        ``P(X = r)``, ``P(X >= r)`` and ``P(X > r)``, all arguments broadcast.
     """
     r = np.asarray(r, dtype=float)
     h = model.resolution / 2
@@ -373,6 +611,17 @@ def bin_probabilities(r, p, mu, sigma, model: SensorModel = THESIS_MODEL):
 
 
 def reading_bins(model: SensorModel = THESIS_MODEL) -> np.ndarray:
-    """Every possible echo reading (m): 0, 0.01, ..., up to below ``max_range``."""
+    """Every possible echo reading (m): 0, 0.01, ..., up to below ``max_range``.
+
+    Parameters
+    ----------
+    model : SensorModel
+        Gives ``resolution`` and ``max_range`` (m).
+
+    Returns
+    -------
+    ndarray, shape (round(max_range / resolution),)
+        The bin centres (m).
+    """
     n = int(round(model.max_range / model.resolution))
     return np.arange(n) * model.resolution

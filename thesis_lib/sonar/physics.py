@@ -71,6 +71,18 @@ KIND_NAMES = ("specular", "rough", "edge", "corner", "cylinder", "noise")
 def speed_of_sound(temperature: float) -> float:
     """Speed of sound in air (m/s) at ``temperature`` (deg C): ``331.3 sqrt(1 + T/273.15)``.
 
+    Parameters
+    ----------
+    temperature : float
+        Air temperature (deg C).
+
+    Returns
+    -------
+    float
+        Speed of sound (m/s).
+
+    Examples
+    --------
     >>> round(speed_of_sound(20.0), 1)
     343.2
     """
@@ -81,10 +93,32 @@ def air_absorption(frequency: float, temperature: float = 20.0, humidity: float 
                    pressure: float = 101.325) -> float:
     """Atmospheric absorption (dB per metre of path) by ISO 9613-1:1993, equations 3-5.
 
-    Parameters: ``frequency`` (Hz), ``temperature`` (deg C), relative ``humidity`` (%),
-    ambient ``pressure`` (kPa). At 49.4 kHz, 20 deg C: about 0.9 dB/m at 20% and
-    1.64 dB/m at 50% relative humidity.
+    At 49.4 kHz, 20 deg C: about 0.9 dB/m at 20% and 1.64 dB/m at 50% relative humidity.
 
+    Parameters
+    ----------
+    frequency : float
+        Sound frequency (Hz).
+    temperature : float
+        Air temperature (deg C).
+    humidity : float
+        Relative humidity (%).
+    pressure : float
+        Ambient pressure (kPa).
+
+    Returns
+    -------
+    float
+        Absorption (dB/m).
+
+    Raises
+    ------
+    ValueError
+        If ``frequency`` or ``pressure`` is not positive, or ``humidity`` is outside
+        [0, 100].
+
+    Examples
+    --------
     >>> round(air_absorption(49.4e3, 20.0, 50.0), 2)
     1.64
     """
@@ -167,10 +201,14 @@ class PhysicsParams:
 
     @property
     def c(self) -> float:
+        """Speed of sound at ``temperature`` (m/s).
+        """
         return speed_of_sound(self.temperature)
 
     @property
     def k(self) -> float:
+        """Wavenumber ``2 pi f / c`` (rad/m).
+        """
         return 2.0 * math.pi * self.frequency / self.c
 
     @property
@@ -180,11 +218,19 @@ class PhysicsParams:
 
     @property
     def absorption(self) -> float:
-        """dB per metre of path (ISO 9613-1)."""
+        """Air absorption at ``frequency`` in this air, dB per metre of path (ISO 9613-1).
+        """
         return air_absorption(self.frequency, self.temperature, self.humidity, self.pressure)
 
     def header(self) -> dict:
-        """The parameters as written to a trace header's ``sonar`` (docs/formats.md)."""
+        """The parameters as written to a trace header's ``sonar`` (docs/formats.md).
+
+        Returns
+        -------
+        dict
+            Field name to value: integers as ``int``, others as ``float`` at 10 significant
+            digits.
+        """
         out = {}
         for f in fields(self):
             v = getattr(self, f.name)
@@ -196,7 +242,26 @@ PHYSICAL = PhysicsParams()
 
 
 def parse_sonar(spec: str | None, base: PhysicsParams = PHYSICAL) -> PhysicsParams:
-    """``radius=0.015,frequency=49400`` (any subset of :class:`PhysicsParams`' fields)."""
+    """``radius=0.015,frequency=49400`` (any subset of :class:`PhysicsParams`' fields).
+
+    Parameters
+    ----------
+    spec : str or None
+        Comma-separated ``KEY=VALUE`` items; empty or None gives ``base``.
+    base : PhysicsParams
+        The values not named.
+
+    Returns
+    -------
+    PhysicsParams
+
+    Raises
+    ------
+    InputError
+        On an unknown key, a value that is not a finite number, or a set of values the
+        physical world cannot run with (a non-positive length or time, humidity outside
+        [0, 100] %, ``max_order`` not 0, 1 or 2, a timeout before the blanking).
+    """
     if not spec:
         return base
     names = {f.name: f for f in fields(PhysicsParams)}
@@ -245,6 +310,20 @@ def piston_power(theta, ka: float) -> np.ndarray:
     """``P(theta) = [2 J1(ka sin theta) / (ka sin theta)]^2`` (8.3.3): the piston's two-way
     amplitude directivity (one-way power); zero behind the face (``|theta| >= 90 deg``).
 
+    Parameters
+    ----------
+    theta : float or array_like
+        Off-axis angle (rad).
+    ka : float
+        Wavenumber times piston radius.
+
+    Returns
+    -------
+    ndarray
+        ``P(theta)`` in [0, 1], shape of ``theta``.
+
+    Examples
+    --------
     >>> round(float(piston_power(0.0, 15.5)), 6), float(piston_power(np.pi, 15.5))
     (1.0, 0.0)
     """
@@ -263,6 +342,20 @@ def keller_factor(phi: float, n: float) -> float:
     Keller (1962); for ``phi = phi'``: ``sin(pi/n)/n [1/(cos(pi/n) - 1) + 1/(cos(pi/n) -
     cos(2 phi / n))]``.
 
+    Parameters
+    ----------
+    phi : float
+        Direction to the sensor measured from one face (rad).
+    n : float
+        Exterior angle of the wedge over pi.
+
+    Returns
+    -------
+    float
+        ``|F|`` (dimensionless); infinite on a shadow or reflection boundary.
+
+    Examples
+    --------
     >>> round(keller_factor(0.75 * np.pi, 1.5), 3)
     0.77
     """
@@ -725,6 +818,20 @@ def _ping_kernel(S, seeds, tfa,
 class PhysicalSonar:
     """The Polaroid sonar in a room, computed from acoustics (module docstring).
 
+    Parameters
+    ----------
+    env : Environment
+        The room (m, room frame).
+    params : PhysicsParams
+        The transducer, air and receiver (default: ``PHYSICAL``).
+
+    Raises
+    ------
+    InputError
+        If ``params`` cannot run (see :func:`parse_sonar`).
+
+    Examples
+    --------
     >>> from thesis_lib.world import load_environment
     >>> sonar = PhysicalSonar(load_environment("empty"))
     >>> r = sonar.ping(np.array([[2.0, 1.0, -np.pi / 2]]), np.random.default_rng(0))
@@ -890,15 +997,34 @@ class PhysicalSonar:
 
     @property
     def ka(self) -> float:
+        """The transducer's ``ka`` (:attr:`PhysicsParams.ka`).
+        """
         return self.params.ka
 
     def ping(self, sensor, rng: np.random.Generator, *, return_source: bool = False,
              trace: bool = False):
         """Readings for sensor poses ``(N, 3)`` ``[x, y, beam heading]`` (m, rad).
 
-        Returns ranges ``(N,)`` in metres (multiples of the resolution, NaN for no echo);
-        with ``return_source`` also the kind of the strongest arrival at the crossing
-        (:data:`KIND_NAMES`; -1 none) and its specular bounces (0 direct, -1 none).
+        Parameters
+        ----------
+        sensor : array_like, shape (N, 3)
+            Sensor poses (m, rad, room frame).
+        rng : numpy.random.Generator
+            Draws the pointing jitter, the noise seeds and the false-alarm times.
+        return_source : bool
+            Also return the kind and bounces of each reading.
+        trace : bool
+            Keep the first ping's envelope in ``self.trace`` (for :meth:`one_ping`).
+
+        Returns
+        -------
+        r : ndarray, shape (N,)
+            Ranges (m; multiples of the resolution, NaN for no echo).
+        kind : ndarray of int, shape (N,)
+            With ``return_source``: the kind of the strongest arrival at the crossing
+            (:data:`KIND_NAMES`; -1 none).
+        bounces : ndarray of int, shape (N,)
+            With ``return_source``: its specular bounces (0 direct, -1 none).
         """
         s = np.array(sensor, dtype=float).reshape(-1, 3)
         n = len(s)
@@ -931,7 +1057,21 @@ class PhysicalSonar:
 
     def one_ping(self, pose, rng: np.random.Generator) -> dict:
         """One ping, with everything a figure of it needs: time (s), the envelope before
-        the gain, the gain ratio and noise level, the threshold, and the reading."""
+        the gain, the gain ratio and noise level, the threshold, and the reading.
+
+        Parameters
+        ----------
+        pose : array_like, shape (3,)
+            Sensor pose ``[x, y, beam heading]`` (m, rad, room frame).
+        rng : numpy.random.Generator
+
+        Returns
+        -------
+        dict
+            ``t`` (s), ``envelope``, ``gain_ratio`` and ``noise_sd`` (arrays over ``t``),
+            ``threshold``, ``blanking`` and ``timeout`` (s), ``range`` (m, NaN for no echo),
+            ``kind`` and ``bounces`` (:meth:`ping`).
+        """
         r, kind, order = self.ping(np.asarray(pose, float).reshape(1, 3), rng,
                                    return_source=True, trace=True)
         p = self.params
@@ -952,14 +1092,43 @@ def _reflect_np(points, a, b):
 
 
 def header_fields(params: PhysicsParams) -> dict:
-    """The trace header's keys for the physical world (docs/formats.md)."""
+    """The trace header's keys for the physical world (docs/formats.md).
+
+    Parameters
+    ----------
+    params : PhysicsParams
+
+    Returns
+    -------
+    dict
+        ``world`` and ``sonar`` (:meth:`PhysicsParams.header`).
+    """
     return {"world": "physical", "sonar": params.header()}
 
 
 def simulate_calibration(out_dir, rng: np.random.Generator, *, seed: int,
                          params: PhysicsParams = PHYSICAL, design=None, progress=None):
     """The 8.2 calibration (:func:`thesis_lib.sonar.calibration.simulate_calibration`'s
-    layout and seeding), measured in the physical world. Returns the files written."""
+    layout and seeding), measured in the physical world. Returns the files written.
+
+    Parameters
+    ----------
+    out_dir : str or Path
+        Folder to write.
+    rng : numpy.random.Generator
+    seed : int
+        Recorded in the trace headers.
+    params : PhysicsParams
+        The physical world.
+    design : CalibrationDesign, optional
+        Default: ``CalibrationDesign()``.
+    progress : callable, optional
+        Called with 1 after each trace.
+
+    Returns
+    -------
+    list of Path
+    """
     from thesis_lib.sonar.calibration import CalibrationDesign
     from thesis_lib.sonar.calibration import simulate_calibration as simulate
 

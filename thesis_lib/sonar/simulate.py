@@ -100,6 +100,22 @@ class _Reflectors:
 class Sonar:
     """The simulated Polaroid sonar in a room.
 
+    Parameters
+    ----------
+    env : Environment
+        The room (m, room frame); every wall rough or specular.
+    model : SensorModel, optional
+        The true sensor (default: the thesis's values, ``THESIS_MODEL``).
+    params : SimulatorParams, optional
+        Bounces followed and the cylinder model (default: ``SimulatorParams()``).
+
+    Raises
+    ------
+    ValueError
+        If a wall of ``env`` has surface ``unknown``.
+
+    Examples
+    --------
     >>> from thesis_lib.world import load_environment
     >>> sonar = Sonar(load_environment("empty"))
     >>> r = sonar.ping(np.array([[2.0, 1.0, -np.pi / 2]]), np.random.default_rng(0))
@@ -228,17 +244,36 @@ class Sonar:
 
     @property
     def n_virtual(self) -> int:
-        """How many virtual (mirrored) reflectors the room has."""
+        """How many virtual (mirrored) reflectors the room has.
+
+        Returns
+        -------
+        int
+        """
         return int((self.ref.order > 0).sum())
 
     # ---- echoes ------------------------------------------------------------------------
     def echo_distributions(self, sensor):
         """Every echo that could come back, as flat arrays over (ping, reflector) pairs.
 
-        Returns ``(row, col, p, mu, sigma, q)``: the ping and reflector of each pair, the
-        echo's probability, mean and s.d. (m), and its reflection point ``(K, 2)`` in
-        unfolded space. Pairs that cannot echo within range (too far, facing away, outside
-        an edge's open sector, off the wall) are left out before the model is evaluated.
+        Pairs that cannot echo within range (too far, facing away, outside an edge's open
+        sector, off the wall) are left out before the model is evaluated.
+
+        Parameters
+        ----------
+        sensor : array_like, shape (N, 3)
+            Sensor poses ``[x, y, beam heading]`` (m, rad, room frame).
+
+        Returns
+        -------
+        row, col : ndarray of int, shape (K,)
+            The ping and the reflector (index into ``self.ref``) of each pair.
+        p : ndarray, shape (K,)
+            The echo's probability.
+        mu, sigma : ndarray, shape (K,)
+            Its mean range and s.d. (m).
+        q : ndarray, shape (K, 2)
+            Its reflection point in unfolded space (m).
         """
         s = np.asarray(sensor, dtype=float).reshape(-1, 3)
         with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
@@ -349,9 +384,25 @@ class Sonar:
     def ping(self, sensor, rng: np.random.Generator, *, return_source: bool = False):
         """Simulated readings for sensor poses ``(N, 3)`` ``[x, y, beam heading]`` (m, rad).
 
-        Returns ranges ``(N,)`` in metres, multiples of the resolution, NaN for no echo.
-        With ``return_source``, also the index of the reflector that gave each reading
-        (-1 for none) and its number of specular bounces (0 direct; -1 none).
+        The first echo to arrive along a clear path gives the reading.
+
+        Parameters
+        ----------
+        sensor : array_like, shape (N, 3)
+            Sensor poses (m, rad, room frame).
+        rng : numpy.random.Generator
+            Draws which echoes come back and their ranges.
+        return_source : bool
+            Also return the source and bounces of each reading.
+
+        Returns
+        -------
+        r : ndarray, shape (N,)
+            Ranges (m; multiples of the resolution, NaN for no echo).
+        source : ndarray of int, shape (N,)
+            With ``return_source``: the reflector that gave each reading (-1 for none).
+        bounces : ndarray of int, shape (N,)
+            With ``return_source``: its specular bounces (0 direct; -1 none).
         """
         s = np.asarray(sensor, dtype=float).reshape(-1, 3)
         m = self.model

@@ -65,16 +65,39 @@ class World:
 
     @property
     def physical(self) -> bool:
+        """Whether this is the physical world.
+
+        Returns
+        -------
+        bool
+        """
         return self.name == "physical"
 
     def physics_params(self):
-        """The physical world's parameters (``physics.PHYSICAL`` unless given)."""
+        """The physical world's parameters (``physics.PHYSICAL`` unless given).
+
+        Returns
+        -------
+        PhysicsParams
+        """
         from thesis_lib.sonar.physics import PHYSICAL
 
         return self.physics if self.physics is not None else PHYSICAL
 
     def sonar(self, env):
-        """The sonar of ``env`` in this world: an object with ``ping(poses, rng)``."""
+        """The sonar of ``env`` in this world: an object with ``ping(poses, rng)``.
+
+        Parameters
+        ----------
+        env : Environment
+            The room.
+
+        Returns
+        -------
+        PhysicalSonar or Sonar
+            ``ping(sensor_poses, rng)`` gives ranges (m) for ``(N, 3)`` sensor poses
+            ``[x, y, beam heading]`` (m, rad, room frame).
+        """
         if self.physical:
             from thesis_lib.sonar.physics import PhysicalSonar
 
@@ -86,7 +109,12 @@ class World:
     def header(self) -> dict:
         """The trace header's keys recording this world (``docs/formats.md``). A model-world
         trace with surface cylinders records none (its bytes are those of the first
-        format); knife-edge cylinders add ``can_model``."""
+        format); knife-edge cylinders add ``can_model``.
+
+        Returns
+        -------
+        dict
+        """
         if self.physical:
             from thesis_lib.sonar.physics import header_fields
 
@@ -94,7 +122,12 @@ class World:
         return {"can_model": self.can_model} if self.can_model != "surface" else {}
 
     def label(self) -> str:
-        """A short label for figures and tables, e.g. ``physical world``."""
+        """A short label for figures and tables, e.g. ``physical world``.
+
+        Returns
+        -------
+        str
+        """
         return f"{self.name} world"
 
 
@@ -106,7 +139,30 @@ def world_from(name: str = DEFAULT_WORLD, sonar: str | None = None, model_path=N
                can_model: str = "surface") -> World:
     """A :class:`World` from command-line values: ``--world``, ``--sonar KEY=VALUE,...``
     (physical only), ``--model FILE`` and ``--can-model`` (model only); a UsageError
-    naming the option that does not fit the world."""
+    naming the option that does not fit the world.
+
+    Parameters
+    ----------
+    name : str
+        ``physical`` or ``model``.
+    sonar : str, optional
+        ``KEY=VALUE,...`` overrides of the physics parameters (:func:`physics.parse_sonar`).
+    model_path : str or Path, optional
+        A sensor model file for the model world.
+    can_model : str
+        ``surface`` or ``knife-edge``.
+
+    Returns
+    -------
+    World
+
+    Raises
+    ------
+    UsageError
+        If an option does not fit the world.
+    InputError
+        If ``sonar`` or the model file is invalid, or ``name`` or ``can_model`` is unknown.
+    """
     if sonar is not None and name != "physical":
         raise UsageError("--sonar needs --world physical", field="--sonar")
     if model_path is not None and name != "model":
