@@ -16,13 +16,14 @@ STEP = 2 * np.pi / 32  # the head-direction search's step (6.3)
 PHIS = STEP * np.arange(32)
 HERE = np.array([1.0, 0.6])  # in the watermaze room, 0.6 m from the south wall
 FAITHFUL = HippocampusParams(angle_subdivisions=1, shift_cells=0)
+HP = HippocampusParams()  # the stored maps' lattice: resolution and window (6.1.3)
 
 
 def trained(params: HippocampusParams | None = None):
     """One unit trained on the watermaze room's ideal map at ``HERE``, angle 0."""
     _env, lines, grid = room_map_of("watermaze")
     hip = Hippocampus(params)
-    hip.train(egocentric_map(lines, grid, None, HERE, 0.0))
+    hip.train(egocentric_map(lines, grid, None, HERE, 0.0, HP.resolution, HP.window))
     return hip, lines, grid
 
 
@@ -69,15 +70,16 @@ def test_a_recalled_map_returns_from_the_pose_at_which_it_matched():
     score, offs, disp = hip.scores_at(rl, rg, rx, PHIS[:1], poses=True)
     assert score[0, 0] > hip.params.fire_threshold
     xy, phi = hip.matched_pose(rx, 0.0, offs[0, 0], disp[0, 0])
-    back = room_map(hip.units[0].stored, xy, phi)[0]
-    naive = room_map(hip.units[0].stored, rx, 0.0)[0]
+    back = room_map(hip.units[0].stored, xy, phi, HP.resolution)[0]
+    naive = room_map(hip.units[0].stored, rx, 0.0, HP.resolution)[0]
     assert np.abs(back - rl).max() < 0.06  # the walls come back where the map has them
     assert np.abs(naive - rl).max() > 0.15  # at the given pose they would not
 
 
 def test_faithful_scores_are_the_thesis_score_at_the_given_pose():
     hip, lines, grid = trained(FAITHFUL)
-    local = egocentric_map(lines, grid, None, HERE + [0.05, 0.0], 0.1)
+    local = egocentric_map(lines, grid, None, HERE + [0.05, 0.0], 0.1, HP.resolution,
+                           HP.window)
     assert hip.score_map(lines, grid, HERE + [0.05, 0.0], 0.1)[0] == \
         pytest.approx(hip.scores(local)[0], abs=1e-12)
     assert hip.scores_at(lines, grid, HERE + [0.05, 0.0], [0.1])[0, 0] == \

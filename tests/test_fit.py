@@ -80,8 +80,9 @@ def test_ka_from_model_drawn_probabilities():
     rng = np.random.default_rng(1)
     theta = np.radians(np.arange(0, 50, 1.8))
     n = np.full(len(theta), 400.0)
-    succ = rng.binomial(400, expit(13.0 + 2.6 * log_power(theta, 16.3))).astype(float)
-    ka, grid, prof = F.choose_ka(theta, succ, n)
+    lp = log_power(theta, 16.3, THESIS_MODEL.power_floor)
+    succ = rng.binomial(400, expit(13.0 + 2.6 * lp)).astype(float)
+    ka, grid, prof = F.choose_ka(theta, succ, n, floor=THESIS_MODEL.power_floor)
     assert ka.contains(16.3) and not ka.contains(15.5)
     assert ka.high - ka.low < 0.5
     assert np.nanargmax(prof) == pytest.approx(np.argmin(np.abs(grid - ka.value)), abs=2)
@@ -102,7 +103,7 @@ def test_first_null_and_direct_returns():
     assert np.degrees(F.first_null(15.5)) == pytest.approx(14.3, abs=0.05)
     d = np.array([1.0, 1.0, 1.0, 1.0])
     r = np.array([1.10, 0.90, 1.11, np.nan])
-    assert list(F.direct_returns(r, d)) == [True, True, False, False]
+    assert list(F.direct_returns(r, d, F.FitParams().direct_window)) == [True, True, False, False]
 
 
 def test_perfect_separation_is_an_error():
@@ -153,10 +154,12 @@ def test_missing_reflector_type_is_an_error_unless_partial(thesis_dir, tmp_path)
     one = F.readings_table(F.load_calibration(_copy(
         thesis_dir, tmp_path / "one", lambda n: n.startswith(("calibration-walls", "walls-p00")))))
     with pytest.raises(InputError, match="too few direct returns from specular"):
-        F.fit_specular(one[one["kind"] == "specular"], params=F.FitParams(min_readings=10,
-                                                                          min_direct=5000))
+        F.fit_specular(one[one["kind"] == "specular"], THESIS_MODEL.resolution,
+                       F.FitParams(min_readings=10, min_direct=5000),
+                       floor=THESIS_MODEL.power_floor)
     with pytest.raises(InputError, match="too few rough-wall readings"):
-        F.fit_rough(one[one["kind"] == "rough"], params=F.FitParams(min_readings=5000))
+        F.fit_rough(one[one["kind"] == "rough"], THESIS_MODEL.resolution,
+                    F.FitParams(min_readings=5000), max_range=THESIS_MODEL.max_range)
     result = F.fit_sensor(d, partial=True)
     fit = result.model.fit
     assert set(fit["not_fitted"]) >= {"rough", "specular"}

@@ -33,6 +33,7 @@ from thesis_lib.mapping.leerecce import extract_rcds
 from thesis_lib.world import load_environment
 
 STEP = 2 * np.pi / 32  # the head-direction search's step (6.3)
+HP = HippocampusParams()  # the stored maps' lattice: resolution and window (6.1.3)
 
 
 def _posed(fake):
@@ -89,8 +90,9 @@ def test_egocentric_conversion_inverts_and_is_robot_centred():
 def test_stored_map_returns_to_room_coordinates():
     _env, lines, grid = room_map_of("room-a")
     xy, phi = np.array([0.5, 0.5]), 1.1
-    local = egocentric_map(lines, grid, np.array([2.0, 1.0]), xy, phi)
-    back_lines, centres, marks, goal = room_map(local, xy, phi)
+    local = egocentric_map(lines, grid, np.array([2.0, 1.0]), xy, phi, HP.resolution,
+                           HP.window)
+    back_lines, centres, marks, goal = room_map(local, xy, phi, HP.resolution)
     assert np.allclose(back_lines, lines)
     assert np.allclose(goal, [2.0, 1.0])
     # every returned cell centre lies in a cell of the original map with the same mark
@@ -111,7 +113,7 @@ def test_place_unit_fires_for_own_map_a_fragment_but_not_the_other_room():
     env_b, lb, gb = room_map_of("room-b")
     xa = np.array(env_a.starts[0][:2])
     hip = Hippocampus()
-    own = egocentric_map(la, ga, None, xa, 0.0)
+    own = egocentric_map(la, ga, None, xa, 0.0, HP.resolution, HP.window)
     unit = hip.train(own)
     assert unit.state == "trained" and hip.trained == 1
     # its own map, same frame: the input is a subset of the stored map
@@ -133,10 +135,12 @@ def test_place_unit_fires_for_own_map_a_fragment_but_not_the_other_room():
 def test_trained_unit_is_never_altered():
     env, lines, grid = room_map_of("room-a")
     hip = Hippocampus()
-    first = egocentric_map(lines, grid, None, np.array(env.starts[0][:2]), 0.0)
+    first = egocentric_map(lines, grid, None, np.array(env.starts[0][:2]), 0.0,
+                           HP.resolution, HP.window)
     hip.train(first)
     before = hip.scores(first)[0]
-    hip.train(egocentric_map(lines[:2], grid, None, np.array(env.starts[1][:2]), 0.0))
+    hip.train(egocentric_map(lines[:2], grid, None, np.array(env.starts[1][:2]), 0.0,
+                             HP.resolution, HP.window))
     assert hip.trained == 2
     assert hip.scores(first)[0] == before
     first.lines[:] = 0.0  # the unit stored a copy
@@ -147,7 +151,8 @@ def test_trained_unit_is_never_altered():
 def test_naive_units_run_out():
     env, lines, grid = room_map_of("room-a")
     hip = Hippocampus(HippocampusParams(capacity=1))
-    local = egocentric_map(lines, grid, None, np.array(env.starts[0][:2]), 0.0)
+    local = egocentric_map(lines, grid, None, np.array(env.starts[0][:2]), 0.0,
+                           HP.resolution, HP.window)
     assert hip.naive == 1 and hip.train(local) is not None
     assert hip.naive == 0 and hip.train(local) is None
 
@@ -157,7 +162,7 @@ def test_head_direction_search_recovers_a_rotation(alpha):
     env, lines, grid = room_map_of("room-a")
     x = np.array(env.starts[0][:2])
     hip = Hippocampus()
-    hip.train(egocentric_map(lines, grid, None, x, 0.0))
+    hip.train(egocentric_map(lines, grid, None, x, 0.0, HP.resolution, HP.window))
     rl, rg = rotated_frame(lines, grid, alpha)
     rx = geometry.rotation(-alpha) @ x
     phi, scores, counts = hip.search(rl, rg, None, rx)
@@ -207,7 +212,8 @@ def test_returned_elements_with_a_confirmed_counterpart_are_ignored():
 def test_provisional_elements_are_never_sent_to_the_hippocampus():
     env, lines, grid = room_map_of("room-a")
     hip = Hippocampus()
-    hip.train(egocentric_map(lines, grid, None, np.array(env.starts[0][:2]), 0.0))
+    hip.train(egocentric_map(lines, grid, None, np.array(env.starts[0][:2]), 0.0,
+                             HP.resolution, HP.window))
     seen = []
     real_scores, real_at = hip.scores, hip.scores_at
     hip.scores = lambda local: (seen.append(local.lines.copy()), real_scores(local))[1]
@@ -232,7 +238,7 @@ def test_provisional_elements_are_never_sent_to_the_hippocampus():
 
 # ---- behavioural modes (6.3, figure 6.4) --------------------------------------------------
 def test_running_average():
-    a = RunningAverage()
+    a = RunningAverage(ModeParams().keep)
     assert a.update(1.0) == pytest.approx(0.3)
     assert a.update(1.0) == pytest.approx(0.7 * 0.3 + 0.3)
 
@@ -280,7 +286,8 @@ def _system_with_units(n_units=3, params: HippocampusParams | None = None):
     env, lines, grid = room_map_of("room-a")
     hip = Hippocampus(params)
     for _ in range(n_units):
-        hip.train(egocentric_map(lines, grid, None, np.array(env.starts[0][:2]), 0.0))
+        hip.train(egocentric_map(lines, grid, None, np.array(env.starts[0][:2]), 0.0,
+                                 HP.resolution, HP.window))
     system = control.ControlSystem(hip)
     system.x = np.array([0.0, 0.0, 0.0])
     return system, lines, grid
@@ -354,7 +361,7 @@ def _exploring_system(store_before_scoring=True, explore_search=True, n_units=0)
     here = np.array(env.starts[0][:2])
     system.hippocampus_lines = lambda: lines  # the map-maker's established lines
     system.local_map = lambda phi=None, grid=None: egocentric_map(
-        room_lines, room_grid, None, here, 0.0 if phi is None else phi)
+        room_lines, room_grid, None, here, 0.0 if phi is None else phi, HP.resolution, HP.window)
     return system
 
 

@@ -13,6 +13,7 @@ import pytest
 
 from thesis_lib.sonar import physics as ph
 from thesis_lib.sonar.fit import FitParams, angle_bins, choose_ka, direct_returns
+from thesis_lib.sonar.model import THESIS_MODEL
 from thesis_lib.world import Edge, Environment, Wall
 
 
@@ -43,7 +44,7 @@ def _fitted_ka(radius, rng, ka_range=(4.0, 26.0)):
         poses = np.tile(poses, (12, 1))
         r = sonar.ping(poses, rng)
         th = np.pi / 2 - poses[:, 2]
-        groups.append((th, direct_returns(r, d)))
+        groups.append((th, direct_returns(r, d, FitParams().direct_window)))
     th = np.concatenate([g[0] for g in groups])
     ok = np.concatenate([g[1] for g in groups])
     b = angle_bins(th, step)
@@ -51,7 +52,8 @@ def _fitted_ka(radius, rng, ka_range=(4.0, 26.0)):
     gth = np.array([np.abs(th[b == k]).mean() for k in bins])
     n = np.array([(b == k).sum() for k in bins], float)
     s = np.array([ok[b == k].sum() for k in bins], float)
-    ka, _, _ = choose_ka(gth, s, n, FitParams(ka_range=ka_range, ka_step=0.1))
+    ka, _, _ = choose_ka(gth, s, n, FitParams(ka_range=ka_range, ka_step=0.1),
+                         floor=THESIS_MODEL.power_floor)
     return ka.value, params.ka
 
 
@@ -143,8 +145,9 @@ def test_the_receiver_reads_weak_echoes_later():
 def test_air_absorption_and_sound_speed_follow_their_sources():
     assert ph.speed_of_sound(20.0) == pytest.approx(343.2, abs=0.05)
     # ISO 9613-1 at 49.4 kHz, 20 deg C: ~0.9 dB/m at 20 %, ~1.6 dB/m at 50 %
-    assert ph.air_absorption(49.4e3, 20.0, 20.0) == pytest.approx(0.93, abs=0.05)
-    assert ph.air_absorption(49.4e3, 20.0, 50.0) == pytest.approx(1.64, abs=0.05)
+    kpa = ph.PHYSICAL.pressure
+    assert ph.air_absorption(49.4e3, 20.0, 20.0, kpa) == pytest.approx(0.93, abs=0.05)
+    assert ph.air_absorption(49.4e3, 20.0, 50.0, kpa) == pytest.approx(1.64, abs=0.05)
 
 
 def test_sonar_option_parses_and_rejects():

@@ -35,13 +35,15 @@ def test_piston_first_null_at_14_3_degrees_for_ka_15_5():
 def test_power_at_the_outlier_angle_matches_the_thesis():
     # 8.3.3: P(14.4 deg) = 2e-5, "log P = -10.7" (natural log, errata)
     assert float(piston_power(np.radians(14.4), 15.5)) == pytest.approx(2e-5, rel=0.2)
-    assert float(log_power(np.radians(14.4), 15.5)) == pytest.approx(-10.7, abs=0.05)
+    lp = float(log_power(np.radians(14.4), 15.5, THESIS_MODEL.power_floor))
+    assert lp == pytest.approx(-10.7, abs=0.05)
 
 
 def test_power_is_symmetric_and_floored():
     t = np.radians([3.0, 10.0, 25.0])
-    assert_allclose(piston_power(t), piston_power(-t))
-    assert np.all(np.isfinite(log_power(np.arcsin(3.8317059702 / 15.5), 15.5)))
+    assert_allclose(piston_power(t, 15.5), piston_power(-t, 15.5))
+    assert np.all(np.isfinite(log_power(np.arcsin(3.8317059702 / 15.5), 15.5,
+                                          THESIS_MODEL.power_floor)))
 
 
 def test_return_angle_dead_zone_equation_8_1():

@@ -108,7 +108,7 @@ def multipath_longer(result: F.SensorFit, oblique: float = float(np.radians(20.0
     than the perpendicular distance (8.3.3, figure 8.8), and how many there are."""
     spec = result.readings[result.readings["kind"] == F.SPECULAR]
     obl = spec[(np.abs(spec["theta"]) > oblique) & np.isfinite(spec["r"])]
-    indirect = obl[~F.direct_returns(obl["r"], obl["d"])]
+    indirect = obl[~F.direct_returns(obl["r"], obl["d"], F.FitParams().direct_window)]
     longer = float((indirect["r"] > indirect["d"]).mean()) if len(indirect) else float("nan")
     return longer, len(indirect)
 

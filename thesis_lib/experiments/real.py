@@ -572,7 +572,8 @@ def wide_beam_specular(model: SensorModel, df: pd.DataFrame,
     beam-width variant of :func:`sensitivity`."""
     fp = replace(sonar_fit.FitParams(), ka_range=ka_range, ka_step=0.25, min_readings=50)
     res = sonar_fit.fit_specular(df.assign(kind="specular"), model.resolution, fp,
-                                 model.power_floor, where=str(model.fit.get("source", "")))
+                                 floor=model.power_floor,
+                                 where=str(model.fit.get("source", "")))
     keys = ("ka", "alpha", "beta", "eta", "zeta", "sigma")
     ci = {**model.ci95, **{f"specular.{k}": (res[k].low, res[k].high) for k in keys}}
     return replace(model.with_values(specular={k: res[k].value for k in keys}),

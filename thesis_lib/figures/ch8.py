@@ -122,7 +122,7 @@ def specular_scatter(result):
     t = result.readings[result.readings["kind"] == F.SPECULAR]
     t = t[np.isfinite(t["r"])]
     fig, ax = plt.subplots(figsize=(6, 4))
-    direct = F.direct_returns(t["r"], t["d"])
+    direct = F.direct_returns(t["r"], t["d"], F.FitParams().direct_window)
     ax.plot(_deg(t["theta"][~direct]), t["r"][~direct] * 100, ".", ms=1.5, color="#999999",
             alpha=0.5, label="other echoes (multiple reflection)")
     ax.plot(_deg(t["theta"][direct]), t["r"][direct] * 100, ".", ms=1.5, color="#1f5fbf",

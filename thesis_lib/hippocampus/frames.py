@@ -112,7 +112,7 @@ def lattice_centres(cells, resolution: float) -> np.ndarray:
 
 
 def egocentric_map(lines, grid: Grid | None, goal, xy, phi: float,
-                   resolution: float = 0.1, window: float = 6.0) -> LocalMap:
+                   resolution: float, window: float) -> LocalMap:
     """The map-maker's map as the hippocampus receives it (section 6.1.3).
 
     Parameters
@@ -128,7 +128,8 @@ def egocentric_map(lines, grid: Grid | None, goal, xy, phi: float,
     phi : float
         The rotational angle (rad).
     resolution, window : float
-        Lattice cell size and half-width of the square kept around the robot (m).
+        Lattice cell size and half-width of the square kept around the robot (m;
+        ``HippocampusParams.resolution`` and ``window``).
 
     Returns
     -------
@@ -143,8 +144,8 @@ def egocentric_map(lines, grid: Grid | None, goal, xy, phi: float,
     return LocalMap(ego_lines, cells, marks, g)
 
 
-def egocentric_cells(grid: Grid | None, xy, phis, resolution: float = 0.1,
-                     window: float = 6.0) -> list[tuple[np.ndarray, np.ndarray]]:
+def egocentric_cells(grid: Grid | None, xy, phis, resolution: float,
+                     window: float) -> list[tuple[np.ndarray, np.ndarray]]:
     """The free-space map on the robot-centred lattice for each rotational angle in
     ``phis`` (6.1.3): a list of ``(cells (K, 2) int, marks (K,))``, one per angle.
 
@@ -191,7 +192,7 @@ def egocentric_cells(grid: Grid | None, xy, phis, resolution: float = 0.1,
     return out
 
 
-def room_map(local: LocalMap, xy, phi: float, resolution: float = 0.1
+def room_map(local: LocalMap, xy, phi: float, resolution: float
              ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray | None]:
     """A stored map turned back to the map-maker's (room) frame (section 6.2.1).
 

@@ -45,7 +45,7 @@ class RunningAverage:
         Weight of the previous average, in [0, 1] (:attr:`ModeParams.keep`).
     """
 
-    def __init__(self, keep: float = 0.7):
+    def __init__(self, keep: float):
         self.keep = keep
         self.value = 0.0
 

@@ -377,7 +377,7 @@ def readings_table(runs, params: FitParams = FitParams()) -> pd.DataFrame:
     return pd.concat(frames, ignore_index=True)[cols]
 
 
-def direct_returns(r, d, window: float = 0.10) -> np.ndarray:
+def direct_returns(r, d, window: float) -> np.ndarray:
     """A *direct return* is an echo within ``window`` (m) of the distance ``d`` (8.3.3).
 
     Parameters
@@ -592,9 +592,8 @@ def fit_rough_ml(d, theta_b, r, lo, hi, start, resolution: float):
                  for t, e in zip(theta, se, strict=True))
 
 
-def fit_rough(df: pd.DataFrame, resolution: float = 0.01,
-              params: FitParams = FitParams(), where: str = "",
-              max_range: float = 2.53) -> dict:
+def fit_rough(df: pd.DataFrame, resolution: float, params: FitParams = FitParams(),
+              where: str = "", *, max_range: float) -> dict:
     """The rough-wall model (8.3.2, 8.5.1) from the rough-wall rows of :func:`readings_table`.
 
     ``p = 1`` is checked, not fitted: of the readings whose fitted mean range is within
@@ -672,7 +671,7 @@ def fit_rough(df: pd.DataFrame, resolution: float = 0.01,
             "intercepts": sides}
 
 
-def rough_sd_table(df: pd.DataFrame, phi: float, min_group: int = 3) -> pd.DataFrame:
+def rough_sd_table(df: pd.DataFrame, phi: float, min_group: int) -> pd.DataFrame:
     """Per-(position, angle) mean and s.d. of rough-wall ranges, as figure 8.7 plots them.
 
     Parameters
@@ -683,7 +682,7 @@ def rough_sd_table(df: pd.DataFrame, phi: float, min_group: int = 3) -> pd.DataF
     phi : float
         Dead zone half-width (rad).
     min_group : int
-        Fewest echoes a group needs.
+        Fewest echoes a group needs (``FitParams.min_group`` holds figure 8.7's 3).
 
     Returns
     -------
@@ -782,7 +781,7 @@ def _logistic_profile(ka, theta, succ, n, step, floor, exclude_null: bool):
     return _binomial_kernel(succ[keep], n[keep], eta) + ll_out
 
 
-def choose_ka(theta, succ, n, params: FitParams = FitParams(), floor: float = 1e-7):
+def choose_ka(theta, succ, n, params: FitParams = FitParams(), *, floor: float):
     """``ka`` (8.3.3) by profile likelihood, with its 95% interval.
 
     The thesis chose ``ka`` so the peaks and troughs of the measured return probability
@@ -947,9 +946,8 @@ def empirical_curves(df: pd.DataFrame, x_of, step: float, window: float,
     return g
 
 
-def fit_specular(df: pd.DataFrame, resolution: float = 0.01,
-                 params: FitParams = FitParams(), floor: float = 1e-7,
-                 where: str = "") -> dict:
+def fit_specular(df: pd.DataFrame, resolution: float, params: FitParams = FitParams(), *,
+                 floor: float, where: str = "") -> dict:
     """The specular-wall model (8.3.3, equation 8.2) from the specular rows.
 
     Parameters
@@ -996,7 +994,7 @@ def fit_specular(df: pd.DataFrame, resolution: float = 0.01,
     gth = np.array([th[b == k].mean() for k in bins])
     gn = np.array([(b == k).sum() for k in bins], float)
     gs = np.array([direct[b == k].sum() for k in bins], float)
-    ka, grid, prof = choose_ka(gth, gs, gn, params, floor)
+    ka, grid, prof = choose_ka(gth, gs, gn, params, floor=floor)
     if ka is None:
         raise InputError("no ka in the searched range gives a logistic fit", path=where)
     null_bin = angle_bins(first_null(ka.value), params.angle_bin)
@@ -1051,7 +1049,7 @@ def with_ka_uncertainty(given_ka, ka: Interval) -> dict:
     return out
 
 
-def log_received(theta, d, ka: float, wavelength: float, floor: float = 1e-7):
+def log_received(theta, d, ka: float, wavelength: float, floor: float):
     """``log[(lambda / d) P(theta)]`` (8.4), the edge regressions' variable.
 
     Parameters
@@ -1075,8 +1073,8 @@ def log_received(theta, d, ka: float, wavelength: float, floor: float = 1e-7):
     return np.log(wavelength / np.asarray(d, dtype=float)) + log_power(theta, ka, floor)
 
 
-def fit_edge(df: pd.DataFrame, ka, wavelength: float, resolution: float = 0.01,
-             params: FitParams = FitParams(), floor: float = 1e-7, where: str = "") -> dict:
+def fit_edge(df: pd.DataFrame, ka, wavelength: float, resolution: float,
+             params: FitParams = FitParams(), *, floor: float, where: str = "") -> dict:
     """The sharp-edge model (8.4, equation 8.3) from the edge rows, at the transducer's
     ``ka`` (fitted on the specular wall; an :class:`Interval` widens the intervals for its
     uncertainty) and the physical ``wavelength`` (m). No angle is left out: the thesis
@@ -1204,13 +1202,14 @@ def fit_sensor(directory: str | Path, params: FitParams = FitParams(), *,
             return None
 
     rough = attempt(ROUGH, lambda: fit_rough(table[table["kind"] == ROUGH], resolution,
-                                             params, where, base.max_range))
+                                             params, where, max_range=base.max_range))
     spec = attempt(SPECULAR, lambda: fit_specular(table[table["kind"] == SPECULAR],
-                                                  resolution, params, floor, where))
+                                                  resolution, params, floor=floor,
+                                                  where=where))
     ka = spec["ka"] if spec else base.ka
     edge = attempt(EDGE, lambda: fit_edge(table[table["kind"] == EDGE], ka,
-                                          base.edge.wavelength, resolution, params, floor,
-                                          where))
+                                          base.edge.wavelength, resolution, params,
+                                          floor=floor, where=where))
     if rough:
         groups["rough"] = {k: rough[k].value for k in ("phi", "dr0", "dtheta_r")}
         ci |= {f"rough.{k}": (rough[k].low, rough[k].high) for k in ("phi", "dr0", "dtheta_r")}

@@ -280,7 +280,7 @@ def load_default_model(path: str | Path | None = None) -> SensorModel:
 
 
 # ---- the transducer ---------------------------------------------------------------------
-def piston_power(theta, ka: float = 15.5):
+def piston_power(theta, ka: float):
     """Emitted power of a circular piston in an infinite baffle (8.3.3), ``P(0) = 1``.
 
     ``P(theta) = [2 J1(ka sin theta) / (ka sin theta)]^2``. For ``ka = 15.5`` the first
@@ -300,7 +300,7 @@ def piston_power(theta, ka: float = 15.5):
 
     Examples
     --------
-    >>> round(float(piston_power(0.0)), 6)
+    >>> round(float(piston_power(0.0, THESIS_MODEL.ka)), 6)
     1.0
     """
     x = ka * np.sin(np.asarray(theta, dtype=float))
@@ -309,7 +309,7 @@ def piston_power(theta, ka: float = 15.5):
     return g * g
 
 
-def log_power(theta, ka: float = 15.5, floor: float = 1e-7):
+def log_power(theta, ka: float, floor: float):
     """``log P(theta)`` with ``P`` floored at ``floor`` (its nulls have ``P = 0``).
 
     Parameters

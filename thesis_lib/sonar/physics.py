@@ -89,8 +89,8 @@ def speed_of_sound(temperature: float) -> float:
     return 331.3 * math.sqrt(1.0 + temperature / 273.15)
 
 
-def air_absorption(frequency: float, temperature: float = 20.0, humidity: float = 50.0,
-                   pressure: float = 101.325) -> float:
+def air_absorption(frequency: float, temperature: float, humidity: float,
+                   pressure: float) -> float:
     """Atmospheric absorption (dB per metre of path) by ISO 9613-1:1993, equations 3-5.
 
     At 49.4 kHz, 20 deg C: about 0.9 dB/m at 20% and 1.64 dB/m at 50% relative humidity.
@@ -119,7 +119,7 @@ def air_absorption(frequency: float, temperature: float = 20.0, humidity: float 
 
     Examples
     --------
-    >>> round(air_absorption(49.4e3, 20.0, 50.0), 2)
+    >>> round(air_absorption(49.4e3, 20.0, 50.0, 101.325), 2)
     1.64
     """
     if frequency <= 0 or not 0 <= humidity <= 100 or pressure <= 0:
@@ -138,7 +138,9 @@ def air_absorption(frequency: float, temperature: float = 20.0, humidity: float 
         + 0.1068 * math.exp(-3352.0 / t) / (frn + f2 / frn)))
 
 
-_TVG_DESIGN_ABSORPTION = air_absorption(49.4e3, 20.0, 50.0)
+# the gain law's design condition: 49.4 kHz, 20 deg C, 50 %, 101.325 kPa (an assumption;
+# PhysicsParams.tvg_absorption, defined below, defaults to it)
+_TVG_DESIGN_ABSORPTION = air_absorption(49.4e3, 20.0, 50.0, 101.325)
 
 
 @dataclass(frozen=True)
