@@ -56,8 +56,11 @@ def wall_cover(m, env, surface):
 
 
 def test_rcf_of_lim_and_cho():
+    p = certainty.LimChoParams()
+    assert (p.max_range, p.range_weight, p.rcf_exponent) == (2.53, 1.1, 0.8)  # 7.3.4
     r = np.linspace(0.0, 2.53, 12)
-    np.testing.assert_allclose(certainty.range_confidence_factor(r),
+    np.testing.assert_allclose(certainty.range_confidence_factor(r, p.max_range, p.range_weight,
+                                                                 p.rcf_exponent),
                                (1.0 - r / (2.53 * 1.1)) ** 0.8)
 
 
@@ -77,9 +80,9 @@ def test_elfes_profiles():
 
 def test_normal_bin():
     # a ray going east meets a normal wall running north-south (orientation 90 degrees)
-    assert certainty.normal_bin(0.0) == 8
-    assert certainty.normal_bin(np.pi / 2) == 0
-    assert certainty.normal_bin(-np.pi / 4) == 4
+    assert certainty.normal_bin(0.0, certainty.LimChoParams().orientations) == 8
+    assert certainty.normal_bin(np.pi / 2, certainty.LimChoParams().orientations) == 0
+    assert certainty.normal_bin(-np.pi / 4, certainty.LimChoParams().orientations) == 4
 
 
 def test_lim_cho_learns_the_wall_orientation_and_keeps_it():

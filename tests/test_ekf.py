@@ -17,10 +17,11 @@ from thesis_lib.mapping.ekf import (
     update,
 )
 from thesis_lib.mapping.features import Feature
-from thesis_lib.mapping.leerecce import extract_rcds
+from thesis_lib.mapping.leerecce import LeeRecceParams, extract_rcds
 from thesis_lib.world import load_environment
 
 ANGLES = np.radians(np.arange(20) * 18.0)
+MAPPER = LeeRecceParams()
 
 
 def test_odometry_increment_recomposes():
@@ -52,7 +53,7 @@ def test_update_pulls_the_pose_towards_a_mapped_wall():
     wall.refit()
     r = np.full(20, np.nan)
     r[5] = 1.0  # the beam at 90 degrees sees the wall 1 m away: the robot is at y = 0
-    rcds = extract_rcds(ANGLES, r)
+    rcds = extract_rcds(ANGLES, r, MAPPER.rcd_tolerance, MAPPER.max_range)
     p = np.diag([0.05 ** 2, 0.05 ** 2, 0.01 ** 2])
     x, p2, note = update([0.0, 0.06, 0.0], p, rcds, [wall])
     assert note.used == 1
@@ -161,7 +162,7 @@ def test_point_features_correct_the_pose_only_if_asked():
     pt.refit()
     r = np.full(20, np.nan)
     r[5] = 1.0
-    rcds = extract_rcds(ANGLES, r)
+    rcds = extract_rcds(ANGLES, r, MAPPER.rcd_tolerance, MAPPER.max_range)
     p = np.diag([0.05 ** 2, 0.05 ** 2, 0.01 ** 2])
     x, _, note = update([0.0, 0.06, 0.0], p, rcds, [pt], EkfParams(use_points=False))
     assert note.used == 0 and x[1] == pytest.approx(0.06)

@@ -29,7 +29,7 @@ from thesis_lib.hippocampus.place import Hippocampus, HippocampusParams, overlap
 from thesis_lib.hippocampus.recall import Overlay
 from thesis_lib.mapping.features import overlap
 from thesis_lib.mapping.grid import FREE, OCCUPIED, UNKNOWN, Grid
-from thesis_lib.mapping.leerecce import extract_rcds
+from thesis_lib.mapping.leerecce import LeeRecceParams, extract_rcds
 from thesis_lib.world import load_environment
 
 STEP = 2 * np.pi / 32  # the head-direction search's step (6.3)
@@ -179,7 +179,8 @@ def test_provisional_line_cut_by_a_sonar_reading_is_deleted():
     ov.lines = np.array([[[1.0, -0.5], [1.0, 0.5]],  # crossed by the beam at 1 m
                          [[2.5, -0.5], [2.5, 0.5]],  # beyond the echo at 2 m
                          [[1.0, 2.0], [1.0, 3.0]]])  # off the beam
-    rcds = extract_rcds(np.array([0.0, np.pi / 2]), np.array([2.0, np.nan]))
+    rcds = extract_rcds(np.array([0.0, np.pi / 2]), np.array([2.0, np.nan]),
+                        LeeRecceParams().rcd_tolerance, LeeRecceParams().max_range)
     ov.contradict(None, np.zeros((0, 2, 2)), [0.0, 0.0], 0.0, rcds)
     assert ov.lines.shape[0] == 2
     assert np.allclose(ov.lines[:, 0, 0], [2.5, 1.0])

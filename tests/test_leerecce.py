@@ -18,6 +18,7 @@ from thesis_lib.mapping.leerecce import (
 from thesis_lib.trace import Scan
 
 ANGLES = np.radians(np.arange(20) * 18.0)  # 20 readings 18 degrees apart (4.5.2)
+P = LeeRecceParams()
 HALF = np.radians(15.0)
 
 
@@ -41,7 +42,7 @@ def test_rcd_groups_neighbours_within_3cm():
     r = np.full(20, np.nan)
     r[2:6] = [1.00, 1.02, 1.03, 1.05]  # 1.05 - 1.00 > 3 cm: a new RCD starts at 1.05
     r[9] = 2.0
-    rc = extract_rcds(ANGLES, r)
+    rc = rcds_of(r)
     assert rc.count.tolist() == [3, 1, 1]
     assert rc.range.tolist() == [1.0, 1.05, 2.0]
     assert rc.lo[0] == pytest.approx(ANGLES[2]) and rc.hi[0] == pytest.approx(ANGLES[4])
@@ -51,28 +52,38 @@ def test_rcd_wraps_round_a_full_scan_and_skips_no_echo():
     r = np.full(20, np.nan)
     r[[18, 19, 0, 1]] = [0.5, 0.51, 0.5, 0.52]
     r[10] = 2.53  # the maximum: no echo
-    rc = extract_rcds(ANGLES, r)
+    rc = rcds_of(r)
     assert len(rc) == 1 and rc.count[0] == 4 and rc.first[0] == 18
     assert rc.bearing[0] == pytest.approx(np.radians(-9.0))  # 324..18 degrees
 
 
 def test_rcd_of_an_empty_scan():
-    assert len(extract_rcds(ANGLES, np.full(20, np.nan))) == 0
+    assert len(rcds_of(np.full(20, np.nan))) == 0
 
 
 # ---- circle test --------------------------------------------------------------------------
 def views(positions, scans, heading=0.0):
     out = []
     for k, (p, r) in enumerate(zip(positions, scans, strict=True)):
-        rc = extract_rcds(ANGLES, r)
+        rc = rcds_of(r)
         c, h = beam_interval(rc, heading, HALF)
         out.append(Viewpoint(np.asarray(p, float), rc, c, h, k))
     return out
 
 
+def rcds_of(ranges):
+    """The scan's RCDs at the map-maker's tolerance and range."""
+    return extract_rcds(ANGLES, ranges, P.rcd_tolerance, P.max_range)
+
+
+def circle(v):
+    """The circle test at the map-maker's settings."""
+    return circle_test(v, P.circle_tolerance, P.min_baseline, P.max_baseline)
+
+
 def test_circle_test_finds_a_line_from_three_viewpoints():
     pos = [[0.0, 0.0], [0.3, 0.0], [0.6, 0.0]]
-    found = circle_test(views(pos, [scan_of(p, 0.0, wall_y=1.2) for p in pos]))
+    found = circle(views(pos, [scan_of(p, 0.0, wall_y=1.2) for p in pos]))
     assert len(found) == 1
     kind, idx, res, contacts = found[0]
     assert kind == "line" and res < 1e-9
@@ -82,7 +93,7 @@ def test_circle_test_finds_a_line_from_three_viewpoints():
 def test_circle_test_finds_a_point_where_three_circles_meet():
     pos = [[0.0, 0.0], [0.3, 0.0], [0.6, 0.0]]
     target = [0.3, 1.0]
-    found = circle_test(views(pos, [scan_of(p, 0.0, point=target) for p in pos]))
+    found = circle(views(pos, [scan_of(p, 0.0, point=target) for p in pos]))
     assert [f[0] for f in found] == ["point"]
     np.testing.assert_allclose(found[0][3], [target] * 3, atol=0.01)
 
@@ -91,9 +102,9 @@ def test_circle_test_rejects_inconsistent_readings_and_no_motion():
     pos = [[0.0, 0.0], [0.3, 0.0], [0.6, 0.0]]
     scans = [scan_of(p, 0.0, wall_y=1.2) for p in pos]
     scans[1] = scan_of(pos[1], 0.0, wall_y=1.3)  # 10 cm off: neither line nor point
-    assert circle_test(views(pos, scans)) == []
+    assert circle(views(pos, scans)) == []
     same = [[0.0, 0.0]] * 3  # turning on the spot gives no baseline
-    assert circle_test(views(same, [scan_of(p, 0.0, wall_y=1.2) for p in same])) == []
+    assert circle(views(same, [scan_of(p, 0.0, wall_y=1.2) for p in same])) == []
 
 
 def test_circle_test_needs_closely_spaced_viewpoints():
@@ -317,23 +328,22 @@ def test_a_line_that_readings_see_through_is_deleted_only_with_the_option():
 
     cut = dataclasses.replace(CONSISTENT, cut_lines=True)
     far = scan_of([0.0, 0.0], 0.0, wall_y=2.0)  # the sonar sees a wall 2 m away
-    rcds = extract_rcds(ANGLES, far)
+    rcds = rcds_of(far)
     feats = [line(1.0)]
     assert cut_lines(feats, [0.0, 0.0, 0.0], rcds, cut) == 0  # one scan is not enough
     assert feats[0].cuts == 1
-    assert cut_lines(feats, [0.3, 0.0, 0.0], extract_rcds(ANGLES, scan_of([0.3, 0.0], 0.0,
-                                                                             wall_y=2.0)),
+    assert cut_lines(feats, [0.3, 0.0, 0.0], rcds_of(scan_of([0.3, 0.0], 0.0, wall_y=2.0)),
                      cut) == 1
     assert feats == []
     # the wall itself echoes at its distance: never cut
     wall = [line(2.0)]
     for x in (0.0, 0.3, 0.6):
-        cut_lines(wall, [x, 0.0, 0.0], extract_rcds(ANGLES, scan_of([x, 0.0], 0.0, 2.0)), cut)
+        cut_lines(wall, [x, 0.0, 0.0], rcds_of(scan_of([x, 0.0], 0.0, 2.0)), cut)
     assert len(wall) == 1 and wall[0].cuts == 0
     # a line hidden behind a mapped line is not observable: not cut
     hidden = [line(1.0), line(0.5)]
     for x in (0.0, 0.3):
-        cut_lines(hidden, [x, 0.0, 0.0], extract_rcds(ANGLES, scan_of([x, 0.0], 0.0, 2.0)),
+        cut_lines(hidden, [x, 0.0, 0.0], rcds_of(scan_of([x, 0.0], 0.0, 2.0)),
                   cut)
     assert len(hidden) == 1 and hidden[0].a[1] == pytest.approx(1.0)
     # the map-maker applies it only with the option (the default stays Lee and Recce's)

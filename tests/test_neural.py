@@ -7,7 +7,7 @@ import pytest
 
 from thesis_lib import geometry
 from thesis_lib.mapping import neural
-from thesis_lib.mapping.certainty import range_confidence_factor
+from thesis_lib.mapping.certainty import range_confidence_factor as certainty_rcf
 from thesis_lib.mapping.grid import DANGEROUS, FREE, OCCUPIED
 from thesis_lib.sonar.simulate import Sonar
 from thesis_lib.trace import Scan
@@ -15,6 +15,12 @@ from thesis_lib.world import parse_environment
 
 P = neural.NeuralParams()
 ANGLES = np.radians(np.arange(20) * 18.0)  # ARNE's scan: 20 readings 18 degrees apart
+
+
+def range_confidence_factor(r):
+    """The RCF at the neural grid's settings (7.3.4)."""
+    p = neural.NeuralParams()
+    return certainty_rcf(r, p.max_range, p.range_weight, p.rcf_exponent)
 
 
 def mesh(centre, half=0.6, step=0.005):

@@ -89,8 +89,7 @@ class LimChoParams(ElfesParams):
     q_floor: float = 1e-12  # orientation probabilities kept above this (no underflow to 0)
 
 
-def range_confidence_factor(r, max_range: float = 2.53, range_weight: float = 1.1,
-                            k: float = 0.8):
+def range_confidence_factor(r, max_range: float, range_weight: float, k: float):
     """F_RCF = (1 - r / (max_range * range_weight)) ** k (7.3.4; Lim and Cho 1992).
 
     ``r`` is the returned range (m). Ranges beyond ``max_range * range_weight`` give 0.
@@ -113,7 +112,7 @@ def range_confidence_factor(r, max_range: float = 2.53, range_weight: float = 1.
 
     Examples
     --------
-    >>> round(float(range_confidence_factor(1.0)), 4)
+    >>> round(float(range_confidence_factor(1.0, 2.53, 1.1, 0.8)), 4)
     0.7003
     """
     base = 1.0 - np.asarray(r, dtype=float) / (max_range * range_weight)
@@ -149,7 +148,7 @@ def beam_profiles(d, dphi, r, echo, params: ElfesParams):
     return e, o
 
 
-def normal_bin(bearing, orientations: int = 16):
+def normal_bin(bearing, orientations: int):
     """Orientation bin of a wall normal to rays of ``bearing`` (rad): nearest ``k pi / K``.
 
     Parameters
@@ -305,7 +304,7 @@ def limcho_update(logodds, orient, grid: Grid, pose, angles, ranges,
 
 
 # ---- output -------------------------------------------------------------------------------
-def marks_grid(origin, resolution: float, occupied, free, danger: float = 0.25,
+def marks_grid(origin, resolution: float, occupied, free, danger: float,
                crop: bool = True) -> Grid:
     """A free-space map from boolean occupied and free cell arrays (4.5.4).
 

@@ -120,8 +120,7 @@ class Rcds:
                     self.count[keep])
 
 
-def extract_rcds(angles, ranges, tolerance: float = 0.03,
-                 max_range: float = 2.53) -> Rcds:
+def extract_rcds(angles, ranges, tolerance: float, max_range: float) -> Rcds:
     """Group a scan into regions of constant depth (section 4.5.2).
 
     An RCD is a run of angularly neighbouring returns whose ranges all lie within
@@ -147,7 +146,7 @@ def extract_rcds(angles, ranges, tolerance: float = 0.03,
 
     Examples
     --------
-    >>> r = extract_rcds(np.radians([0, 18, 36, 54]), [1.0, 1.02, 1.5, np.nan])
+    >>> r = extract_rcds(np.radians([0, 18, 36, 54]), [1.0, 1.02, 1.5, np.nan], 0.03, 2.53)
     >>> r.count.tolist(), r.range.tolist()
     ([2, 1], [1.0, 1.5])
     """
@@ -236,9 +235,8 @@ class Viewpoint:
     index: int  # scan number in the run
 
 
-def circle_test(views: list[Viewpoint], tolerance: float = 0.03,
-                min_baseline: float = 0.1, max_baseline: float = np.inf
-                ) -> list[tuple[str, tuple[int, int, int], float, np.ndarray]]:
+def circle_test(views: list[Viewpoint], tolerance: float, min_baseline: float,
+                max_baseline: float) -> list[tuple[str, tuple[int, int, int], float, np.ndarray]]:
     """New features from three consecutive viewpoints (section 4.5.3, figure 4.4).
 
     Each reading of range r from sensor position s puts its reflector on the circle of

@@ -52,7 +52,7 @@ class JourneySet:
     bad: np.ndarray  # ideal grid shape, bool: occupied, dangerous or unknown
 
 
-def journey_points(env: Environment, ideal: Grid, spacing: float = 0.3) -> np.ndarray:
+def journey_points(env: Environment, ideal: Grid, spacing: float) -> np.ndarray:
     """Centres of the 300 mm squares tiling the room's box whose cell is free (m).
 
     Parameters

@@ -376,7 +376,27 @@ MAX_RETURN_ANGLE = np.radians(89.0)  # keeps d / cos(theta_r) finite at grazing 
 
 def rough_wall(d, theta_b, model: SensorModel = THESIS_MODEL):
     """``(p, mu, sigma)`` for a rough wall at perpendicular distance ``d`` (m), incidence
-    ``theta_b`` (rad, beam centre from the wall normal; 8.3.2, 8.5.1)."""
+    ``theta_b`` (rad, beam centre from the wall normal; 8.3.2, 8.5.1).
+
+    The return angle is eq. 8.1's, clipped to ``MAX_RETURN_ANGLE``; a rough wall always
+    echoes (p = 1), at mu = d / cos(theta_r) with s.d. dr0 + dtheta_r d |sin theta_r| /
+    cos^2 theta_r.
+
+    Parameters
+    ----------
+    d : float or array_like
+        Perpendicular distance from the sensor to the wall (m).
+    theta_b : float or array_like
+        Incidence: beam centre minus the wall normal (rad).
+    model : SensorModel
+        Gives the rough-wall parameters (phi, dr0, dtheta_r).
+
+    Returns
+    -------
+    p, mu, sigma : ndarray
+        Echo probability (ones), mean range (m) and range s.d. (m), ``d`` and ``theta_b``
+        broadcast.
+    """
     m = model.rough
     tr = np.clip(return_angle(theta_b, m.phi), -MAX_RETURN_ANGLE, MAX_RETURN_ANGLE)
     d = np.asarray(d, dtype=float)
