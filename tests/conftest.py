@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import copy
+import dataclasses
 import json
 import os
 import subprocess
@@ -154,3 +155,10 @@ def tiny_calibrations(tmp_path_factory):
         physics.simulate_calibration(out[key], np.random.default_rng(8), seed=8, design=design,
                                      params=replace(physics.PHYSICAL, radius=radius))
     return out
+
+
+def numpy_reference(readings):
+    """The same readings with the chapter 9 mapper's numpy reference in place of its
+    compiled kernels (``BayesParams(compiled=False)``), for the equivalence tests."""
+    params = dataclasses.replace(readings.params, compiled=False)
+    return dataclasses.replace(readings, params=params)

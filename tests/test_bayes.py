@@ -2,11 +2,13 @@
 
 from __future__ import annotations
 
+import dataclasses
 import itertools
 import math
 
 import numpy as np
 import pytest
+from conftest import numpy_reference
 
 from thesis_lib import geometry
 from thesis_lib.mapping import bayes
@@ -327,12 +329,7 @@ def test_per_feature_prior_charges_each_feature_and_is_off_by_default():
     assert bayes.map_score(flat, feats) == (float(bayes.reading_scores(flat, feats).sum())
                                             + bayes.log_poisson(2, 10.0))
     bits = [wall((0.2 + k * 0.4, 2.0), (0.4 + k * 0.4, 2.0), "specular") for k in range(5)]
-    old = search.KERNELS
-    try:
-        search.KERNELS = False
-        slow = bayes.combine_features(lp, [*bits, *feats])
-    finally:
-        search.KERNELS = old
+    slow = bayes.combine_features(numpy_reference(lp), [*bits, *feats])
     fast = bayes.combine_features(lp, [*bits, *feats])
     assert fast.chosen == slow.chosen
     np.testing.assert_allclose(fast.scores, slow.scores, rtol=0, atol=1e-9)
@@ -523,36 +520,27 @@ def test_kernel_special_functions_match_scipy():
     np.testing.assert_allclose([kern.normal_cdf(v) for v in z], ndtr(z), rtol=1e-13, atol=1e-300)
 
 
-def _with_reference(monkeypatch, fn):
-    monkeypatch.setattr(search, "KERNELS", False)
-    out = fn()
-    monkeypatch.setattr(search, "KERNELS", True)
-    return out
-
-
-def test_edge_kernels_equal_reference(noisy_readings, monkeypatch):
+def test_edge_kernels_equal_reference(noisy_readings):
     r = noisy_readings
     grid, origin = edge_search.edge_grid_gains(r)
-    ref, ref_origin = _with_reference(monkeypatch, lambda: edge_search.edge_grid_gains(r))
+    ref, ref_origin = edge_search.edge_grid_gains(numpy_reference(r))
     np.testing.assert_array_equal(origin, ref_origin)
     assert (grid != 0).sum() > 500
     np.testing.assert_allclose(grid, ref, rtol=0, atol=1e-9)
     pts = np.random.default_rng(4).uniform([-0.5, -0.5], [3.0, 2.5], (400, 2))
     got = edge_search.edge_gains(r, pts)
-    np.testing.assert_allclose(got, _with_reference(monkeypatch,
-                                                    lambda: edge_search.edge_gains(r, pts)),
+    np.testing.assert_allclose(got, edge_search.edge_gains(numpy_reference(r), pts),
                                rtol=0, atol=1e-9)
     assert (got != 0).sum() > 100
 
 
-def test_wall_kernels_equal_reference(noisy_readings, monkeypatch):
+def test_wall_kernels_equal_reference(noisy_readings):
     r = noisy_readings
     rng = np.random.default_rng(5)
     n = len(r)
     for spec in (False, True):
         grid, _, _ = wall_search.wall_grid_gains(r, spec)
-        ref, _, _ = _with_reference(monkeypatch,
-                                    lambda spec=spec: wall_search.wall_grid_gains(r, spec))
+        ref, _, _ = wall_search.wall_grid_gains(numpy_reference(r), spec)
         fin = np.isfinite(ref)
         assert fin.sum() > 30
         np.testing.assert_array_equal(np.isfinite(grid), fin)
@@ -565,8 +553,7 @@ def test_wall_kernels_equal_reference(noisy_readings, monkeypatch):
         flat = np.concatenate([np.sort(rng.choice(n, k, replace=False)) for k in counts])
         args = (r, rh, th, spec, (offsets, counts, flat))
         got = wall_search._wall_objective_gains(*args)
-        want = _with_reference(monkeypatch,
-                               lambda args=args: wall_search._wall_objective_gains(*args))
+        want = wall_search._wall_objective_gains(numpy_reference(r), *args[1:])
         np.testing.assert_array_equal(np.isfinite(got), np.isfinite(want))
         ok = np.isfinite(want)
         assert ok.sum() > 30
@@ -583,12 +570,12 @@ def test_grouped_best_exact_on_far_lines():
     assert far[899] == alone[0] == wall_search.best_subline(left, right, gain)[0]
 
 
-def test_kernel_map_equals_reference_map(noise_free, monkeypatch):
+def test_kernel_map_equals_reference_map(noise_free):
     _, scans, _ = noise_free
     params = bayes.BayesParams(filter_radius=0.0)
     a = bayes.build(scans[:8], model=SHARP, params=params)
-    b = _with_reference(monkeypatch,
-                        lambda: bayes.build(scans[:8], model=SHARP, params=params))
+    b = bayes.build(scans[:8], model=SHARP,
+                    params=dataclasses.replace(params, compiled=False))
     # the same features, to rounding (the kernels' libm and angle-sum identities; two
     # additions that raise the map score by amounts equal to rounding may swap places)
     def key(f):
@@ -658,7 +645,7 @@ def test_kernel_simplex_equals_batch_simplex(noisy_readings):
         assert (got[1] < 0).sum() >= 5 and np.abs(got[0] - lines).max() > 0.01
 
 
-def test_beam_cells_kernel_equals_reference(noise_free, monkeypatch):
+def test_beam_cells_kernel_equals_reference(noise_free):
     """The compiled ray marching of the free-space grid (9.4.1) sweeps the same cells as
     the numpy reference, walls stopping the rays."""
     _, _, res = noise_free
@@ -668,13 +655,13 @@ def test_beam_cells_kernel_equals_reference(noise_free, monkeypatch):
     reach = np.random.default_rng(3).uniform(0.0, r.model.max_range, len(r))
     args = (r, reach, a, b, np.array([-1.0, -1.2]), 0.1, (45, 52), r.params.beam_half_width)
     got = freespace.beam_free_cells(*args)
-    want = _with_reference(monkeypatch, lambda: freespace.beam_free_cells(*args))
+    want = freespace.beam_free_cells(numpy_reference(r), *args[1:])
     np.testing.assert_array_equal(got, want)
     assert got.dtype == want.dtype and len(got) > 200
     assert len(got) < len(freespace.beam_free_cells(r, reach, a[:0], b[:0], *args[4:]))
 
 
-def test_wall_line_ends_kernel_equals_reference(noisy_readings, monkeypatch):
+def test_wall_line_ends_kernel_equals_reference(noisy_readings):
     """The compiled best sub-line with its endpoints (the searches' last step and
     ``mean_field_wall_scores``) equals ``best_subline`` over ``_line_pairs``: the same
     gains, the same ends (the shortest of the best walls), ``-inf`` and NaN alike."""
@@ -683,8 +670,7 @@ def test_wall_line_ends_kernel_equals_reference(noisy_readings, monkeypatch):
     rh, th = rng.uniform(0.0, 3.5, 2000), rng.uniform(0.0, 2 * np.pi, 2000)
     for spec in (False, True):
         got = wall_search.wall_line_gains(r, rh, th, spec)
-        want = _with_reference(monkeypatch, lambda spec=spec: wall_search.wall_line_gains(r, rh, th,
-                                                                                     spec))
+        want = wall_search.wall_line_gains(numpy_reference(r), rh, th, spec)
         ok = np.isfinite(want[0])
         assert ok.sum() > 100 and (~ok).sum() > 100
         np.testing.assert_array_equal(np.isfinite(got[0]), ok)

@@ -1,32 +1,26 @@
 """The compiled kernels of the chapter 9 mapper's combination step and free-space grid
-(``mapping/bayes/map_kernels.py``) equal the numpy reference (``search.KERNELS =
-False``): the chapter 8 models of every (reading, feature) pair (8.5.1, figure 9.3), the
+(``mapping/bayes/map_kernels.py``) equal the numpy reference (``BayesParams(compiled=
+False)``): the chapter 8 models of every (reading, feature) pair (8.5.1, figure 9.3), the
 bin probabilities (9.3.1), the hill-climbing of 9.3.4 and the free-space map of 9.4.1."""
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
+from conftest import numpy_reference
 from scipy.special import ndtr
 
 from thesis_lib import geometry, trace
 from thesis_lib.mapping import bayes
-from thesis_lib.mapping.bayes import combine, echoes, freespace, search
+from thesis_lib.mapping.bayes import combine, echoes, freespace
 from thesis_lib.mapping.bayes import map_kernels as mk
 from thesis_lib.mapping.grid import DANGEROUS, FREE, OCCUPIED, UNKNOWN, Grid
 from thesis_lib.mapping.mapfile import edge, wall
 from thesis_lib.robot.runs import simulate_run
 from thesis_lib.sonar.model import THESIS_MODEL, beam_meets_wall, return_angle, wall_incidence
 from thesis_lib.world import load_environment
-
-
-def _reference(monkeypatch, fn):
-    """``fn()`` with the numpy reference versions (``KERNELS = False``)."""
-    monkeypatch.setattr(search, "KERNELS", False)
-    try:
-        return fn()
-    finally:
-        monkeypatch.setattr(search, "KERNELS", True)
 
 
 @pytest.fixture(scope="module")
@@ -130,12 +124,12 @@ CASES = ["walls run", "odd", "beam edge"]
 
 
 @pytest.mark.parametrize("case", CASES)
-def test_bin_probabilities_equal_reference(walls_run, monkeypatch, case):
+def test_bin_probabilities_equal_reference(walls_run, case):
     """P(X >= r), P(X > r) (9.3.1) of every (reading, feature) pair as the numpy models:
     to 1e-12, and exactly 1 (no effect on the reading) for the same pairs."""
     r, feats = _case(walls_run, case)
     ge, gt = bayes.feature_bin_probabilities(r, feats)
-    ref_ge, ref_gt = _reference(monkeypatch, lambda: bayes.feature_bin_probabilities(r, feats))
+    ref_ge, ref_gt = bayes.feature_bin_probabilities(numpy_reference(r), feats)
     assert ge.shape == ref_ge.shape == (len(r), len(feats))
     np.testing.assert_allclose(ge, ref_ge, rtol=0, atol=1e-12)
     np.testing.assert_allclose(gt, ref_gt, rtol=0, atol=1e-12)
@@ -147,13 +141,13 @@ def test_bin_probabilities_equal_reference(walls_run, monkeypatch, case):
 
 
 @pytest.mark.parametrize("case", CASES)
-def test_feature_echoes_equal_reference(walls_run, monkeypatch, case):
+def test_feature_echoes_equal_reference(walls_run, case):
     """``(p, mu, sigma)`` of each echo (8.5.1 with the figure 9.3 endpoint beam and the
     reach cut): p = 0 for the same pairs, the values to 1e-12 (relative for mu, sigma:
     grazing rough walls have mu of many metres)."""
     r, feats = _case(walls_run, case)
     got = bayes.feature_echoes(r, feats)
-    want = _reference(monkeypatch, lambda: bayes.feature_echoes(r, feats))
+    want = bayes.feature_echoes(numpy_reference(r), feats)
     np.testing.assert_array_equal(got[0] == 0, want[0] == 0)
     np.testing.assert_allclose(got[0], want[0], rtol=0, atol=1e-12)
     for g, w in zip(got[1:], want[1:], strict=True):
@@ -175,31 +169,31 @@ def test_wall_facing_and_behind_values():
     assert sigma[0, 0] == pytest.approx(THESIS_MODEL.rough.dr0, abs=1e-15)
 
 
-def test_hill_climbing_equals_reference(walls_run, monkeypatch):
+def test_hill_climbing_equals_reference(walls_run):
     """The hill-climbing of 9.3.4 (kernel ``hill_climb``) adds the same candidates in the
     same order with the same map scores (equation 9.4) as the numpy version."""
     _, res, cands = walls_run
     r = res.readings
     got = bayes.combine_features(r, cands)
-    want = _reference(monkeypatch, lambda: bayes.combine_features(r, cands))
+    want = bayes.combine_features(numpy_reference(r), cands)
     assert got.chosen == want.chosen and len(got.chosen) > 10
     np.testing.assert_allclose(got.scores, want.scores, rtol=0, atol=1e-9)
     assert all(np.diff(got.scores) > 0)
     # a subset, and none at all
     sub = cands[::3]
     got = bayes.combine_features(r, sub)
-    want = _reference(monkeypatch, lambda: bayes.combine_features(r, sub))
+    want = bayes.combine_features(numpy_reference(r), sub)
     assert got.chosen == want.chosen
     np.testing.assert_allclose(got.scores, want.scores, rtol=0, atol=1e-9)
     none = bayes.Readings(np.zeros((0, 3)), np.zeros(0), np.zeros(0, int))
     one = [edge([0.0, 0.0])]
     got = bayes.combine_features(none, one)
-    want = _reference(monkeypatch, lambda: bayes.combine_features(none, one))
+    want = bayes.combine_features(numpy_reference(none), one)
     assert got.chosen == want.chosen == [0]  # the prior alone (lambda = 10) favours it
     assert got.scores == want.scores
     empty = bayes.combine_features(r, [])
     assert empty.chosen == [] and empty.scores == pytest.approx(
-        _reference(monkeypatch, lambda: bayes.combine_features(r, [])).scores, abs=1e-9)
+        bayes.combine_features(numpy_reference(r), []).scores, abs=1e-9)
 
 
 def test_log_prior_table_equals_log_poisson():
@@ -207,28 +201,28 @@ def test_log_prior_table_equals_log_poisson():
     assert [float(v) for v in table] == [bayes.log_poisson(k, 10.0) for k in range(201)]
 
 
-def _grid_case(res, feats, monkeypatch, path):
+def _grid_case(res, feats, path):
     r = res.readings
     got = bayes.free_space_grid(r, feats, path)
-    want = _reference(monkeypatch, lambda: bayes.free_space_grid(r, feats, path))
+    want = bayes.free_space_grid(numpy_reference(r), feats, path)
     np.testing.assert_array_equal(got.origin, want.origin)
     np.testing.assert_array_equal(got.marks, want.marks)
     return got
 
 
-def test_free_space_grid_equals_reference(walls_run, monkeypatch):
+def test_free_space_grid_equals_reference(walls_run):
     """The free-space map of 9.4.1 (kernels ``swept_free``, ``mark_dangerous``) has the
     same mark in every cell as the numpy version: for the map, for walls only, edges only,
     many candidates (rays stopped by many walls) and no features."""
     scans, res, cands = walls_run
     path = np.array([np.asarray(s.best_pose, float)[:2] for s in scans])
     feats = res.sonar_map.features
-    g = _grid_case(res, feats, monkeypatch, path)
+    g = _grid_case(res, feats, path)
     counts = {m: int((g.marks == m).sum()) for m in (UNKNOWN, FREE, DANGEROUS, OCCUPIED)}
     assert min(counts.values()) > 20, counts
     for sub in ([f for f in feats if f["kind"] == "wall"],
                 [f for f in feats if f["kind"] == "edge"], cands, []):
-        _grid_case(res, sub, monkeypatch, path)
+        _grid_case(res, sub, path)
 
 
 def test_swept_free_reach_equals_free_reach(walls_run):
@@ -338,13 +332,14 @@ def _same_features(got, want, tol=1e-9):
         np.testing.assert_allclose(ends, other, rtol=0, atol=tol)
 
 
-def test_build_with_kernels_equals_reference(walls_run, monkeypatch):
+def test_build_with_kernels_equals_reference(walls_run):
     """A whole ``bayes.build`` map (searches, combination, grid) from the kernels is the
     numpy reference's: the same features (to rounding: the searches' kernels round
     differently) and grid marks; and from the same candidates, the same map file."""
     scans, _, _ = walls_run
     got = bayes.build(scans[:12])
-    want = _reference(monkeypatch, lambda: bayes.build(scans[:12]))
+    want = bayes.build(scans[:12], params=dataclasses.replace(bayes.DEFAULT_PARAMS,
+                                                                compiled=False))
     _same_features(got.sonar_map.features, want.sonar_map.features)
     assert len(got.sonar_map.features) > 5
     np.testing.assert_array_equal(got.sonar_map.grid.marks, want.sonar_map.grid.marks)
@@ -353,15 +348,15 @@ def test_build_with_kernels_equals_reference(walls_run, monkeypatch):
     cands = [{k: v for k, v in f.items() if k != "score"} for f in got.candidates]
     path = np.array([np.asarray(s.best_pose, float)[:2] for s in scans[:12]])
 
-    def after_search():
+    def after_search(r):
         comb = bayes.combine_features(r, cands)
         feats = [cands[k] for k in comb.chosen]
         grid = bayes.free_space_grid(r, feats, path, ge=comb.ge[:, comb.chosen],
                                      gt=comb.gt[:, comb.chosen])
         return feats, grid.to_json(), round(comb.scores[-1], 6)
 
-    assert after_search() == _reference(monkeypatch, after_search)
-    assert after_search()[0] == got.sonar_map.features
+    assert after_search(r) == after_search(numpy_reference(r))
+    assert after_search(r)[0] == got.sonar_map.features
 
 
 def test_kernels_deterministic(walls_run):

@@ -32,7 +32,7 @@ module                 thesis
 ``map_kernels``        compiled kernels of ``echoes``, ``combine``, ``freespace``
 =====================  ==================================================================
 
-Each compiled kernel has a numpy reference beside its caller; ``search.KERNELS = False``
+Each compiled kernel has a numpy reference beside its caller; ``BayesParams(compiled=False)``
 runs the references, and the tests check that the two agree.
 
 Conventions: metres, radians, natural logs; a reading's range is NaN when no echo came

@@ -4,7 +4,7 @@ From the empty map, each iteration adds the plausible feature that raises the ma
 (equation 9.4, Poisson prior included) most, from the cached ``P(X_i >= r_alpha)``,
 ``P(X_i > r_alpha)`` of every candidate and reading; the search stops when no feature
 raises it. Runs as the kernel ``hill_climb`` of :mod:`~thesis_lib.mapping.bayes.map_kernels`
-unless ``search.KERNELS`` is False.
+unless ``readings.params.compiled`` is False.
 """
 
 from __future__ import annotations
@@ -16,7 +16,6 @@ import numpy as np
 from scipy.special import gammaln
 
 from thesis_lib.mapping.bayes import map_kernels as mk
-from thesis_lib.mapping.bayes import search
 from thesis_lib.mapping.bayes.echoes import feature_bin_probabilities
 from thesis_lib.mapping.bayes.readings import Readings
 from thesis_lib.mapping.bayes.score import log_poisson, reading_score
@@ -41,7 +40,7 @@ def combine_features(readings: Readings, candidates: list[dict]) -> Combination:
     the map (the reading scores of equation 9.5; errata: the products over the map's
     features take the place of ``A``, ``B``); the best is added if it raises the score, else
     the search stops. Runs as the kernel ``map_kernels.hill_climb`` (the same sums in the
-    same order) unless ``search.KERNELS`` is False.
+    same order) unless ``readings.params.compiled`` is False.
 
     Parameters
     ----------
@@ -64,7 +63,7 @@ def combine_features(readings: Readings, candidates: list[dict]) -> Combination:
     cur = reading_score(G, H, readings.censored, params.p_min)
     total = float(cur.sum())
     scores = [total + log_poisson(0, params.lam)]
-    if search.KERNELS:
+    if readings.params.compiled:
         chosen, sc = mk.hill_climb(ge, gt, np.ascontiguousarray(keep_b), cur.copy(),
                                    float(params.p_min),
                                    _log_prior_table(len(candidates), params.lam,

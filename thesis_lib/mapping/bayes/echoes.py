@@ -7,7 +7,7 @@ Gaussian range ``(mu, sigma)``; integrated over the reading's 1 cm bin they give
 
 :func:`feature_echoes` and :func:`feature_bin_probabilities` run as the kernels
 ``feature_echoes`` and ``bin_probabilities`` of :mod:`~thesis_lib.mapping.bayes.map_kernels`
-unless ``search.KERNELS`` is False, when the numpy reference here runs.
+unless ``readings.params.compiled`` is False, when the numpy reference here runs.
 
 ``readings`` is a :class:`~thesis_lib.mapping.bayes.readings.Readings` throughout.
 """
@@ -18,7 +18,6 @@ import numpy as np
 
 from thesis_lib import geometry
 from thesis_lib.mapping.bayes import map_kernels as mk
-from thesis_lib.mapping.bayes import search
 from thesis_lib.sonar.model import bin_probabilities, edge_echo, wall_echo
 
 
@@ -106,7 +105,7 @@ def feature_echoes(readings, features) -> tuple[np.ndarray, np.ndarray, np.ndarr
     nearest point is farther than the maximum range (+ ``reach_margin``) cannot return an
     echo within range (the rough-wall model's grazing-incidence tail would otherwise).
     ``surface: unknown`` walls are taken as rough. Runs as the kernel
-    ``map_kernels.feature_echoes`` unless ``search.KERNELS`` is False.
+    ``map_kernels.feature_echoes`` unless ``readings.params.compiled`` is False.
 
     Parameters
     ----------
@@ -123,7 +122,7 @@ def feature_echoes(readings, features) -> tuple[np.ndarray, np.ndarray, np.ndarr
         Mean and standard deviation of the echo's range (m).
     """
     n, k = len(readings), len(features)
-    if search.KERNELS:
+    if readings.params.compiled:
         rd, c = kernel_readings(readings)
         return mk.feature_echoes(rd, c, *kernel_features(readings, features))
     p = np.zeros((n, k))
@@ -153,7 +152,7 @@ def feature_bin_probabilities(readings, features):
 
     :func:`feature_echoes` through ``sonar.model.bin_probabilities``: the Gaussian echo
     integrated over the reading's 1 cm bin; in one pass per pair as the kernel
-    ``map_kernels.bin_probabilities`` unless ``search.KERNELS`` is False. These are the
+    ``map_kernels.bin_probabilities`` unless ``readings.params.compiled`` is False. These are the
     terms of equations 9.3, 9.5 and 9.6.
 
     Parameters
@@ -168,7 +167,7 @@ def feature_bin_probabilities(readings, features):
     ge, gt : numpy.ndarray (N, K)
         ``P(X_i >= r_alpha)`` and ``P(X_i > r_alpha)``.
     """
-    if search.KERNELS:
+    if readings.params.compiled:
         rd, c = kernel_readings(readings)
         return mk.bin_probabilities(rd, c, *kernel_features(readings, features))
     p, mu, sigma = feature_echoes(readings, features)

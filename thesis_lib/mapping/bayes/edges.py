@@ -7,7 +7,7 @@ refined by a batched Nelder-Mead (figures 9.4-9.6).
 
 The hot loops run as the kernels ``edge_grid``, ``edge_point_gains`` and ``nelder_mead``
 of :mod:`~thesis_lib.mapping.bayes.search_kernels`; the numpy versions here are the
-reference (``search.KERNELS = False``).
+reference (``BayesParams(compiled=False)``).
 
 Positions in metres, angles in radians; ``readings`` a
 :class:`~thesis_lib.mapping.bayes.readings.Readings`.
@@ -18,7 +18,7 @@ from __future__ import annotations
 import numpy as np
 
 from thesis_lib import geometry
-from thesis_lib.mapping.bayes import bounds, search
+from thesis_lib.mapping.bayes import bounds
 from thesis_lib.mapping.bayes import search_kernels as kern
 from thesis_lib.mapping.bayes.search import (
     f64,
@@ -88,7 +88,7 @@ def edge_gains(readings, points, chunk: int = 400_000) -> np.ndarray:
     n = len(readings)
     if n == 0 or len(pts) == 0:
         return np.zeros(len(pts))
-    if not search.KERNELS:
+    if not readings.params.compiled:
         return _edge_gains_reference(readings, pts, chunk)
     rd, c, table = kernel_inputs(readings)
     m = len(pts)
@@ -159,7 +159,7 @@ def edge_grid_gains(readings):
     gmin = ilo.min(axis=0)
     gmax = ihi.max(axis=0)
     nx, ny = (gmax - gmin + 1)
-    if search.KERNELS:
+    if readings.params.compiled:
         rd, c, tab = kernel_inputs(readings)
         grid = kern.edge_grid(rd, c, tab, i64(ilo), i64(ihi), i64(gmin), int(nx), int(ny),
                               f64(radius), float(g))
@@ -227,7 +227,7 @@ def find_edges(readings):
         return -np.bincount(rows, weights=g, minlength=len(which))
 
     steps = np.array([params.nm_edge_step] * 2)
-    if search.KERNELS:
+    if readings.params.compiled:
         rd, c, _ = kernel_inputs(readings)
         x, f, conv = kern.nelder_mead(kern.EDGE, f64(starts), f64(steps),
                                       float(params.nm_ftol), int(params.nm_max_iter), rd, c,

@@ -7,7 +7,7 @@ within one robot width of a feature are dangerous; the robot's path is free.
 The beams and the dangerous band run as the kernels ``swept_free``, ``beam_cells`` and
 ``mark_dangerous`` of :mod:`~thesis_lib.mapping.bayes.map_kernels`; the numpy versions here
 (:func:`beam_wall_distances`, :func:`free_reach`, :func:`beam_free_cells`) are the reference
-(``search.KERNELS = False``). Metres, radians.
+(``BayesParams(compiled=False)``). Metres, radians.
 """
 
 from __future__ import annotations
@@ -16,7 +16,6 @@ import numpy as np
 
 from thesis_lib import geometry
 from thesis_lib.mapping.bayes import map_kernels as mk
-from thesis_lib.mapping.bayes import search
 from thesis_lib.mapping.bayes.echoes import (
     feature_arrays,
     feature_bin_probabilities,
@@ -42,7 +41,7 @@ def free_space_grid(readings: Readings, features: list[dict], path, *, ge=None, 
     behind a wall is freed. Free cells within one robot width of a feature become
     dangerous, and the cells of the robot's path are free. The beams and the dangerous band
     run as the kernels ``map_kernels.swept_free`` and ``mark_dangerous`` unless
-    ``search.KERNELS`` is False.
+    ``readings.params.compiled`` is False.
 
     Parameters
     ----------
@@ -82,7 +81,7 @@ def free_space_grid(readings: Readings, features: list[dict], path, *, ge=None, 
     if len(readings):
         if ge is None or gt is None:
             ge, gt = feature_bin_probabilities(readings, features)
-        if search.KERNELS:
+        if readings.params.compiled:
             _sweep_free_kernel(readings, features, ge, gt, grid)
         else:
             ray_t = (beam_wall_distances(readings, a, b, FREE_RAYS) if len(a)
@@ -95,7 +94,7 @@ def free_space_grid(readings: Readings, features: list[dict], path, *, ge=None, 
             free.ravel()[cells] = True
             marks[free] = FREE
     # dangerous: within one robot width of a feature
-    if search.KERNELS:
+    if readings.params.compiled:
         mk.mark_dangerous(marks, grid.origin, res, np.ascontiguousarray(a),
                           np.ascontiguousarray(b), np.ascontiguousarray(pts),
                           float(params.robot_width))
@@ -288,7 +287,7 @@ def beam_free_cells(readings, reach, a, b, origin, res: float, shape, half_width
         length = np.minimum(length, t.min(axis=1))
     step = res / 2
     cnt = np.floor(np.maximum(length, 0.0) / step).astype(np.int64) + (length > 0)
-    if search.KERNELS:
+    if readings.params.compiled:
         mask = mk.beam_cells(f64(o), f64(u), f64(length), i64(cnt), float(step),
                                f64(origin), float(res), int(shape[0]), int(shape[1]))
         return np.flatnonzero(mask)

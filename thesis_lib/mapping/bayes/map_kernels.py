@@ -21,7 +21,7 @@ must equal:
   (``freespace.free_space_grid``).
 
 The numpy versions (with ``sonar.model`` and ``geometry``) stay the reference
-(``search.KERNELS = False`` runs them); the tests check each
+(``BayesParams(compiled=False)`` runs them); the tests check each
 kernel equals them: the same decisions (which pairs can echo, which cells are free or
 dangerous, which candidates are added) and the probabilities to ~1e-15 (``exp``, ``log``
 here are libm's, not numpy's SIMD loops, and ``J1``, ``ndtr`` the Cephes ports of

@@ -42,6 +42,9 @@ class BayesParams:
     nm_max_move: float = 0.3  # m: a search that wanders farther than this is abandoned
     same_feature: float = 0.02  # m: refined features this close are one candidate
     same_angle: float = float(np.radians(2.0))  # rad: ... and walls this parallel
+    # -- implementation: how it runs (the maps do not depend on it) -------------------------
+    compiled: bool = True  # numba kernels; False: the numpy reference beside each caller
+    #   (the equivalence tests and benchmarks; the same maps to within rounding)
 
 
 DEFAULT_PARAMS = BayesParams()

@@ -12,7 +12,8 @@ within ``n_sigma`` standard deviations (otherwise ``P(X >= r) = P(X > r) = 1``).
 Every grid local maximum (:func:`local_maxima`) is refined by the downhill simplex
 (:func:`nelder_mead_batch`, Press et al. 1993, 10.4), as 9.3.3 does.
 
-:data:`KERNELS` switches every step of the mapper between its compiled kernel
+``BayesParams.compiled`` (read from ``readings.params``) chooses for every step of the
+mapper between its compiled kernel
 (:mod:`~thesis_lib.mapping.bayes.search_kernels` for the searches,
 :mod:`~thesis_lib.mapping.bayes.map_kernels` for the echoes, the combination and the
 free-space map) and the numpy reference version beside its caller; the tests check that
@@ -26,12 +27,6 @@ from scipy.special import ndtr
 
 from thesis_lib.mapping.bayes import bounds
 from thesis_lib.mapping.bayes import search_kernels as kern
-
-#: Run every step of the mapper as its compiled kernel (the default:
-#: :mod:`~thesis_lib.mapping.bayes.search_kernels`, :mod:`~thesis_lib.mapping.bayes.map_kernels`)
-#: or as the numpy reference version beside its caller (``False``: tests, benchmarks). Read
-#: at each call.
-KERNELS = True
 
 
 def kernel_inputs(readings):

@@ -6,7 +6,7 @@ arrays: the cheap reach tests, the chapter 8 model (8.4, 8.5.1) and the reading'
 of mean-field term (equation 9.6), and for walls the best finite sub-line by the
 ``f(l), g(l)`` step functions (figures 9.8, 9.9), its ends placed only at readings the wall
 produces (``P(X_0 = r) > p_min``). The numpy functions stay the reference implementation
-(``search.KERNELS = False`` runs them); the tests
+(``BayesParams(compiled=False)`` runs them); the tests
 check that each kernel equals them to rounding, ~1e-12, not bit for bit: ``exp``, ``log``,
 ``erf`` and ``j1`` here are libm's and a port of Cephes's, not numpy's SIMD loops and
 SciPy's; the model's angles come from the cosines and sines of the headings by the

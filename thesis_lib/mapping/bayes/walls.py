@@ -11,7 +11,7 @@ possible"). Every grid local maximum is refined by Nelder-Mead over the infinite
 
 The hot loops run as the kernels ``wall_grid``, ``wall_line_gains``, ``wall_line_ends``
 and ``nelder_mead`` of :mod:`~thesis_lib.mapping.bayes.search_kernels`; the numpy
-versions here are the reference (``search.KERNELS = False``).
+versions here are the reference (``BayesParams(compiled=False)``).
 
 All positions in metres, angles in radians; Hough coordinates are about the world origin:
 the line ``{p : p . n = r_h}`` with ``n = (cos theta_h, sin theta_h)``, ``r_h >= 0``, and
@@ -24,7 +24,7 @@ from __future__ import annotations
 import numpy as np
 
 from thesis_lib import geometry
-from thesis_lib.mapping.bayes import bounds, search
+from thesis_lib.mapping.bayes import bounds
 from thesis_lib.mapping.bayes import search_kernels as kern
 from thesis_lib.mapping.bayes.search import (
     f64,
@@ -254,7 +254,7 @@ def wall_grid_gains(readings, specular: bool):
     rmax = float(np.hypot(*xy.T).max()) + model.max_range + params.reach_margin
     J = int(np.floor(rmax / dr)) + 1
     T = len(thetas)
-    if search.KERNELS:
+    if readings.params.compiled:
         rd, c, _ = kernel_inputs(readings)
         best = kern.wall_grid(rd, c, f64(thetas), J, float(dr), bool(specular))
         return best.reshape(T, J), np.arange(J) * dr, thetas
@@ -368,7 +368,7 @@ def wall_line_gains(readings, r_h, theta_h, specular: bool, ridx_of=None):
     """
     r_h = np.asarray(r_h, float)
     theta_h = np.asarray(theta_h, float)
-    if search.KERNELS and ridx_of is None and len(readings):
+    if readings.params.compiled and ridx_of is None and len(readings):
         rd, c, _ = kernel_inputs(readings)
         return kern.wall_line_ends(rd, c, f64(r_h), f64(theta_h), bool(specular))
     b = len(r_h)
@@ -389,7 +389,7 @@ def _wall_objective_gains(readings, r_h, theta_h, specular, ridx_of):
     """Best sub-line gain (B,) of lines ``(r_h, theta_h)`` over their readings
     ``ridx_of = (offsets, counts, readings)``: the Nelder-Mead objective of the wall
     search (kernel ``wall_line_gains``)."""
-    if not search.KERNELS:
+    if not readings.params.compiled:
         return _wall_objective_gains_reference(readings, r_h, theta_h, specular, ridx_of)
     rd, c, _ = kernel_inputs(readings)
     offsets, counts, flat_r = ridx_of
@@ -471,7 +471,7 @@ def find_walls(readings):
             return -np.where(np.isfinite(g), g, -1e6)
 
         steps = np.array([params.nm_r_step, params.nm_theta_step])
-        if search.KERNELS:
+        if readings.params.compiled:
             rd, c, _ = kernel_inputs(readings)
             x, f, conv = kern.nelder_mead(kern.WALL, f64(x0), f64(steps),
                                           float(params.nm_ftol), int(params.nm_max_iter), rd,
