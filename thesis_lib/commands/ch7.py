@@ -59,6 +59,7 @@ def register(sub) -> None:
 
 def _compare(args) -> int:
     from thesis_lib.experiments import ch7
+    from thesis_lib.experiments.runs import summary_line
     from thesis_lib.outputs import check_dir
 
     check_dir(args.out)
@@ -85,6 +86,7 @@ def _compare(args) -> int:
     if args.json:
         print_json(summary)
     elif not args.quiet:
-        print(f"{args.out}: {len(summary['runs'])} runs x {len(summary['methods'])} methods, "
-              f"{summary['rows']} scored maps in {summary['seconds']:.1f} s")
+        print(summary_line("ch7 compare", [
+            f"{len(summary['runs'])} runs x {len(summary['methods'])} methods",
+            f"{summary['rows']} scored maps"], summary["seconds"], args.out))
     return 0

@@ -113,6 +113,7 @@ def parse_counts(values: list[str] | None, max_count: int = 100) -> tuple[int, .
 
 def _grid(args) -> int:
     from thesis_lib.experiments import ch9
+    from thesis_lib.experiments.runs import summary_line
     from thesis_lib.outputs import check_dir, check_file
 
     check_dir(args.out)
@@ -142,9 +143,11 @@ def _grid(args) -> int:
         print_json({"out": str(args.out), "rows": summary["rows"], "runs": len(summary["runs"]),
                     "maps": len(summary["maps"]), "seconds": summary["seconds"]})
     elif not args.quiet:
-        print(f"ch9 grid: {len(summary['runs'])} runs, {summary['rows']['quality']} quality rows, "
-              f"{summary['rows']['decimation']} decimation rows, {len(summary['maps'])} maps "
-              f"in {summary['seconds']:.1f} s -> {args.out}")
+        print(summary_line("ch9 grid", [f"{len(summary['runs'])} runs",
+                                        f"{summary['rows']['quality']} quality rows",
+                                        f"{summary['rows']['decimation']} decimation rows",
+                                        f"{len(summary['maps'])} maps"],
+                           summary["seconds"], args.out))
     return 0
 
 
@@ -173,6 +176,7 @@ def _baselines(args) -> int:
 
 def _localise(args) -> int:
     from thesis_lib.experiments import ch9_localise
+    from thesis_lib.experiments.runs import summary_line
     from thesis_lib.outputs import check_dir, check_file
 
     check_dir(args.out)
@@ -195,6 +199,7 @@ def _localise(args) -> int:
         print_json({"out": str(args.out), "rows": summary["rows"],
                     "runs": len(summary["runs"]), "seconds": summary["seconds"]})
     elif not args.quiet:
-        print(f"ch9 localise: {len(summary['runs'])} runs, {summary['rows']} rows in "
-              f"{summary['seconds']:.1f} s -> {args.out}")
+        print(summary_line("ch9 localise", [f"{len(summary['runs'])} runs",
+                                            f"{summary['rows']} rows"],
+                           summary["seconds"], args.out))
     return 0

@@ -45,6 +45,7 @@ def register(sub) -> None:
 def _run(args) -> int:
     from thesis_lib import paths
     from thesis_lib.experiments import real
+    from thesis_lib.experiments.runs import summary_line
     from thesis_lib.outputs import check_dir
 
     check_dir(args.out)
@@ -56,7 +57,8 @@ def _run(args) -> int:
         tw, mw = summary["bayes_true_within"], summary["bayes_mapped_within"]
         acc = ("" if tw is None else f"; bayes (learned): {tw:.0%} of true walls, "
                f"{'-' if mw is None else f'{mw:.0%}'} of mapped walls within 5 cm")
-        print(f"real: {summary['scans']} scans, {summary['readings']} corresponded readings, "
-              f"{summary['holds']} of {summary['claims']} claims hold{acc}, "
-              f"{summary['seconds']:.1f} s -> {paths.relative(args.out)}")
+        print(summary_line("real", [f"{summary['scans']} scans",
+                                    f"{summary['readings']} corresponded readings",
+                                    f"{summary['holds']} of {summary['claims']} claims hold"
+                                    f"{acc}"], summary["seconds"], paths.relative(args.out)))
     return 0

@@ -134,6 +134,7 @@ def _run(args) -> int:
     from contextlib import ExitStack
 
     from thesis_lib.experiments import strategies as S
+    from thesis_lib.experiments.runs import Progress, summary_line
     from thesis_lib.jsonio import load_json
     from thesis_lib.outputs import check_dir
     from thesis_lib.sonar.model import load_default_model
@@ -144,21 +145,17 @@ def _run(args) -> int:
     model_json = load_default_model(args.model).to_json()
     S.check_settings(args.out, params.settings(model_json))  # before starting a cluster
     t0 = time.perf_counter()
-    bar = None
+    bar = Progress(0, "", enabled=False)
     with ExitStack() as stack:
         client = _client(args, stack)
 
         def total(n):
             nonlocal bar
-            if progress_enabled(args) and n:
-                from tqdm import tqdm
-
-                bar = stack.enter_context(tqdm(total=n, unit="task", file=sys.stderr,
-                                               desc="strategies"))
+            bar = Progress(n, "strategies", "task", progress_enabled(args) and n > 0)
+            stack.callback(bar.close)
 
         outcome = S.run_sweep(params, args.out, model_json, envs, client=client,
-                              progress=lambda k: bar.update(k) if bar else None,
-                              on_total=total)
+                              progress=lambda k: bar.update(k), on_total=total)
     seconds = time.perf_counter() - t0
     summary = load_json(os.path.join(args.out, "summary.json"))
     for name, err in outcome.failed:
@@ -166,7 +163,8 @@ def _run(args) -> int:
     if args.json:
         print_json(summary)
     elif not args.quiet:
-        print(f"strategies: {summary['tasks']} tasks ({outcome.ran} ran, {outcome.skipped} "
-              f"already done, {len(outcome.failed)} failed), {summary['rows']} rows -> "
-              f"{args.out}/results.csv in {seconds:.1f} s")
+        print(summary_line("strategies", [
+            f"{summary['tasks']} tasks ({outcome.ran} ran, {outcome.skipped} already done, "
+            f"{len(outcome.failed)} failed)", f"{summary['rows']} rows"], seconds,
+            f"{args.out}/results.csv"))
     return 1 if outcome.failed else 0

@@ -24,6 +24,7 @@ from pathlib import Path
 import numpy as np
 
 from thesis_lib import geometry, trace
+from thesis_lib.experiments.runs import Progress, child_seeds, progress_bar
 from thesis_lib.hippocampus.control import ControlParams, replay_scans, run_session
 from thesis_lib.hippocampus.modes import RECALL
 from thesis_lib.hippocampus.place import Hippocampus, HippocampusParams
@@ -39,16 +40,6 @@ THESIS = {
     "placeunits": {"trained": 186, "only_a": 94, "only_b": 90, "both": 2,
                    "active_both_visits": 107, "not_single_location": 2},
 }
-
-
-def _progress(total: int, desc: str, enabled: bool):
-    if not enabled:
-        return None
-    import sys
-
-    from tqdm import tqdm
-
-    return tqdm(total=total, desc=desc, unit="step", leave=False, file=sys.stderr)
 
 
 def _write_csv(path: Path, rows: list[dict]) -> None:
@@ -219,26 +210,22 @@ def water_maze(env_name, seed: int, out_dir, params: WaterMazeParams | None = No
     out = Path(out_dir)
     tdir = out / "traces"
     hip = Hippocampus(params.hippocampus)
-    ss = np.random.SeedSequence(int(seed))
-    seeds = [int(s.generate_state(1)[0]) for s in ss.spawn(2 + len(env.starts)
-                                                           + params.extra_starts)]
+    seeds = child_seeds(int(seed), 2 + len(env.starts) + params.extra_starts)
     train_start = ((env.goal[0], env.goal[1], 0.0) if params.train_at_goal
                    else env.starts[params.train_start_index])
-    bar = _progress(params.train_steps, "training", progress)
-    train = run_session(env, train_start, hip, params.train_steps, seeds[0],
-                        params=params.control, world=params.world,
-                        trace_path=tdir / "train.jsonl",
-                        header_extra={"experiment": "watermaze", "phase": "training"},
-                        on_step=(lambda *a: bar.update(1)) if bar else None)
-    if bar:
-        bar.close()
+    with progress_bar(params.train_steps, "training", unit="step", enabled=progress) as bar:
+        train = run_session(env, train_start, hip, params.train_steps, seeds[0],
+                            params=params.control, world=params.world,
+                            trace_path=tdir / "train.jsonl",
+                            header_extra={"experiment": "watermaze", "phase": "training"},
+                            on_step=bar.callback)
     starts = [("thesis", k, tuple(s)) for k, s in enumerate(env.starts)]
     if extra and params.extra_starts:
         more = extra_starts(env, params.extra_starts, seed, params.extra_clearance,
                             params.extra_goal_distance)
         starts += [("extra", k, s) for k, s in enumerate(more)]
     rows, trials, snapshot = [], [], None
-    bar = _progress(len(starts), "trials", progress)
+    bar = Progress(len(starts), "trials", "step", progress)
     for n, (kind, k, st) in enumerate(starts):
         snap = {}
 
@@ -271,10 +258,8 @@ def water_maze(env_name, seed: int, out_dir, params: WaterMazeParams | None = No
                 snapshot = dict(snap, set="thesis", start_index=k)
         elif snapshot is None and snap:  # figure 6.3 from a further start if need be
             snapshot = dict(snap, set="extra", start_index=k)
-        if bar:
-            bar.update(1)
-    if bar:
-        bar.close()
+        bar.update()
+    bar.close()
     _write_csv(out / "trials.csv", rows)
     summary = summarise_water_maze(rows, trials, train, hip, params, env)
     summary["training_path"] = train.path.round(4).tolist()
@@ -413,14 +398,13 @@ def quality_experiment(seed: int, out_dir, params: QualityExperimentParams | Non
     out = Path(out_dir)
     journeys = make_journeys(env)
     hip = Hippocampus(params.hippocampus)
-    ss = np.random.SeedSequence(int(seed)).spawn(params.runs)
+    seeds = child_seeds(int(seed), params.runs)
     rows = []
-    bar = _progress(params.runs * params.steps, "quality", progress)
+    bar = Progress(params.runs * params.steps, "quality", "step", progress)
     for r in range(params.runs):
         k = r % len(env.starts)
         path = out / "traces" / f"run-{r:02d}.jsonl"
-        simulate_run(env, k, params.steps, int(ss[r].generate_state(1)[0]), path,
-                     world=params.world)
+        simulate_run(env, k, params.steps, seeds[r], path, world=params.world)
         tr = trace.read_trace(path)
         start = env.starts[k]
         for info, system in replay_scans(tr.scans, hip, params.control):
@@ -432,10 +416,8 @@ def quality_experiment(seed: int, out_dir, params: QualityExperimentParams | Non
                          "without": q_without, "difference": q_with - q_without,
                          "mode": info.mode, "firing": len(info.firing),
                          "units": hip.trained})
-            if bar:
-                bar.update(1)
-    if bar:
-        bar.close()
+            bar.update()
+    bar.close()
     _write_csv(out / "quality.csv", rows)
     per_step = []
     diff = np.array([[x["difference"] for x in rows if x["run"] == r]
@@ -564,20 +546,19 @@ def place_unit_experiment(seed: int, out_dir, params: PlaceUnitParams | None = N
     params = params or PlaceUnitParams()
     out = Path(out_dir)
     hip = Hippocampus(params.hippocampus)
-    ss = np.random.SeedSequence(int(seed)).spawn(len(params.visits))
+    seeds = child_seeds(int(seed), len(params.visits))
     sessions = []
     total = sum(v[2] for v in params.visits)
-    bar = _progress(total, "place units", progress)
+    bar = Progress(total, "place units", "step", progress)
     for n, (room, k, steps) in enumerate(params.visits):
         env = load_environment(room)
-        res = run_session(env, env.starts[k], hip, steps, int(ss[n].generate_state(1)[0]),
+        res = run_session(env, env.starts[k], hip, steps, seeds[n],
                           params=params.control, world=params.world,
                           trace_path=out / "traces" / f"visit-{n + 1}-{room}.jsonl",
                           header_extra={"experiment": "placeunits", "visit": n + 1},
-                          on_step=(lambda *a: bar.update(1)) if bar else None)
+                          on_step=bar.callback)
         sessions.append((room, env, res))
-    if bar:
-        bar.close()
+    bar.close()
     u = hip.trained
     rooms = sorted({s[0] for s in sessions})
     fired = []  # per session: (steps, units) bool
@@ -788,9 +769,10 @@ def claims(wm: dict | None, q: dict | None, pu: dict | None, cons: dict | None =
     out = []
     if wm is not None:
         n = len(wm["trials"])
+        tw = THESIS["watermaze"]
         out.append(Claim(
             "ch6.watermaze-reached", "ARNE reached the hidden goal from every test start",
-            "6.4, figure 6.5", "6 of 6 starts", f"{wm['reached']} of {n} starts (and "
+            "6.4, figure 6.5", f"{tw['reached']} of {tw['trials']} starts", f"{wm['reached']} of {n} starts (and "
             f"{wm['extra']['reached']} of {wm['extra']['trials']} further starts) within "
             f"{wm['max_steps']} steps", "count of trials in which the camera saw ARNE",
             verdict(wm["reached"] == n), headline=True))
@@ -813,10 +795,10 @@ def claims(wm: dict | None, q: dict | None, pu: dict | None, cons: dict | None =
             "(to points 0.3 m round it, before the goal is deleted) are goal-directed moves "
             "(docs/decisions.md, chapter 6)" if ck.get("reached_in_search") else ""))
         ok = wm["reached"] == n and wm["mean_steps"] is not None and \
-            abs(wm["mean_steps"] - 14.7) <= 7.0
+            abs(wm["mean_steps"] - tw["mean_steps"]) <= tw["sd_steps"]
         out.append(Claim(
             "ch6.watermaze-steps", "mean number of steps from introduction to the goal",
-            "6.4", "14.7 +- 7.0 steps", f"{_f(wm['mean_steps'])} +- {_f(wm['sd_steps'])} "
+            "6.4", f"{tw['mean_steps']} +- {tw['sd_steps']} steps", f"{_f(wm['mean_steps'])} +- {_f(wm['sd_steps'])} "
             f"steps over {wm['reached']} reached trials", "mean and s.d. over reached "
             "trials; holds if all reached and the mean lies within one thesis s.d.",
             verdict(ok)))
@@ -856,7 +838,7 @@ def claims(wm: dict | None, q: dict | None, pu: dict | None, cons: dict | None =
         own, firing = bt.get("own_room_only", 0), bt.get("firing", active)
         out.append(Claim(
             "ch6.placeunits-specific", "place units are environment-specific", "6.4, 6.5",
-            "94 only in A, 90 only in B, 2 in both",
+            f"{th['only_a']} only in A, {th['only_b']} only in B, {th['both']} in both",
             f"leaving each unit's training step out: {own} of {firing} firing units fired "
             f"only in the room that trained them, {bt.get('other_room_only', 0)} only in the "
             f"other, {bt.get('both', 0)} in both, {bt.get('silent', 0)} of {pu['trained']} "
@@ -866,8 +848,9 @@ def claims(wm: dict | None, q: dict | None, pu: dict | None, cons: dict | None =
             "holds if at least 95 % of the units that fired fired only in the room that "
             "trained them", verdict(firing > 0 and own >= 0.95 * firing), headline=True))
         out.append(Claim(
-            "ch6.placeunits-silent", "every trained place unit fired (94 + 90 + 2 = 186)",
-            "6.4", "0 of 186 silent",
+            "ch6.placeunits-silent", "every trained place unit fired "
+            f"({th['only_a']} + {th['only_b']} + {th['both']} = {th['trained']})",
+            "6.4", f"0 of {th['trained']} silent",
             f"{pu.get('silent_apart_from_training_step', pu['silent'])} of {pu['trained']} "
             "fired at no step but the one that trained them (where a unit's own map would "
             f"score 1.0 by construction; {pu['silent']} never fired at all: units are scored "
@@ -878,18 +861,20 @@ def claims(wm: dict | None, q: dict | None, pu: dict | None, cons: dict | None =
         strict = pu.get("active_both_visits_apart_from_training_step",
                         pu["active_both_visits"])
         frac = strict / pu["trained"] if pu["trained"] else 0.0
+        th_frac = th["active_both_visits"] / th["trained"]
         out.append(Claim(
             "ch6.placeunits-both-visits", "place units active on both visits to their room",
-            "6.4", "107 of 186 (58 %)", f"{strict} of {pu['trained']} ({100 * frac:.0f} %) "
+            "6.4", f"{th['active_both_visits']} of {th['trained']} ({100 * th_frac:.0f} %)",
+            f"{strict} of {pu['trained']} ({100 * frac:.0f} %) "
             f"leaving each unit's training step out ({pu['active_both_visits']} with it)",
             "counted without the step that trained the unit; holds within 15 percentage "
-            "points of 58 %", verdict(abs(frac - 107 / 186) <= 0.15)))
+            f"points of {100 * th_frac:.0f} %", verdict(abs(frac - th_frac) <= 0.15)))
         sf = pu.get("fields_apart_from_training_step",
                     {"single": pu["single_location"], "not_single": pu["not_single_location"]})
         multi, re_firing = sf["not_single"], sf["single"] + sf["not_single"]
         out.append(Claim(
             "ch6.placeunits-single", "place units code for a single location", "6.4, 6.7",
-            "all but 2", f"{multi} of {re_firing} units that fired beyond their training step "
+            f"all but {th['not_single_location']}", f"{multi} of {re_firing} units that fired beyond their training step "
             f"fired in more than one place (fields joined below "
             f"{pu['params']['cluster_distance']} m; {pu['not_single_location']} of {active} "
             "counting the units that fired only where they were trained)",
@@ -948,8 +933,7 @@ def map_consistency(seed: int, out_dir, params: ConsistencyParams | None = None)
     params = params or ConsistencyParams()
     hp = params.hippocampus
     out = Path(out_dir)
-    ss = np.random.SeedSequence([int(seed), 17]).spawn(3)
-    seeds = [int(s.generate_state(1)[0]) for s in ss]
+    seeds = child_seeds([int(seed), 17], 3)
     env = load_environment(params.room)
     other = load_environment(params.other_room)
     hip, hip_other = Hippocampus(hp), Hippocampus(hp)
@@ -1022,14 +1006,12 @@ def consistency_experiment(seed: int, repeats: int, out_dir,
     params = params or ConsistencyParams()
     out = Path(out_dir)
     seeds = [int(seed) + k for k in range(int(repeats))]
-    bar = _progress(len(seeds), "consistency", progress)
+    bar = Progress(len(seeds), "consistency", "step", progress)
     rows = []
     for s in seeds:
         rows.append({"seed": s, **map_consistency(s, out / f"seed-{s}", params)})
-        if bar:
-            bar.update(1)
-    if bar:
-        bar.close()
+        bar.update()
+    bar.close()
     summary = {"room": params.room, "other_room": params.other_room, "steps": params.steps,
                "train_start": params.train_start, "test_start": params.test_start,
                "wrong_angle_steps": params.wrong_angle_steps,
@@ -1061,7 +1043,8 @@ def consistency_claim(cons: dict):
         "unit trained on one run recognises the other there, and not when turned, nor in "
         "another room",
         "6.2.1, 6.4 (what the place units presuppose)",
-        "units fire on a revisit (107 of 186 active on both visits of their room)",
+        f"units fire on a revisit ({THESIS['placeunits']['active_both_visits']} of "
+        f"{THESIS['placeunits']['trained']} active on both visits of their room)",
         "median score of the unit trained nearest, at the correct angle: "
         + "/".join("-" if m is None else f"{m:.2f}" for m in med)
         + f" (seeds {seeds}; {cons['room']}, {cons['steps']} steps per run, true poses); "

@@ -44,6 +44,7 @@ from scipy.spatial import cKDTree
 
 from thesis_lib import geometry, trace
 from thesis_lib.errors import InputError
+from thesis_lib.experiments.runs import run_tasks
 from thesis_lib.experiments.stats import combined, paired_greater
 from thesis_lib.experiments.tables import write_csv
 from thesis_lib.jsonio import load_json, write_json
@@ -585,37 +586,10 @@ def compare(runs_dir: str | Path, env_ref: str, out_dir: str | Path,
         trace.read_trace(p)  # and on a bad trace, before any worker starts
     out = Path(out_dir)
     first = paths_[0]
-    init = (env_ref, params, model_path, first)
-    bar = None
-    if progress:
-        import sys
-
-        from tqdm import tqdm
-
-        bar = tqdm(total=len(paths_), desc=f"ch7 compare ({env.name})", unit="run",
-                   file=sys.stderr, leave=False)
     t0 = time.perf_counter()
-    results: list[RunResult] = []
-    try:
-        if jobs <= 1 or len(paths_) == 1:
-            _init_worker(*init)
-            for p in paths_:
-                results.append(_run_one(p))
-                if bar:
-                    bar.update()
-        else:
-            import multiprocessing as mp
-
-            ctx = mp.get_context("spawn")  # no fork of a process that may hold threads
-            with ctx.Pool(min(jobs, len(paths_)), initializer=_init_worker,
-                          initargs=init) as pool:
-                for r in pool.imap(_run_one, paths_):  # imap keeps the run order
-                    results.append(r)
-                    if bar:
-                        bar.update()
-    finally:
-        if bar:
-            bar.close()
+    results = run_tasks(_run_one, paths_, jobs=jobs, init=_init_worker,
+                        initargs=(env_ref, params, model_path, first),
+                        desc=f"ch7 compare ({env.name})", unit="run", progress=progress)
     elapsed = time.perf_counter() - t0
     return write_results(out, results, env, params, elapsed, model_path, timing)
 

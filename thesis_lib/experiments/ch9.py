@@ -49,9 +49,7 @@ into the chapter's claims, each with the statistic behind its verdict.
 from __future__ import annotations
 
 import math
-import os
 import time
-from contextlib import contextmanager
 from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 
@@ -61,6 +59,7 @@ from scipy import ndimage, stats
 from thesis_lib import geometry, trace
 from thesis_lib.claims import Claim
 from thesis_lib.errors import InputError
+from thesis_lib.experiments.runs import run_tasks
 from thesis_lib.experiments.stats import combined, paired_test
 from thesis_lib.experiments.tables import write_csv
 from thesis_lib.jsonio import write_json
@@ -593,22 +592,6 @@ def _run_task(task) -> RunResult:
                         methods, p, w["model"], keep_maps=keep)
 
 
-@contextmanager
-def _single_threaded_children():
-    """Workers inherit the environment: one BLAS/OpenMP thread each (2 processes, 2 cores)."""
-    keys = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")
-    old = {k: os.environ.get(k) for k in keys}
-    os.environ.update({k: "1" for k in keys})
-    try:
-        yield
-    finally:
-        for k, v in old.items():
-            if v is None:
-                os.environ.pop(k, None)
-            else:
-                os.environ[k] = v
-
-
 def run_grid(runs_dir: str | Path, out_dir: str | Path, params: Ch9Params = Ch9Params(), *,
              model_path: str | None = None, progress: bool = False,
              timing_path: str | Path | None = None) -> dict:
@@ -624,43 +607,14 @@ def run_grid(runs_dir: str | Path, out_dir: str | Path, params: Ch9Params = Ch9P
     for _, p in runs:
         trace.read_trace(p)  # ... and on a bad trace, before any worker starts
     tasks = tasks_for(runs, params)
-    # heaviest first (undecimated Bayes runs), so two workers finish together
-    order = sorted(range(len(tasks)), key=lambda i: (tasks[i][2], i))
-    init = (rooms, params, model_path)
-    bar = None
-    if progress:
-        import sys
-
-        from tqdm import tqdm
-
-        bar = tqdm(total=len(tasks), desc="ch9 grid", unit="run", file=sys.stderr, leave=False)
     t0 = time.perf_counter()
-    results: dict[int, RunResult] = {}
-    try:
-        if params.jobs <= 1 or len(tasks) == 1:
-            _init_worker(*init)
-            for i in order:
-                results[i] = _run_task(tasks[i])
-                if bar:
-                    bar.update()
-        else:
-            import multiprocessing as mp
-
-            ctx = mp.get_context("spawn")  # no fork of a process that may hold threads
-            with _single_threaded_children(), ctx.Pool(
-                    min(params.jobs, len(tasks)), initializer=_init_worker,
-                    initargs=init) as pool:
-                done = pool.imap(_run_task, [tasks[i] for i in order])
-                for i, r in zip(order, done, strict=True):
-                    results[i] = r
-                    if bar:
-                        bar.update()
-    finally:
-        if bar:
-            bar.close()
+    # heaviest first (undecimated Bayes runs), so two workers finish together
+    results = run_tasks(_run_task, tasks, jobs=params.jobs, init=_init_worker,
+                        initargs=(rooms, params, model_path),
+                        order=sorted(range(len(tasks)), key=lambda i: (tasks[i][2], i)),
+                        desc="ch9 grid", unit="run", progress=progress)
     elapsed = time.perf_counter() - t0
-    summary = write_results(Path(out_dir), [results[i] for i in range(len(tasks))], params,
-                            model_path, timing_path)
+    summary = write_results(Path(out_dir), results, params, model_path, timing_path)
     return summary | {"seconds": round(elapsed, 3)}
 
 

@@ -39,6 +39,7 @@ from thesis_lib import trace
 from thesis_lib.claims import Claim, verdict
 from thesis_lib.errors import InputError
 from thesis_lib.experiments.ch9 import find_runs
+from thesis_lib.experiments.runs import run_tasks
 from thesis_lib.experiments.stats import paired_test
 from thesis_lib.experiments.tables import write_csv
 from thesis_lib.jsonio import write_json
@@ -161,27 +162,15 @@ def run_localise(runs_dir: str | Path, out_dir: str | Path,
     traces = [(room, p, trace.read_trace(p)) for room, p in runs]  # fail early on bad input
     journeys = {r: make_journeys(e) for r, e in envs.items()}
     model = load_default_model(model_path)
-    bar = None
-    if progress:
-        import sys
-
-        from tqdm import tqdm
-
-        bar = tqdm(total=len(traces), desc="ch9 localise", unit="run", file=sys.stderr,
-                   leave=False)
     t0 = time.perf_counter()
-    rows, timing = [], []
-    try:
-        for room, p, tr in traces:
-            r, t = evaluate_run(room, p.stem, tr.scans, envs[room], journeys[room], params,
-                                model)
-            rows += r
-            timing += t
-            if bar:
-                bar.update()
-    finally:
-        if bar:
-            bar.close()
+
+    def one(task):
+        room, p, tr = task
+        return evaluate_run(room, p.stem, tr.scans, envs[room], journeys[room], params, model)
+
+    done = run_tasks(one, traces, desc="ch9 localise", unit="run", progress=progress)
+    rows = [row for run_rows, _ in done for row in run_rows]
+    timing = [row for _, run_timing in done for row in run_timing]
     elapsed = time.perf_counter() - t0
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)

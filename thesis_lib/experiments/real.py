@@ -793,14 +793,12 @@ def run(trace_path, env_path, out, *, methods=METHODS[:4], headings: str = "map"
     ``sensitivity_models`` picks the models of the sensitivity table (``learned``, ``rough``:
     the learned rough-wall group with the Polaroid's specular group and endpoint beam,
     ``Polaroid``)."""
-    import sys
     import time
-
-    from tqdm import tqdm
 
     from thesis_lib import paths
     from thesis_lib.claims import write_claims
     from thesis_lib.experiments.ch9_checks import three_scan_baselines
+    from thesis_lib.experiments.runs import Progress
     from thesis_lib.experiments.tables import write_csv
     from thesis_lib.mapping.leerecce import LeeRecceParams
     from thesis_lib.trace import read_trace
@@ -815,8 +813,7 @@ def run(trace_path, env_path, out, *, methods=METHODS[:4], headings: str = "map"
     mr = (tr.header.get("sensor") or {}).get("max_range")
     params = RealFitParams() if mr is None else replace(RealFitParams(), max_range=float(mr))
     n_sens = len(sensitivity_models) * len(sensitivity_variants(THESIS_MODEL))
-    bar = tqdm(total=len(scans) + 2 + n_sens, desc="real", unit="step", file=sys.stderr,
-               disable=not progress)
+    bar = Progress(len(scans) + 2 + n_sens, "real", "step", progress)
     est = estimate_headings(scans)
     implied = map_implied_headings(scans, env)
     h = scan_headings(scans, env, headings) if headings != "map" else implied
