@@ -149,6 +149,7 @@ stages:
       - thesis_lib/experiments/ch9.py
       - thesis_lib/experiments/ch9_checks.py
       - thesis_lib/experiments/real.py
+      - thesis_lib/experiments/runs.py
       - thesis_lib/experiments/stats.py
       - thesis_lib/experiments/tables.py
       - thesis_lib/geometry.py
@@ -350,6 +351,7 @@ stages:
       - thesis_lib/errors.py
       - thesis_lib/experiments/__init__.py
       - thesis_lib/experiments/ch7.py
+      - thesis_lib/experiments/runs.py
       - thesis_lib/experiments/stats.py
       - thesis_lib/experiments/tables.py
       - thesis_lib/geometry.py
@@ -404,6 +406,7 @@ stages:
       - thesis_lib/errors.py
       - thesis_lib/experiments/__init__.py
       - thesis_lib/experiments/ch7.py
+      - thesis_lib/experiments/runs.py
       - thesis_lib/experiments/stats.py
       - thesis_lib/experiments/tables.py
       - thesis_lib/figures/__init__.py
@@ -470,6 +473,7 @@ stages:
       - thesis_lib/experiments/ch9.py
       - thesis_lib/experiments/ch9_checks.py
       - thesis_lib/experiments/ch9_localise.py
+      - thesis_lib/experiments/runs.py
       - thesis_lib/experiments/stats.py
       - thesis_lib/experiments/tables.py
       - thesis_lib/geometry.py
@@ -568,6 +572,7 @@ stages:
       - thesis_lib/experiments/ch9.py
       - thesis_lib/experiments/ch9_checks.py
       - thesis_lib/experiments/ch9_localise.py
+      - thesis_lib/experiments/runs.py
       - thesis_lib/experiments/stats.py
       - thesis_lib/experiments/tables.py
       - thesis_lib/geometry.py
@@ -619,6 +624,7 @@ stages:
       - thesis_lib/experiments/ch9.py
       - thesis_lib/experiments/ch9_checks.py
       - thesis_lib/experiments/ch9_localise.py
+      - thesis_lib/experiments/runs.py
       - thesis_lib/experiments/stats.py
       - thesis_lib/experiments/tables.py
       - thesis_lib/geometry.py
@@ -670,6 +676,7 @@ stages:
       - thesis_lib/experiments/ch9.py
       - thesis_lib/experiments/ch9_checks.py
       - thesis_lib/experiments/ch9_localise.py
+      - thesis_lib/experiments/runs.py
       - thesis_lib/experiments/stats.py
       - thesis_lib/experiments/tables.py
       - thesis_lib/geometry.py
@@ -721,6 +728,7 @@ stages:
       - thesis_lib/commands/strategies.py
       - thesis_lib/errors.py
       - thesis_lib/experiments/__init__.py
+      - thesis_lib/experiments/runs.py
       - thesis_lib/experiments/stats.py
       - thesis_lib/experiments/strategies.py
       - thesis_lib/experiments/tables.py
@@ -782,7 +790,9 @@ stages:
       - thesis_lib/errors.py
       - thesis_lib/experiments/__init__.py
       - thesis_lib/experiments/ch9.py
+      - thesis_lib/experiments/ch9_examples.py
       - thesis_lib/experiments/ch9_localise.py
+      - thesis_lib/experiments/runs.py
       - thesis_lib/experiments/stats.py
       - thesis_lib/experiments/strategies.py
       - thesis_lib/experiments/tables.py
@@ -850,6 +860,7 @@ stages:
       - thesis_lib/experiments/ch9.py
       - thesis_lib/experiments/ch9_checks.py
       - thesis_lib/experiments/real.py
+      - thesis_lib/experiments/runs.py
       - thesis_lib/experiments/stats.py
       - thesis_lib/experiments/tables.py
       - thesis_lib/geometry.py
@@ -985,6 +996,7 @@ stages:
       - thesis_lib/errors.py
       - thesis_lib/experiments/__init__.py
       - thesis_lib/experiments/ch7.py
+      - thesis_lib/experiments/runs.py
       - thesis_lib/experiments/stats.py
       - thesis_lib/experiments/tables.py
       - thesis_lib/geometry.py
@@ -1041,6 +1053,7 @@ stages:
       - thesis_lib/experiments/ch9.py
       - thesis_lib/experiments/ch9_checks.py
       - thesis_lib/experiments/ch9_localise.py
+      - thesis_lib/experiments/runs.py
       - thesis_lib/experiments/stats.py
       - thesis_lib/experiments/tables.py
       - thesis_lib/geometry.py
@@ -1091,6 +1104,7 @@ stages:
       - thesis_lib/experiments/ch9.py
       - thesis_lib/experiments/ch9_checks.py
       - thesis_lib/experiments/ch9_localise.py
+      - thesis_lib/experiments/runs.py
       - thesis_lib/experiments/stats.py
       - thesis_lib/experiments/tables.py
       - thesis_lib/geometry.py
@@ -1144,6 +1158,7 @@ stages:
       - thesis_lib/experiments/ch7.py
       - thesis_lib/experiments/ch9.py
       - thesis_lib/experiments/ch9_localise.py
+      - thesis_lib/experiments/runs.py
       - thesis_lib/experiments/stats.py
       - thesis_lib/experiments/tables.py
       - thesis_lib/experiments/worlds.py
@@ -1199,6 +1214,7 @@ stages:
       - thesis_lib/errors.py
       - thesis_lib/experiments/__init__.py
       - thesis_lib/experiments/ch6.py
+      - thesis_lib/experiments/runs.py
       - thesis_lib/figures/__init__.py
       - thesis_lib/figures/ch6.py
       - thesis_lib/geometry.py
@@ -1254,6 +1270,7 @@ stages:
       - thesis_lib/errors.py
       - thesis_lib/experiments/__init__.py
       - thesis_lib/experiments/ch6.py
+      - thesis_lib/experiments/runs.py
       - thesis_lib/figures/__init__.py
       - thesis_lib/figures/ch6.py
       - thesis_lib/geometry.py
@@ -1309,6 +1326,7 @@ stages:
       - thesis_lib/errors.py
       - thesis_lib/experiments/__init__.py
       - thesis_lib/experiments/ch6.py
+      - thesis_lib/experiments/runs.py
       - thesis_lib/figures/__init__.py
       - thesis_lib/figures/ch6.py
       - thesis_lib/geometry.py
@@ -1363,6 +1381,7 @@ stages:
       - thesis_lib/errors.py
       - thesis_lib/experiments/__init__.py
       - thesis_lib/experiments/ch6.py
+      - thesis_lib/experiments/runs.py
       - thesis_lib/figures/__init__.py
       - thesis_lib/figures/ch6.py
       - thesis_lib/geometry.py
@@ -1420,6 +1439,7 @@ stages:
       - thesis_lib/errors.py
       - thesis_lib/experiments/__init__.py
       - thesis_lib/experiments/ch6.py
+      - thesis_lib/experiments/runs.py
       - thesis_lib/figures/__init__.py
       - thesis_lib/figures/ch6.py
       - thesis_lib/geometry.py
@@ -1509,6 +1529,7 @@ stages:
       - thesis_lib/experiments/ch9.py
       - thesis_lib/experiments/ch9_checks.py
       - thesis_lib/experiments/real.py
+      - thesis_lib/experiments/runs.py
       - thesis_lib/experiments/stats.py
       - thesis_lib/experiments/tables.py
       - thesis_lib/geometry.py
@@ -1565,6 +1586,7 @@ stages:
       - thesis_lib/experiments/ch9.py
       - thesis_lib/experiments/ch9_checks.py
       - thesis_lib/experiments/real.py
+      - thesis_lib/experiments/runs.py
       - thesis_lib/experiments/stats.py
       - thesis_lib/experiments/tables.py
       - thesis_lib/geometry.py
@@ -1637,6 +1659,7 @@ stages:
       - thesis_lib/experiments/ch7.py
       - thesis_lib/experiments/ch9.py
       - thesis_lib/experiments/ch9_localise.py
+      - thesis_lib/experiments/runs.py
       - thesis_lib/experiments/stats.py
       - thesis_lib/experiments/tables.py
       - thesis_lib/experiments/worlds.py

@@ -13,7 +13,7 @@ import pytest
 from conftest import square_room
 
 from thesis_lib.errors import InputError
-from thesis_lib.experiments import ch9
+from thesis_lib.experiments import ch9, ch9_examples
 from thesis_lib.mapping import bayes
 from thesis_lib.mapping import quality as Q
 from thesis_lib.trace import Scan, read_trace
@@ -384,7 +384,7 @@ def test_columns_verdict_states_how_it_depends_on_the_can_model():
 # ---- the small examples of the notebook ------------------------------------------------------
 def test_four_cases_of_figure_9_2():
     """Shorter prediction: decreased; equal: increased; longer or none: unaffected."""
-    cases = {c["case"]: c for c in ch9.four_cases()}
+    cases = {c["case"]: c for c in ch9_examples.four_cases()}
     assert cases["A"]["delta"] < 0 and cases["A"]["P_ge"] < 0.01
     assert cases["B"]["delta"] > 0 and cases["B"]["P_ge"] > 0.5 > cases["B"]["P_gt"]
     assert cases["C"]["delta"] == pytest.approx(0.0, abs=1e-9)
@@ -396,7 +396,7 @@ def test_the_long_wall_alone_explains_the_readings_best():
     """Figure 9.10: the long wall alone explains all six readings, and on the map score
     (eq. 9.4, with the thesis's flat prior normalised over the room) it beats every other
     combination of the plausible features, all of them together included."""
-    ex = ch9.long_wall_example(priors=(ch9.PROPER_LOG_PRIOR,))
+    ex = ch9_examples.long_wall_example(priors=(ch9.PROPER_LOG_PRIOR,))
     cands, long = ex["candidates_list"], ex["long_index"]
     assert ex["candidates"] > 1 and ex["walls"] >= 1
     w = ex["long_wall"]
@@ -418,14 +418,14 @@ def test_long_wall_sensitivity_to_the_per_feature_prior():
     """With log P_f = 0 the Poisson prior pays for features that explain nothing new, so
     the hill-climbing keeps more than the long wall; a stronger per-feature charge never
     keeps more features."""
-    ex = ch9.long_wall_example(priors=(0.0, -1.0, -5.0))
+    ex = ch9_examples.long_wall_example(priors=(0.0, -1.0, -5.0))
     kept = [r["chosen"] for r in ex["sensitivity"]]
     assert kept[0] > 1 and kept == sorted(kept, reverse=True)
     assert ex["sensitivity"][-1]["long_alone_best"]
 
 
 def test_closeup_targets_of_the_walls_room():
-    t = ch9.closeup_targets(load_environment("walls"))
+    t = ch9_examples.closeup_targets(load_environment("walls"))
     assert t["end"] == (2.3, 1.75)  # the central divider's free end
     assert t["corner"] is not None
 

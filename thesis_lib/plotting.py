@@ -19,6 +19,8 @@ if "ipykernel" not in sys.modules:  # scripts and stages: no GUI; a kernel keeps
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
+from thesis_lib import paths  # noqa: E402
+
 # Inline copies are smaller than the saved files (the notebooks and their HTML embed them);
 # PNG metadata is fixed, so the embedded bytes repeat from run to run.
 INLINE_DPI = 72
@@ -78,6 +80,38 @@ def label_simulated(ax, text: str = SIMULATED_LABEL):
     """
     return ax.text(1.0, 1.005, text, transform=ax.transAxes, ha="right", va="bottom",
                    fontsize=6.5, color="#888888", style="italic", clip_on=False)
+
+
+def save_plot(fig_ax, path: str | Path, *, simulated: bool) -> Path:
+    """Save a plotting function's ``(fig, ax)`` as a PNG (:func:`save_figure`), each flat
+    panel marked :func:`label_simulated` when the data are simulated (a 3-D panel is not:
+    its mark would float in the scene). Returns the path."""
+    fig, ax = fig_ax
+    if simulated:
+        for a in np.atleast_1d(ax).ravel():
+            if a.name != "3d":
+                label_simulated(a)
+    return save_figure(fig, path)
+
+
+class FigureSaver:
+    """A notebook's figures: ``save(fig_ax, name)`` writes ``folder/NAME.png`` with
+    :func:`save_plot` and returns it relative to the repository (for the notebook's output).
+
+    ``simulated``: whether the notebook's data are simulated; ``data=False`` for a figure
+    not drawn from those data (a diagram, the room, a worked example), never marked.
+    """
+
+    def __init__(self, folder: str | Path, simulated: bool):
+        self.folder = Path(folder)
+        self.simulated = bool(simulated)
+        self.saved: list[Path] = []
+
+    def __call__(self, fig_ax, name: str, *, data: bool = True) -> str:
+        path = save_plot(fig_ax, self.folder / f"{name}.png",
+                         simulated=self.simulated and data)
+        self.saved.append(path)
+        return paths.relative(path)
 
 
 def draw_environment(env, ax=None, *, starts: bool = True, reflectors: bool = True,

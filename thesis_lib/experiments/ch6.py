@@ -772,7 +772,8 @@ def claims(wm: dict | None, q: dict | None, pu: dict | None, cons: dict | None =
         tw = THESIS["watermaze"]
         out.append(Claim(
             "ch6.watermaze-reached", "ARNE reached the hidden goal from every test start",
-            "6.4, figure 6.5", f"{tw['reached']} of {tw['trials']} starts", f"{wm['reached']} of {n} starts (and "
+            "6.4, figure 6.5", f"{tw['reached']} of {tw['trials']} starts",
+            f"{wm['reached']} of {n} starts (and "
             f"{wm['extra']['reached']} of {wm['extra']['trials']} further starts) within "
             f"{wm['max_steps']} steps", "count of trials in which the camera saw ARNE",
             verdict(wm["reached"] == n), headline=True))
@@ -798,7 +799,8 @@ def claims(wm: dict | None, q: dict | None, pu: dict | None, cons: dict | None =
             abs(wm["mean_steps"] - tw["mean_steps"]) <= tw["sd_steps"]
         out.append(Claim(
             "ch6.watermaze-steps", "mean number of steps from introduction to the goal",
-            "6.4", f"{tw['mean_steps']} +- {tw['sd_steps']} steps", f"{_f(wm['mean_steps'])} +- {_f(wm['sd_steps'])} "
+            "6.4", f"{tw['mean_steps']} +- {tw['sd_steps']} steps",
+            f"{_f(wm['mean_steps'])} +- {_f(wm['sd_steps'])} "
             f"steps over {wm['reached']} reached trials", "mean and s.d. over reached "
             "trials; holds if all reached and the mean lies within one thesis s.d.",
             verdict(ok)))
@@ -874,7 +876,8 @@ def claims(wm: dict | None, q: dict | None, pu: dict | None, cons: dict | None =
         multi, re_firing = sf["not_single"], sf["single"] + sf["not_single"]
         out.append(Claim(
             "ch6.placeunits-single", "place units code for a single location", "6.4, 6.7",
-            f"all but {th['not_single_location']}", f"{multi} of {re_firing} units that fired beyond their training step "
+            f"all but {th['not_single_location']}",
+            f"{multi} of {re_firing} units that fired beyond their training step "
             f"fired in more than one place (fields joined below "
             f"{pu['params']['cluster_distance']} m; {pu['not_single_location']} of {active} "
             "counting the units that fired only where they were trained)",
