@@ -655,6 +655,12 @@ class Results:
     sensitivity_walls: object = None
 
     @property
+    def params(self) -> dict:
+        """The comparison's :class:`CompareParams` as written in ``summary.json`` (the
+        defaults for what a summary lacks)."""
+        return {**_params_json(CompareParams()), **self.summary.get("params", {})}
+
+    @property
     def snapshot_steps(self) -> list[int]:
         return sorted({k for (_, k) in self.maps})
 
@@ -705,6 +711,13 @@ def claims(res: Results, alpha: float = 0.05, complete: float = 0.5) -> list:
     q = res.quality
     early, late = res.snapshot_steps[0], res.snapshot_steps[-1]
     sim = bool(res.summary.get("simulated", True))
+    p = res.params
+
+    def cm(metres):
+        return f"{100 * metres:.0f} cm"
+
+    def deg(rad):
+        return f"{np.degrees(rad):.0f} deg"
 
     def col(step, name):
         return at_step(q, step, name)
@@ -724,10 +737,11 @@ def claims(res: Results, alpha: float = 0.05, complete: float = 0.5) -> list:
         f"paired one-sided Wilcoxon over runs at {late} steps, neural > Lim and Cho, "
         f"alpha {alpha}; runs with fewer than 2 neighbouring pieces dropped",
         combined([t_coh.holds, t_col.holds]), simulated=sim, headline=True,
-        notes="coherence: mean cos(2 dtheta) of 10 cm wall pieces within 0.3 m of each "
-              "other; collinearity: the fraction of those pairs parallel within 10 deg and "
-              "within 5 cm of each other's line (our measures). Measured on the walls each "
-              "map has: see ch7.complete-maps for how much of the room that is")]
+        notes=f"coherence: mean cos(2 dtheta) of {cm(p['piece'])} wall pieces within "
+              f"{p['neighbourhood']:g} m of each other; collinearity: the fraction of those "
+              f"pairs parallel within {deg(p['parallel'])} and within "
+              f"{cm(p['collinear_offset'])} of each other's line (our measures). Measured on "
+              "the walls each map has: see ch7.complete-maps for how much of the room that is")]
     cov = {k: col(k, "wall_coverage") for k in (early, late)}
     grow = [paired_greater(cov[late][m], cov[early][m], alpha) for m in FIGURE_7_5]
     full = [float(cov[late][m].mean()) >= complete for m in FIGURE_7_5]
@@ -815,10 +829,11 @@ def claims(res: Results, alpha: float = 0.05, complete: float = 0.5) -> list:
             "7.4, figure 7.5", "not detected at 30 steps (one run)",
             f"box sides found by a Lee and Recce line at {late} steps: mean "
             f"{found.mean():.2f} of {len(box)}; no side found in {none} of {len(found)} runs "
-            f"(box outline within 10 cm of an occupied cell: mean {cov.mean():.2f}, point "
-            "features included)",
-            "a box side is found by a line feature parallel to it within 15 deg that "
-            "overlaps it (within 10 cm of it); holds if most runs find no side",
+            f"(box outline within {cm(p['coverage_tolerance'])} of an occupied cell: mean "
+            f"{cov.mean():.2f}, point features included)",
+            f"a box side is found by a line feature parallel to it within "
+            f"{deg(p['side_angle'])} that overlaps it (within {cm(p['side_distance'])} of it); "
+            "holds if most runs find no side",
             combined([none > len(found) / 2]), simulated=sim))
     spec, rough = col(last, "specular_wall_coverage"), col(last, "rough_wall_coverage")
     t_e = paired_greater(spec["limcho"], spec["elfes"], alpha)

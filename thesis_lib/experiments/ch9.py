@@ -305,6 +305,10 @@ SPURIOUS_COLUMNS = ("room", "run", "method", "track", "kind", "first", "last", "
                     "ax", "ay", "bx", "by")
 
 
+TRACK_DISTANCE = 0.1  # m, a spurious feature this near one of the previous map is the same one
+MIRROR_DISTANCE = 0.2  # m, a new spurious feature this near a mirror image is a phantom
+
+
 def mirror_points(env: Environment, src) -> np.ndarray:
     """``src`` (N, 2) (m) reflected in the line of each true wall, keeping the points whose
     foot on that line lies on the wall: the single-bounce images, ``(M, 2)``."""
@@ -367,7 +371,8 @@ class SpuriousTracker:
     ``mirror_distance`` (m)."""
 
     def __init__(self, env: Environment, params: Ch9Params = Ch9Params(),
-                 track_distance: float = 0.1, mirror_distance: float = 0.2):
+                 track_distance: float = TRACK_DISTANCE,
+                 mirror_distance: float = MIRROR_DISTANCE):
         self.params = params
         self.env = env
         self.track_distance = track_distance
@@ -738,7 +743,6 @@ def _fmt_test(t: dict, a: str = "bayes", b: str = "L&R") -> str:
 ROOM_AREA = 4.6 * 3.4  # m^2, the chapter 9 rooms' floor (figure 9.11)
 PROPER_LOG_PRIOR = -math.log(ROOM_AREA)  # log P_f of a flat prior normalised over the room
 ALPHA = 0.05  # significance level of every claim's test
-MIRROR_DISTANCE_TEXT = "0.2 m"  # SpuriousTracker's mirror_distance, for the claim's text
 
 
 # ---- the chapter's claims ------------------------------------------------------------------
@@ -828,7 +832,7 @@ def claims(quality, decimation, *, early=(1, 10), late=(80, 100), mid=(1, 40),
                                               else "") + extra,
         stat + "; partly = lower but not significant", v, simulated=simulated, notes=notes))
     if cans is not None and (cans["room"] == "columns").any():
-        out.append(_cans_claim(cans, can_models, simulated, metrics))
+        out.append(_cans_claim(cans, can_models, params, simulated, metrics))
 
     # 9.6.1: slower rise in walls; 9.6.2: lowest asymptote in walls
     out.append(_walls_claim(quality, mid, "ch9.walls-slower", "For both methods map quality "
@@ -941,7 +945,8 @@ def _can_stats(cans) -> dict:
     return out
 
 
-def _cans_claim(cans, can_models, simulated: bool, metrics: dict) -> Claim:
+def _cans_claim(cans, can_models, params: Ch9Params, simulated: bool, metrics: dict
+                ) -> Claim:
     """9.6.3's direct test: the new method mislocates the cans (or misses them) more than
     Lee and Recce's, in the final maps of the columns room."""
     cans = cans[cans["room"] == "columns"]  # the walls room's two cans are not 9.6.3's
@@ -974,7 +979,8 @@ def _cans_claim(cans, can_models, simulated: bool, metrics: dict) -> Claim:
         "columns wrong (the cause of its lower asymptote in the columns room)", "9.6.3",
         "columns mislocated", val,
         "final map of each columns run: distance from each can's centre to the nearest mapped "
-        "edge; missed = no edge within 0.2 m of its surface; holds when the new method misses "
+        f"edge; missed = no edge within {params.spurious_distance:g} m of its surface; holds "
+        "when the new method misses "
         "more cans or places them significantly farther (paired Wilcoxon over cans found by "
         "both, one-sided)", v, simulated=simulated)
 
@@ -1002,7 +1008,7 @@ def _spurious_claim(sp, params: Ch9Params, simulated: bool, metrics: dict) -> Cl
                f"{b.groupby(['room', 'run']).ngroups} runs (each counted once however many "
                f"maps it persists in; median {float(b['maps'].median()):.0f} maps): "
                f"{len(outside)} outside the room ({ph_out} within "
-               f"{MIRROR_DISTANCE_TEXT} of a multipath mirror image), {n} inside. Inside: "
+               f"{MIRROR_DISTANCE:g} m of a multipath mirror image), {n} inside. Inside: "
                f"{k}/{n} = {frac:.3f} appear at the edge of explored space (chance, the edge "
                f"zone's share when they appear, {chance:.3f}; binomial p = {p:.3g}); "
                f"{always}/{n} stay at the edge in every map they are in; {ph_in} are "
@@ -1021,10 +1027,12 @@ def _spurious_claim(sp, params: Ch9Params, simulated: bool, metrics: dict) -> Cl
         "never in the centre of a well-explored area", "9.5.1, 9.6.4, figure 9.12",
         "always at the edges", val,
         f"distinct spurious features (mean distance > {params.spurious_distance} m from the "
-        "true features; followed from map to map within 0.1 m) inside the room; at the edge "
+        f"true features; followed from map to map within {TRACK_DISTANCE:g} m) inside the "
+        "room; at the edge "
         f"= no point deeper than {params.edge_margin} m inside the beam-swept cells when the "
         "feature first appears; holds at >= 95%, partly if above chance (one-sided binomial "
-        "test); outside-room features and multipath phantoms (mean distance <= 0.2 m from a "
+        f"test); outside-room features and multipath phantoms (mean distance <= "
+        f"{MIRROR_DISTANCE:g} m from a "
         "mirror image of a true feature in a wall) reported apart", v, simulated=simulated)
 
 

@@ -554,9 +554,10 @@ def summary_table(df, distance: float):
 def claims(df, simulated: bool = True) -> list[Claim]:
     """9.6.6's questions as claims, at equal distance travelled (see the module doc)."""
     dist = reference_distance(df)
+    base_cm, base_m = f"{100 * BASELINE[1]:.0f} cm", f"{BASELINE[1]:g} m"  # the thesis's steps
     note = ("Simulated runs (ARNE, its rooms and its sonar are simulated; the thesis never "
             "ran this experiment). Compared at equal distance travelled, "
-            f"{dist:.1f} m (the shortest whole run of 30 cm wall following); paired over "
+            f"{dist:.1f} m (the shortest whole run of {base_cm} wall following); paired over "
             "rooms and runs, one-sided Wilcoxon, Holm-corrected over the configurations.")
     out = []
     best = {}
@@ -572,15 +573,15 @@ def claims(df, simulated: bool = True) -> list[Claim]:
         out.append(Claim(
             "ch9.strategies-better",
             "With the Bayesian mapper, some exploration strategy or step length gives better "
-            "maps than 30 cm wall following for the same distance travelled (the question "
+            f"maps than {base_cm} wall following for the same distance travelled (the question "
             "of 9.6.6)",
             "9.6.6 (proposed, not done in the thesis)", "not done",
             f"best: {top['strategy']} at {top['step']:.1f} m, quality {top['mean_a']:.3f} vs "
             f"{top['mean_b']:.3f} (p {top['p_greater_holm']:.3g}, n {top['n']}); "
             f"{len(sig)} of {len(c)} configurations significantly better, "
             f"{int((c['p_less_holm'] < ALPHA).sum())} significantly worse",
-            "map quality at equal distance, paired Wilcoxon against wall following 0.3 m, "
-            "Holm over configurations, alpha 0.05",
+            f"map quality at equal distance, paired Wilcoxon against wall following {base_m}, "
+            f"Holm over configurations, alpha {ALPHA}",
             verdict(len(sig) > 0), simulated=simulated, notes=note))
     if {"bayes", "leerecce"} <= set(best):
         long = {m: _long_step_tests(df, dist, m) for m in ("bayes", "leerecce")}
@@ -593,14 +594,15 @@ def claims(df, simulated: bool = True) -> list[Claim]:
             out.append(Claim(
                 "ch9.strategies-long-steps",
                 "The new mapper can build maps with any step length, whereas Lee and "
-                "Recce's suffers with steps longer than about 30 cm: at equal distance "
+                f"Recce's suffers with steps longer than about {base_cm}: at equal distance "
                 "travelled, wall following with longer steps maps significantly worse with "
                 "Lee and Recce's map-maker, and loses less than "
                 f"{LONG_STEP_MARGIN} in quality with the Bayesian mapper",
                 "9.6.6", "stated as a reason, not measured",
-                "quality difference from 30 cm steps; " + "; ".join(parts),
-                "paired one-sided Wilcoxon (worse) against wall following 0.3 m over rooms "
-                f"and runs, Holm over the longer steps, alpha 0.05; margin {LONG_STEP_MARGIN} "
+                f"quality difference from {base_cm} steps; " + "; ".join(parts),
+                f"paired one-sided Wilcoxon (worse) against wall following {base_m} over rooms "
+                f"and runs, Holm over the longer steps, alpha {ALPHA}; margin "
+                f"{LONG_STEP_MARGIN} "
                 "(ours) on the mean difference for the Bayesian mapper",
                 verdict(worse_l == len(long["leerecce"]) and kept_b), simulated=simulated,
                 notes=note))
@@ -644,7 +646,7 @@ def claims(df, simulated: bool = True) -> list[Claim]:
             f"{tau:.2f}",
             "configuration with the largest mean quality at equal distance, per mapper; "
             "holds when each mapper's best beats the other's best under it (paired "
-            "one-sided Wilcoxon, alpha 0.05), partly when the bests differ without that",
+            f"one-sided Wilcoxon, alpha {ALPHA}), partly when the bests differ without that",
             "fails" if same else ("holds" if ok else "partly"), simulated=simulated,
             notes=note))
     # localisation errors with long steps (9.6.6)
@@ -666,7 +668,7 @@ def claims(df, simulated: bool = True) -> list[Claim]:
             f"{hi:.1f} m steps {t['mean_a']:.3f} m vs {lo:.1f} m steps {t['mean_b']:.3f} m "
             f"(p {t['p_greater']:.3g}, n {t['n']})",
             "mean EKF position error against true_pose over each whole run, one-sided "
-            "paired Wilcoxon over rooms and runs, alpha 0.05",
+            f"paired Wilcoxon over rooms and runs, alpha {ALPHA}",
             verdict(t["p_greater"] < ALPHA), simulated=simulated, notes=note))
     return out
 
