@@ -424,6 +424,20 @@ def test_long_wall_sensitivity_to_the_per_feature_prior():
     assert ex["sensitivity"][-1]["long_alone_best"]
 
 
+def test_spurious_example_is_the_explored_space_of_its_scans():
+    env = square()
+    scans = _scans(env, 3)
+    feats = [{"kind": "wall", "a": [0.05, 0.05], "b": [2.05, 0.05]},
+             {"kind": "edge", "position": [1.0, 1.0]}]
+    space, classes = ch9_examples.spurious_example(env, scans, feats, P)
+    want = ch9.ExploredSpace.for_environment(env, P)
+    for sc in scans:
+        want.add_scan(sc.best_pose, sc.angles, sc.ranges)
+    assert np.array_equal(space.region(), want.region()) and space.cells > 0
+    assert classes == ch9.classify_features(feats, env, want, env.ideal_grid(), P)
+    assert not classes[0]["spurious"] and classes[1]["spurious"]
+
+
 def test_closeup_targets_of_the_walls_room():
     t = ch9_examples.closeup_targets(load_environment("walls"))
     assert t["end"] == (2.3, 1.75)  # the central divider's free end

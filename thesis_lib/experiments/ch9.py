@@ -42,8 +42,10 @@ feature lies *at the edge* of explored space when no part of it is deeper inside
 explored space than ``edge_margin`` (0.3 m) from its boundary (so features outside it
 count as at the edge too).
 
-:func:`claims` turns the tables (and the small examples computed live in notebook 03)
-into the chapter's claims, each with the statistic behind its verdict.
+:func:`claims` turns the tables (and the small worked examples of
+:mod:`thesis_lib.experiments.ch9_examples`, computed live in notebook 03) into the chapter's
+claims, each with the statistic behind its verdict. The runs are shared among worker
+processes by :func:`thesis_lib.experiments.runs.run_tasks`.
 """
 
 from __future__ import annotations

@@ -3,8 +3,10 @@ reading's score (figure 9.2), the mean-field edge score's landscape and its clos
 (figures 9.4-9.6), the long wall of figure 9.10 and the crater round a column (figure
 9.15).
 
-Their claims (``ch9.four-cases``, ``ch9.long-wall``, ``ch9.crater``) are made by
-:func:`thesis_lib.experiments.ch9.claims` from what these functions return.
+:func:`spurious_example` is the explored space and the classified features of the example
+run's map (the figure of spurious features). The claims (``ch9.four-cases``,
+``ch9.long-wall``, ``ch9.crater``) are made by :func:`thesis_lib.experiments.ch9.claims`
+from what these functions return.
 """
 
 from __future__ import annotations
@@ -17,7 +19,7 @@ import numpy as np
 
 from thesis_lib import geometry
 from thesis_lib.errors import InputError
-from thesis_lib.experiments.ch9 import PROPER_LOG_PRIOR, Ch9Params
+from thesis_lib.experiments.ch9 import PROPER_LOG_PRIOR, Ch9Params, ExploredSpace, classify_features
 from thesis_lib.mapping import bayes
 from thesis_lib.sonar.model import THESIS_MODEL, SensorModel
 from thesis_lib.world import Environment
@@ -190,6 +192,19 @@ def crater(readings: bayes.Readings, center, radius: float, half: float = 0.15,
             "centre_below_max": float(Z[k] - Z[c])}
 
 
+def spurious_example(env: Environment, scans, features: list[dict],
+                     params: Ch9Params | None = None) -> tuple[ExploredSpace, list[dict]]:
+    """The explored space swept by ``scans`` (:class:`~thesis_lib.experiments.ch9.ExploredSpace`)
+    and ``features`` (a map of those scans) classified against it and the room's ideal map
+    (:func:`~thesis_lib.experiments.ch9.classify_features`): what the figure of spurious
+    features draws."""
+    params = params or Ch9Params()
+    space = ExploredSpace.for_environment(env, params)
+    for sc in scans:
+        space.add_scan(sc.best_pose, sc.angles, sc.ranges)
+    return space, classify_features(features, env, space, env.ideal_grid(), params)
+
+
 __all__ = ["mapper_readings", "landscape", "closeup", "four_cases", "best_subset",
            "LONG_WALL_PRIORS", "long_wall_example", "closeup_targets", "best_seen_column",
-           "crater"]
+           "crater", "spurious_example"]
