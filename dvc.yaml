@@ -149,6 +149,7 @@ stages:
       - thesis_lib/experiments/ch9.py
       - thesis_lib/experiments/ch9_checks.py
       - thesis_lib/experiments/real.py
+      - thesis_lib/experiments/runs.py
       - thesis_lib/experiments/stats.py
       - thesis_lib/experiments/tables.py
       - thesis_lib/geometry.py
@@ -361,6 +362,7 @@ stages:
       - thesis_lib/errors.py
       - thesis_lib/experiments/__init__.py
       - thesis_lib/experiments/ch7.py
+      - thesis_lib/experiments/runs.py
       - thesis_lib/experiments/stats.py
       - thesis_lib/experiments/tables.py
       - thesis_lib/geometry.py
@@ -426,6 +428,7 @@ stages:
       - thesis_lib/errors.py
       - thesis_lib/experiments/__init__.py
       - thesis_lib/experiments/ch7.py
+      - thesis_lib/experiments/runs.py
       - thesis_lib/experiments/stats.py
       - thesis_lib/experiments/tables.py
       - thesis_lib/figures/__init__.py
@@ -503,6 +506,7 @@ stages:
       - thesis_lib/experiments/ch9.py
       - thesis_lib/experiments/ch9_checks.py
       - thesis_lib/experiments/ch9_localise.py
+      - thesis_lib/experiments/runs.py
       - thesis_lib/experiments/stats.py
       - thesis_lib/experiments/tables.py
       - thesis_lib/geometry.py
@@ -612,6 +616,7 @@ stages:
       - thesis_lib/experiments/ch9.py
       - thesis_lib/experiments/ch9_checks.py
       - thesis_lib/experiments/ch9_localise.py
+      - thesis_lib/experiments/runs.py
       - thesis_lib/experiments/stats.py
       - thesis_lib/experiments/tables.py
       - thesis_lib/geometry.py
@@ -674,6 +679,7 @@ stages:
       - thesis_lib/experiments/ch9.py
       - thesis_lib/experiments/ch9_checks.py
       - thesis_lib/experiments/ch9_localise.py
+      - thesis_lib/experiments/runs.py
       - thesis_lib/experiments/stats.py
       - thesis_lib/experiments/tables.py
       - thesis_lib/geometry.py
@@ -736,6 +742,7 @@ stages:
       - thesis_lib/experiments/ch9.py
       - thesis_lib/experiments/ch9_checks.py
       - thesis_lib/experiments/ch9_localise.py
+      - thesis_lib/experiments/runs.py
       - thesis_lib/experiments/stats.py
       - thesis_lib/experiments/tables.py
       - thesis_lib/geometry.py
@@ -798,6 +805,7 @@ stages:
       - thesis_lib/commands/strategies.py
       - thesis_lib/errors.py
       - thesis_lib/experiments/__init__.py
+      - thesis_lib/experiments/runs.py
       - thesis_lib/experiments/stats.py
       - thesis_lib/experiments/strategies.py
       - thesis_lib/experiments/tables.py
@@ -870,7 +878,9 @@ stages:
       - thesis_lib/errors.py
       - thesis_lib/experiments/__init__.py
       - thesis_lib/experiments/ch9.py
+      - thesis_lib/experiments/ch9_examples.py
       - thesis_lib/experiments/ch9_localise.py
+      - thesis_lib/experiments/runs.py
       - thesis_lib/experiments/stats.py
       - thesis_lib/experiments/strategies.py
       - thesis_lib/experiments/tables.py
@@ -949,6 +959,7 @@ stages:
       - thesis_lib/experiments/ch9.py
       - thesis_lib/experiments/ch9_checks.py
       - thesis_lib/experiments/real.py
+      - thesis_lib/experiments/runs.py
       - thesis_lib/experiments/stats.py
       - thesis_lib/experiments/tables.py
       - thesis_lib/geometry.py
@@ -1095,6 +1106,7 @@ stages:
       - thesis_lib/errors.py
       - thesis_lib/experiments/__init__.py
       - thesis_lib/experiments/ch7.py
+      - thesis_lib/experiments/runs.py
       - thesis_lib/experiments/stats.py
       - thesis_lib/experiments/tables.py
       - thesis_lib/geometry.py
@@ -1162,6 +1174,7 @@ stages:
       - thesis_lib/experiments/ch9.py
       - thesis_lib/experiments/ch9_checks.py
       - thesis_lib/experiments/ch9_localise.py
+      - thesis_lib/experiments/runs.py
       - thesis_lib/experiments/stats.py
       - thesis_lib/experiments/tables.py
       - thesis_lib/geometry.py
@@ -1223,6 +1236,7 @@ stages:
       - thesis_lib/experiments/ch9.py
       - thesis_lib/experiments/ch9_checks.py
       - thesis_lib/experiments/ch9_localise.py
+      - thesis_lib/experiments/runs.py
       - thesis_lib/experiments/stats.py
       - thesis_lib/experiments/tables.py
       - thesis_lib/geometry.py
@@ -1287,6 +1301,7 @@ stages:
       - thesis_lib/experiments/ch7.py
       - thesis_lib/experiments/ch9.py
       - thesis_lib/experiments/ch9_localise.py
+      - thesis_lib/experiments/runs.py
       - thesis_lib/experiments/stats.py
       - thesis_lib/experiments/tables.py
       - thesis_lib/experiments/worlds.py
@@ -1353,6 +1368,7 @@ stages:
       - thesis_lib/errors.py
       - thesis_lib/experiments/__init__.py
       - thesis_lib/experiments/ch6.py
+      - thesis_lib/experiments/runs.py
       - thesis_lib/figures/__init__.py
       - thesis_lib/figures/ch6.py
       - thesis_lib/geometry.py
@@ -1408,6 +1424,7 @@ stages:
       - thesis_lib/errors.py
       - thesis_lib/experiments/__init__.py
       - thesis_lib/experiments/ch6.py
+      - thesis_lib/experiments/runs.py
       - thesis_lib/figures/__init__.py
       - thesis_lib/figures/ch6.py
       - thesis_lib/geometry.py
@@ -1463,6 +1480,7 @@ stages:
       - thesis_lib/errors.py
       - thesis_lib/experiments/__init__.py
       - thesis_lib/experiments/ch6.py
+      - thesis_lib/experiments/runs.py
       - thesis_lib/figures/__init__.py
       - thesis_lib/figures/ch6.py
       - thesis_lib/geometry.py
@@ -1517,6 +1535,7 @@ stages:
       - thesis_lib/errors.py
       - thesis_lib/experiments/__init__.py
       - thesis_lib/experiments/ch6.py
+      - thesis_lib/experiments/runs.py
       - thesis_lib/figures/__init__.py
       - thesis_lib/figures/ch6.py
       - thesis_lib/geometry.py
@@ -1574,6 +1593,7 @@ stages:
       - thesis_lib/errors.py
       - thesis_lib/experiments/__init__.py
       - thesis_lib/experiments/ch6.py
+      - thesis_lib/experiments/runs.py
       - thesis_lib/figures/__init__.py
       - thesis_lib/figures/ch6.py
       - thesis_lib/geometry.py
@@ -1663,6 +1683,7 @@ stages:
       - thesis_lib/experiments/ch9.py
       - thesis_lib/experiments/ch9_checks.py
       - thesis_lib/experiments/real.py
+      - thesis_lib/experiments/runs.py
       - thesis_lib/experiments/stats.py
       - thesis_lib/experiments/tables.py
       - thesis_lib/geometry.py
@@ -1730,6 +1751,7 @@ stages:
       - thesis_lib/experiments/ch9.py
       - thesis_lib/experiments/ch9_checks.py
       - thesis_lib/experiments/real.py
+      - thesis_lib/experiments/runs.py
       - thesis_lib/experiments/stats.py
       - thesis_lib/experiments/tables.py
       - thesis_lib/geometry.py
@@ -1813,6 +1835,7 @@ stages:
       - thesis_lib/experiments/ch7.py
       - thesis_lib/experiments/ch9.py
       - thesis_lib/experiments/ch9_localise.py
+      - thesis_lib/experiments/runs.py
       - thesis_lib/experiments/stats.py
       - thesis_lib/experiments/tables.py
       - thesis_lib/experiments/worlds.py
