@@ -369,68 +369,6 @@ def compare_maps(variants: dict, env: Environment, methods=("bayes", "leerecce",
     return pd.DataFrame(rows), maps
 
 
-METHOD_LABELS = {"bayes": "Bayes (ch. 9)", "leerecce": "Lee and Recce", "neural":
-                 "neural grid (ch. 7)", "limcho": "Lim and Cho grid", "elfes": "Elfes grid"}
-VARIANT_LABELS = {"full-polaroid": "5 scans x 360, Polaroid model",
-                  "arne18-polaroid": "5 scans x 20 (ARNE), Polaroid model",
-                  "bayes-only-full-learned": "5 scans x 360, learned model",
-                  "bayes-only-arne18-learned": "5 scans x 20 (ARNE), learned model"}
-
-
-def maps_figure(maps: dict, env: Environment, table: pd.DataFrame | None = None):
-    """The maps of :func:`compare_maps`, one panel per (method, variant): free-space grid,
-    the arena, mapped walls in red. Titles on two short lines (method; variant and
-    quality), axis labels on the outer panels only, one legend below: nothing overlaps.
-    Returns ``(fig, axes)``."""
-    import matplotlib.pyplot as plt
-    from matplotlib.lines import Line2D
-    from matplotlib.patches import Patch
-
-    from thesis_lib.plotting import GRID_COLOURS, SURFACE_COLOURS, draw_environment, draw_grid
-
-    keys = sorted(maps)
-    cols = max(1, (len(keys) + 1) // 2)
-    rows = 2 if len(keys) > 1 else 1
-    fig, axes = plt.subplots(rows, cols, figsize=(3.6 * cols, 3.4 * rows + 0.6),
-                             squeeze=False, sharex=True, sharey=True, layout="constrained")
-    for ax, key in zip(axes.flat, keys, strict=False):
-        m = maps[key]
-        if m.grid is not None:
-            draw_grid(m.grid, ax)
-        draw_environment(env, ax, reflectors=False, starts=False)
-        for f in m.walls:
-            ax.plot([f["a"][0], f["b"][0]], [f["a"][1], f["b"][1]], "r-", lw=1.5)
-        q = ""
-        if table is not None and "quality" in table:
-            row = table[(table.method == key[0]) & (table.variant == key[1])]
-            if len(row) and pd.notna(row.iloc[0]["quality"]):
-                r = row.iloc[0]
-                q = f"\nquality {r['quality']:.2f}"
-                if "true_within_5cm" in r and pd.notna(r["true_within_5cm"]):
-                    q += (f"; walls within 5 cm: {_pct(r['true_within_5cm'])} of true, "
-                          f"{_pct(r['mapped_within_5cm'])} of mapped")
-        ax.set_title(f"{METHOD_LABELS.get(key[0], key[0])}: "
-                     f"{VARIANT_LABELS.get(key[1], key[1])}{q}", fontsize=7)
-        ax.tick_params(labelsize=7)
-        ax.set_xlabel("")
-        ax.set_ylabel("")
-    for ax in axes.flat[len(keys):]:
-        ax.set_visible(False)
-    for ax in axes[-1]:
-        ax.set_xlabel("x (m)", fontsize=8)
-    for ax in axes[:, 0]:
-        ax.set_ylabel("y (m)", fontsize=8)
-    handles = [Line2D([], [], color="r", lw=1.5, label="mapped wall"),
-               *[Line2D([], [], color=SURFACE_COLOURS[k], lw=3, label=f"arena wall ({k})")
-                 for k in sorted({w.surface for w in env.walls})],
-               Patch(color=GRID_COLOURS[1], label="free"),
-               Patch(color=GRID_COLOURS[2], label="dangerous"),
-               Patch(color=GRID_COLOURS[3], label="occupied")]
-    fig.legend(handles=handles, loc="outside lower center", ncol=5, fontsize=8, frameon=False)
-    fig.suptitle("Maps of the real NXT arena (real data)", fontsize=10)
-    return fig, axes
-
-
 # ---- learning the sensor from a trace and its room (9.7.2) ----------------------------------
 #: where each scan's heading comes from: ``map`` fitted to the room's walls one scan at a
 #: time (:func:`map_implied_headings`), ``scans`` the map-free joint search
@@ -680,7 +618,8 @@ def _row(table: pd.DataFrame, method: str, variant: str):
     return t.iloc[0]
 
 
-def _pct(v) -> str:
+def percent(v) -> str:
+    """A fraction as a whole percentage (``"none mapped"`` when there is none)."""
     return "none mapped" if v is None or pd.isna(v) else f"{100 * v:.0f}%"
 
 
@@ -722,8 +661,8 @@ def claims(headings: pd.DataFrame, loo: pd.DataFrame, maps: pd.DataFrame,
         out.append(Claim(
             "real.bayes-walls", "The Bayesian mapper with the learned model places the "
             "arena's walls accurately", "9.5, 9.7.2", "not tested on this sensor",
-            f"{_pct(b.true_within_5cm)} of the true wall length within 5 cm of a mapped "
-            f"wall; {_pct(b.mapped_within_5cm)} of the mapped wall length within 5 cm of a "
+            f"{percent(b.true_within_5cm)} of the true wall length within 5 cm of a mapped "
+            f"wall; {percent(b.mapped_within_5cm)} of the mapped wall length within 5 cm of a "
             "true wall", f"wall accuracy at 5 cm: true >= {TARGET_TRUE:.0%} and mapped >= "
             f"{TARGET_MAPPED:.0%} (issue 20)",
             "holds" if ok_t and ok_m else ("partly" if ok_t or ok_m else "fails"),
@@ -737,8 +676,8 @@ def claims(headings: pd.DataFrame, loo: pd.DataFrame, maps: pd.DataFrame,
         "real.loo-mapping", "A model learned from some recordings maps another recording "
         "of the sensor as accurately as the model learned from all of them", "9.7.2",
         "not tested", f"held-out scan mapped alone: true-within-5cm "
-        f"{', '.join(_pct(v) for v in loo.true_within_heldout)} (held-out model) vs "
-        f"{', '.join(_pct(v) for v in loo.true_within_full)} (all-scan model)",
+        f"{', '.join(percent(v) for v in loo.true_within_heldout)} (held-out model) vs "
+        f"{', '.join(percent(v) for v in loo.true_within_full)} (all-scan model)",
         f"wall accuracy of each held-out scan's Bayes map, held-out vs all-scan model, "
         f"within {SAME_ACCURACY:.0%} on both fractions for every scan",
         "holds" if same.all() else ("partly" if same.any() else "fails"), simulated=False))
@@ -753,7 +692,7 @@ def claims(headings: pd.DataFrame, loo: pd.DataFrame, maps: pd.DataFrame,
             f"real.map-{method}", f"{method} maps the real arena from five scans",
             "9.5, 4.5.6", "not tested on this sensor",
             "missing" if r is None else f"quality {r.quality:.3f}; walls: "
-            f"{_pct(r.true_within_5cm)} of true within 5 cm, {_pct(r.mapped_within_5cm)} of "
+            f"{percent(r.true_within_5cm)} of true within 5 cm, {percent(r.mapped_within_5cm)} of "
             "mapped within 5 cm", "Lee and Recce map quality >= 0.5",
             "not tested" if r is None else ("holds" if r.quality >= 0.5 else "fails"),
             simulated=False, notes=spacing if method == "leerecce" else ""))
@@ -896,4 +835,4 @@ __all__ = ["HEADING_SOURCES", "scan_headings", "learn", "learn_from_trace", "pol
            "world_lines", "line_agreement", "estimate_headings", "map_implied_headings",
            "placed_scans", "RealFitParams", "correspondence", "fit_real_model",
            "reading_log_likelihood", "direct_fraction", "spurious_features", "compare_maps",
-           "maps_figure"]
+           "percent"]
