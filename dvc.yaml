@@ -185,7 +185,6 @@ stages:
       - thesis_lib/mapping/warmup.py
       - thesis_lib/outputs.py
       - thesis_lib/paths.py
-      - thesis_lib/plotting.py
       - thesis_lib/precision.py
       - thesis_lib/robot/__init__.py
       - thesis_lib/robot/arne.py
@@ -995,7 +994,6 @@ stages:
       - thesis_lib/mapping/warmup.py
       - thesis_lib/outputs.py
       - thesis_lib/paths.py
-      - thesis_lib/plotting.py
       - thesis_lib/precision.py
       - thesis_lib/robot/__init__.py
       - thesis_lib/robot/arne.py
@@ -1719,7 +1717,6 @@ stages:
       - thesis_lib/mapping/warmup.py
       - thesis_lib/outputs.py
       - thesis_lib/paths.py
-      - thesis_lib/plotting.py
       - thesis_lib/precision.py
       - thesis_lib/robot/__init__.py
       - thesis_lib/robot/arne.py
@@ -1754,6 +1751,8 @@ stages:
       - thesis_lib/experiments/runs.py
       - thesis_lib/experiments/stats.py
       - thesis_lib/experiments/tables.py
+      - thesis_lib/figures/__init__.py
+      - thesis_lib/figures/real.py
       - thesis_lib/geometry.py
       - thesis_lib/jsonio.py
       - thesis_lib/mapping/__init__.py
