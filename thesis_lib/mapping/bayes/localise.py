@@ -161,8 +161,8 @@ def increment_covariance(delta, params: LocaliseParams = DEFAULT_LOCALISE) -> np
     ``d`` by ``d (distance_bias + distance_sd z)`` and the heading wanders by
     ``drift_bias |d| + drift_sd sqrt|d| z`` during it (the controller's overshoot is
     measured, so it adds nothing); each bias is counted as a zero-mean error of its size.
-    The errors go through the kinematics to first order (central differences); each
-    s.d. is floored at ``min_sd``.
+    The errors go through the kinematics to first order (central differences); then
+    ``min_sd**2`` is added to each variance (so no s.d. is below ``min_sd``).
 
     Parameters
     ----------
@@ -375,7 +375,8 @@ def place_scan(scan, start, features, before=None, after=None, *, prior=None,
     prior : tuple, optional
         ``(mean (3,), information (3, 3))`` of a Gaussian prior on the pose.
     scale : float or array_like (3,)
-        The first level's spacing (m, m, rad), or a factor on ``xy_step``, ``theta_step``.
+        A factor (or one per axis) on ``(xy_step, xy_step, theta_step)``: the first
+        level's spacing is their product (m, m, rad).
     weight : float
         Multiplies the sonar log likelihood (1: the untempered objective).
     model : SensorModel
