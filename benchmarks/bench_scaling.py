@@ -5,7 +5,8 @@ first N scans for N = 2,500, 5,000 and 10,000 (each prefix keeps the header and 
 between its scans), it times in a fresh process each of:
 
 - ``read``: :func:`thesis_lib.trace.read_trace` (parse, validate, hold the trace);
-- ``elfes``, ``limcho``, ``neural``: the whole ``thesis map METHOD PREFIX --out MAP``.
+- ``elfes``, ``limcho``, ``neural``, ``leerecce``: the whole ``thesis map METHOD PREFIX --out MAP``
+  (streamed: one scan at a time as it is read).
 
 For each it prints the wall time, the time per 1,000 scans, the increment per 1,000
 scans from the previous size (linear scaling: the increments stay level) and the peak
@@ -27,7 +28,7 @@ import time
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
-TASKS = ("read", "elfes", "limcho", "neural")
+TASKS = ("read", "elfes", "limcho", "neural", "leerecce")
 READ = "import sys; from thesis_lib.trace import read_trace; read_trace(sys.argv[1])"
 
 

@@ -293,3 +293,71 @@ def test_iter_scans_streams_the_scans_read_trace_holds(tmp_path):
         tracemalloc.stop()
     assert n == 2000
     assert peak < 300_000, peak  # a few records at a time, not 2000 scans (~2.4 MB)
+
+
+def write_loop(path: Path, steps: int) -> None:
+    """A run of ``steps`` scans round one 1 m loop (the room a long run stays in), each lap
+    reading the same ranges at the same places (as a static room would)."""
+    rng = np.random.default_rng(1)
+    lap = rng.uniform(0.2, 2.5, (40, 20))
+    angles = np.radians(np.arange(20) * 18.0)
+    header = trace.make_header("simulated", environment="walls", seed=0)
+    with trace.TraceWriter(path, header) as w:
+        for k in range(steps):
+            a = 2 * np.pi * (k % 40) / 40
+            pose = [1.5 + 0.5 * np.cos(a), 1.2 + 0.5 * np.sin(a), a + np.pi / 2]
+            w.write(trace.scan_record(k, float(k), pose, angles, lap[k % 40], true_pose=pose))
+            w.write(trace.move_record(k, k + 0.5, "forward", 0.08, 0.078, pose))
+        w.end(steps)
+
+
+@pytest.mark.parametrize("method", ["leerecce", "neural", "limcho", "elfes"])
+def test_map_command_streams_the_map_the_whole_trace_gives(tmp_path, run_cli, method):
+    """`thesis map` feeds the grid mappers and Lee and Recce's one scan at a time as it
+    reads them (issue 21 item 6): the same map file, byte for byte, as building from the
+    whole trace read at once, with --scans and --every applied as before."""
+    from thesis_lib.mapping import registry
+
+    path = tmp_path / "run.jsonl"
+    write_loop(path, 90)
+    out, want = tmp_path / "streamed.json", tmp_path / "whole.json"
+    code, _, err = run_cli(["map", method, path, "--out", out, "--scans", 70, "--every", 2,
+                            "--quiet"])
+    assert code == 0, err
+    registry.build_map(method, select_scans(trace.read_trace(path).scans, 70, 2)).save(want)
+    assert out.read_bytes() == want.read_bytes()
+
+
+@pytest.mark.parametrize("method", [
+    "elfes",
+    pytest.param("leerecce", marks=pytest.mark.xfail(strict=True, reason=(
+        "issue 21, open: Lee and Recce's map-maker keeps every scan's free-space cells "
+        "(about 2 kB a scan); folding them into their distinct cells changes "
+        "mapping/leerecce.py, which every pipeline stage imports")))])
+def test_streamed_map_memory_does_not_grow_with_the_trace(tmp_path, method):
+    """Three times the scans round the same loop (a map that stops growing): the streamed
+    map's peak memory grows by far less than holding the extra 2,000 scans would take
+    (about 2.4 MB at 1.2 kB a scan). The slack, 600 kB, covers the interpreter's free
+    list of parsed bearings tuples (at most 2,000 of about 216 bytes)."""
+    from thesis_lib.commands.map import stream
+
+    peaks = []
+    for steps in (1000, 3000):
+        path = tmp_path / f"run-{steps}.jsonl"
+        write_loop(path, steps)
+        tracemalloc.start()
+        try:
+            _, _, used = stream(method, path, None, 1)
+            peaks.append(tracemalloc.get_traced_memory()[1])
+        finally:
+            tracemalloc.stop()
+        assert used == steps
+    assert peaks[1] - peaks[0] < 600_000, peaks
+
+
+def test_streamed_map_of_a_cut_off_header_is_an_error(tmp_path, run_cli):
+    path = tmp_path / "cut.jsonl"
+    path.write_text('{"record": "header", "format": "thes')
+    code, _, err = run_cli(["map", "leerecce", path, "--out", tmp_path / "m.json"])
+    assert code != 0 and f"{path}:1: no complete header line" in err
+    assert not (tmp_path / "m.json").exists()

@@ -4,6 +4,11 @@ Each method is built through :mod:`thesis_lib.mapping.registry` (the one dispatc
 are placed at their ``pose`` (a localised trace) or at their ``odometry`` where ``pose`` is
 null.
 
+The grid mappers and Lee and Recce's read the trace as a stream, one scan at a time, so a
+trace of any length is mapped in memory bounded by the map (issue 21 item 6); the
+certainty grids read it twice, first the poses alone to lay out their grid. The chapter 9
+mapper needs every reading at once and reads the whole trace.
+
 ``thesis map bayes TRACE --localise [--poses-out EST.jsonl]`` estimates every scan's pose
 together with the map (:mod:`thesis_lib.mapping.bayes.localise`, beyond the thesis: 9.7.1);
 ``--poses-out`` writes the trace again with each used scan's ``pose`` set to the estimate.
@@ -48,6 +53,59 @@ def select_scans(scans: list, n: int | None, every: int) -> list:
     if n is not None:
         scans = scans[:n]
     return scans[::every]
+
+
+def iter_selected(scans, n: int | None, every: int):
+    """:func:`select_scans` of an iterable of scans, lazily: the first ``n``, then every
+    ``every``-th of them."""
+    for k, sc in enumerate(scans):
+        if n is not None and k >= n:
+            return
+        if k % every == 0:
+            yield sc
+
+
+def stream(method: str, path, n: int | None, every: int):
+    """``method``'s map (not ``bayes``) of the scans of the trace at ``path`` that
+    :func:`select_scans` keeps, fed one at a time as :func:`thesis_lib.trace.iter_scans`
+    reads them: the same map as :func:`build` of the whole trace's selection, in memory
+    bounded by the map (the certainty grids also hold the kept scans' poses, 24 bytes
+    each). Returns ``(SonarMap, seconds, scans)``, the seconds those of the mapper alone."""
+    from array import array
+
+    import numpy as np
+
+    from thesis_lib import trace
+    from thesis_lib.errors import InputError
+    from thesis_lib.mapping import registry
+
+    def kept():
+        return iter_selected(trace.iter_scans(path), n, every)
+
+    first = next(trace.iter_records(path), None)
+    if first is None or first[1] is None:  # as read_trace: a cut-off first line
+        raise InputError("no complete header line", path=path, line=1)
+
+    poses = None
+    if method in ("limcho", "elfes"):  # the grid is laid round every pose of the run
+        flat = array("d")  # 24 bytes a pose, no object per scan
+        for sc in kept():
+            flat.extend(float(v) for v in sc.best_pose)
+        poses = np.frombuffer(flat, dtype=float).reshape(-1, 3)
+        if not len(poses):
+            return (*build(method, []), 0)
+    mapper = registry.incremental(method, poses)
+    seconds, count = 0.0, 0
+    for sc in kept():
+        t0 = time.perf_counter()
+        mapper.add_scan(sc.best_pose, sc.angles, sc.ranges)
+        seconds += time.perf_counter() - t0
+        count += 1
+    if count == 0:
+        return (*build(method, []), 0)
+    t0 = time.perf_counter()
+    result = mapper.to_map()
+    return result, seconds + time.perf_counter() - t0, count
 
 
 def build(method: str, scans: list, model=None):
@@ -95,9 +153,12 @@ def _run(args) -> int:
         if Path(args.poses_out).resolve() in (Path(args.out).resolve(),
                                               Path(args.trace).resolve()):
             raise UsageError("must differ from TRACE and --out", field="--poses-out")
+    model = load_default_model(args.model)
+    if args.method != "bayes":
+        result, seconds, used = stream(args.method, args.trace, args.scans, args.every)
+        return _finish(args, result, seconds, used)
     tr = trace.read_trace(args.trace)
     scans = select_scans(tr.scans, args.scans, args.every)
-    model = load_default_model(args.model)
     if args.localise:
         from thesis_lib.mapping.bayes import localise
 
@@ -111,10 +172,15 @@ def _run(args) -> int:
                          "sonar_weight": result.extra["bayes"]["localised"]["sonar_weight"]})
     else:
         result, seconds = build(args.method, scans, model)
+    return _finish(args, result, seconds, len(scans))
+
+
+def _finish(args, result, seconds: float, used: int) -> int:
+    """Write the map and say what was made."""
     result.save(args.out)
     if args.json:
         print_json({"features": len(result.features), "seconds": round(seconds, 6)})
     elif not args.quiet:
-        print(f"{args.method}: {len(result.features)} features from {len(scans)} scans "
+        print(f"{args.method}: {len(result.features)} features from {used} scans "
               f"in {seconds:.3f} s -> {args.out}")
     return 0
