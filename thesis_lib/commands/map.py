@@ -48,21 +48,19 @@ def register(sub) -> None:
     p.set_defaults(func=_run)
 
 
-def select_scans(scans: list, n: int | None, every: int) -> list:
-    """The first ``n`` scans of a run, then every ``every``-th of them (9.5.3)."""
-    if n is not None:
-        scans = scans[:n]
-    return scans[::every]
-
-
 def iter_selected(scans, n: int | None, every: int):
-    """:func:`select_scans` of an iterable of scans, lazily: the first ``n``, then every
-    ``every``-th of them."""
+    """The first ``n`` scans of a run (all when ``n`` is None), then every ``every``-th of
+    them (9.5.3), lazily from any iterable of scans."""
     for k, sc in enumerate(scans):
         if n is not None and k >= n:
             return
         if k % every == 0:
             yield sc
+
+
+def select_scans(scans, n: int | None, every: int) -> list:
+    """:func:`iter_selected` as a list."""
+    return list(iter_selected(scans, n, every))
 
 
 def stream(method: str, path, n: int | None, every: int):
