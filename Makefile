@@ -37,7 +37,7 @@ repro: $(STAMP)
 	$(BIN)/dvc status
 
 test: $(STAMP) browser
-	$(BIN)/ruff check thesis_lib tests benchmarks
+	$(BIN)/ruff check thesis_lib tests benchmarks scripts
 	$(BIN)/python -m pytest -n auto
 
 bench: $(STAMP)
@@ -57,7 +57,7 @@ browser:
 	  else echo "no chromium: the browser test will be skipped (sudo apt-get install chromium)"; fi
 
 lint: $(STAMP)
-	$(BIN)/ruff check thesis_lib tests benchmarks
+	$(BIN)/ruff check thesis_lib tests benchmarks scripts
 
 # Regenerate environment.lock from pyproject.toml (needs uv: `pip install uv`).
 lock:
