@@ -330,10 +330,7 @@ def test_map_command_streams_the_map_the_whole_trace_gives(tmp_path, run_cli, me
 
 @pytest.mark.parametrize("method", [
     "elfes",
-    pytest.param("leerecce", marks=pytest.mark.xfail(strict=True, reason=(
-        "issue 21, open: Lee and Recce's map-maker keeps every scan's free-space cells "
-        "(about 2 kB a scan); folding them into their distinct cells changes "
-        "mapping/leerecce.py, which every pipeline stage imports")))])
+    "leerecce"])
 def test_streamed_map_memory_does_not_grow_with_the_trace(tmp_path, method):
     """Three times the scans round the same loop (a map that stops growing): the streamed
     map's peak memory grows by far less than holding the extra 2,000 scans would take

@@ -365,3 +365,13 @@ def test_missing_trace_file_is_named(tmp_path):
     with pytest.raises(InputError, match="no such file") as exc:
         trace.read_trace(tmp_path / "none.jsonl")
     assert exc.value.path == str(tmp_path / "none.jsonl")
+
+
+@pytest.mark.parametrize("text", ["", '{"record": "header", "format": "arne-tr'])
+def test_iter_scans_refuses_a_trace_with_no_complete_header_line(tmp_path, text):
+    path = tmp_path / "cut.jsonl"
+    path.write_text(text)
+    scans = trace.iter_scans(path)
+    with pytest.raises(InputError) as info:
+        next(scans)
+    assert info.value.line == 1 and "header" in str(info.value)

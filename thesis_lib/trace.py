@@ -325,13 +325,24 @@ def read_trace(path: str | Path) -> Trace:
 def iter_scans(path: str | Path) -> Iterator[Scan]:
     """Stream the scans of a trace, validated as :func:`read_trace` validates them, in
     memory bounded by one record (a cut-off last line is dropped). For a mapper that
-    needs the scans once, in order, over a trace of any length."""
+    needs the scans once, in order, over a trace of any length.
+
+    Raises
+    ------
+    InputError
+        As :func:`read_trace`: for a bad record, and for a trace with no complete header
+        line (line 1), raised at the first ``next()``, before any scan is yielded.
+    """
     shared: dict = {}
+    header = False
     for lineno, rec in iter_records(path):
         if rec is None:
-            return
+            break
+        header = True
         if rec["record"] == "scan":
             yield _scan(rec, lineno, shared)
+    if not header:  # as read_trace: only a partial first line (an empty file: above)
+        raise InputError("no complete header line", path=path, line=1)
 
 
 def complete_prefix_length(path: str | Path) -> int:

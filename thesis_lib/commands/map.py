@@ -74,15 +74,10 @@ def stream(method: str, path, n: int | None, every: int):
     import numpy as np
 
     from thesis_lib import trace
-    from thesis_lib.errors import InputError
     from thesis_lib.mapping import registry
 
     def kept():
         return iter_selected(trace.iter_scans(path), n, every)
-
-    first = next(trace.iter_records(path), None)
-    if first is None or first[1] is None:  # as read_trace: a cut-off first line
-        raise InputError("no complete header line", path=path, line=1)
 
     poses = None
     if method in ("limcho", "elfes"):  # the grid is laid round every pose of the run

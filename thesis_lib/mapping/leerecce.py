@@ -790,6 +790,16 @@ class ScanReport:
     created: int = 0
 
 
+def _add_cells(store: list, cells: np.ndarray) -> None:
+    """Append the cell indices ``cells`` (K, 2) to ``store``, folding the list into its
+    distinct cells every 256 appends: the free-space marks are read as a set (the map's
+    extent and its free cells), so a long run in one room holds no more than the room's
+    cells (issue 21 item 6) and the map is the same."""
+    store.append(cells)
+    if len(store) >= 256:
+        store[:] = [np.unique(np.vstack(store), axis=0)]
+
+
 class LeeRecceMapper:
     """Lee and Recce's map-maker, fed one scan at a time (sections 4.5.2-4.5.4, 6.1.1).
 
@@ -832,10 +842,8 @@ class LeeRecceMapper:
         p = self.params
         pose = np.asarray(pose, dtype=float)
         s = pose[:2]
-        if self._last_position is not None:
-            self._free_path.append(path_cells(self._last_position, s, p.grid_resolution))
-        else:
-            self._free_path.append(path_cells(s, s, p.grid_resolution))
+        start = s if self._last_position is None else self._last_position
+        _add_cells(self._free_path, path_cells(start, s, p.grid_resolution))
         self._last_position = s.copy()
         rcds = extract_rcds(angles, ranges, p.rcd_tolerance, p.max_range)
         report = ScanReport(rcds=len(rcds))
@@ -905,9 +913,9 @@ class LeeRecceMapper:
 
     def _mark_beam(self, position, centre, half, rng) -> None:
         p = self.params
-        self._free_beam.append(beam_cells(position, float(centre), float(half),
-                                          float(rng) - p.beam_free_margin,
-                                          p.grid_resolution))
+        _add_cells(self._free_beam, beam_cells(position, float(centre), float(half),
+                                               float(rng) - p.beam_free_margin,
+                                               p.grid_resolution))
 
     # -- reading the map ----------------------------------------------------------------
     def grid(self) -> Grid:
