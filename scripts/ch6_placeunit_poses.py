@@ -4,7 +4,7 @@ Runs ``thesis ch6 placeunits``'s experiment (the four visits of 6.4, one hippoca
 the map-maker given
 
 - ``ekf``: the encoders' odometry and Lee and Recce's EKF (the pipeline's setting);
-- ``ideal``: the true motion as odometry, the EKF still on (``run_session(ideal_odometry=)``);
+- ``ideal``: the true motion as odometry, the EKF still on (``PlaceUnitParams.ideal_odometry``);
 - ``perfect``: the true motion and no EKF, i.e. the true poses;
 
 and prints the counts the chapter 6 claims judge: units trained, the share of firing units
@@ -19,7 +19,6 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
-import functools
 import sys
 
 
@@ -38,16 +37,12 @@ def main(argv: list[str] | None = None) -> int:
     if args.steps:
         params = dataclasses.replace(params, visits=tuple(
             (room, k, n) for (room, k, _), n in zip(params.visits, args.steps, strict=True)))
+    if args.poses != "ekf":
+        params = dataclasses.replace(params, ideal_odometry=True)
     if args.poses == "perfect":
         params = dataclasses.replace(params, control=dataclasses.replace(params.control,
                                                                          localise=False))
-    session = ch6.run_session
-    if args.poses != "ekf":  # the experiment calls the module's run_session
-        ch6.run_session = functools.partial(session, ideal_odometry=True)
-    try:
-        s = ch6.place_unit_experiment(args.seed, args.out, params)
-    finally:
-        ch6.run_session = session
+    s = ch6.place_unit_experiment(args.seed, args.out, params)
     b = s["by_training_room"]
     f = s["fields_apart_from_training_step"]
     modes = ", ".join(f"{v['room']} " + "/".join(str(v["modes"][m]) for m in

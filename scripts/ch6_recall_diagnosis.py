@@ -45,7 +45,8 @@ def main(argv: list[str] | None = None) -> int:
     params = WaterMazeParams()
     env = load_environment("watermaze")
     seeds = child_seeds(args.seed, 2 + len(env.starts) + params.extra_starts)
-    train_start = (env.goal[0], env.goal[1], 0.0)  # training under the camera (6.4)
+    train_start = ((env.goal[0], env.goal[1], 0.0) if params.train_at_goal  # as water_maze
+                   else env.starts[params.train_start_index])
     hip = Hippocampus(params.hippocampus)
     train = run_session(env, train_start, hip, args.train_steps, seeds[0],
                         params=params.control, world=params.world)

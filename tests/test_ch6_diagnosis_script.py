@@ -75,7 +75,3 @@ def test_the_place_unit_script_gives_the_map_maker_true_poses_only_when_asked(tm
     assert out[1].startswith("simulated; seed 1, poses ekf: ")
     assert _pose_errors(tmp_path / "p") < 1e-3  # the true poses
     assert _pose_errors(tmp_path / "e") > 0.01  # the encoders drift
-    import thesis_lib.experiments.ch6 as ch6
-    from thesis_lib.hippocampus.control import run_session
-
-    assert ch6.run_session is run_session  # the experiment's own function is put back

@@ -471,6 +471,9 @@ class PlaceUnitParams:
     control: ControlParams = field(default_factory=ControlParams)
     hippocampus: HippocampusParams = field(default_factory=HippocampusParams)
     world: World = field(default_factory=World)  # where the echoes come from (issue 18)
+    # a diagnostic, never the pipeline's: the map-maker is given the true motion as its
+    # odometry (run_session's ideal_odometry; scripts/ch6_placeunit_poses.py)
+    ideal_odometry: bool = False
 
 
 def rate_map(positions, fired, lo, shape, bin_size: float) -> tuple[np.ndarray, np.ndarray]:
@@ -556,7 +559,7 @@ def place_unit_experiment(seed: int, out_dir, params: PlaceUnitParams | None = N
                           params=params.control, world=params.world,
                           trace_path=out / "traces" / f"visit-{n + 1}-{room}.jsonl",
                           header_extra={"experiment": "placeunits", "visit": n + 1},
-                          on_step=bar.callback)
+                          on_step=bar.callback, ideal_odometry=params.ideal_odometry)
         sessions.append((room, env, res))
     bar.close()
     u = hip.trained
