@@ -158,6 +158,7 @@ stages:
       - thesis_lib/mapping/bayes/__init__.py
       - thesis_lib/mapping/bayes/bounds.py
       - thesis_lib/mapping/bayes/combine.py
+      - thesis_lib/mapping/bayes/compiled.py
       - thesis_lib/mapping/bayes/echoes.py
       - thesis_lib/mapping/bayes/edges.py
       - thesis_lib/mapping/bayes/freespace.py
@@ -370,6 +371,7 @@ stages:
       - thesis_lib/mapping/bayes/__init__.py
       - thesis_lib/mapping/bayes/bounds.py
       - thesis_lib/mapping/bayes/combine.py
+      - thesis_lib/mapping/bayes/compiled.py
       - thesis_lib/mapping/bayes/echoes.py
       - thesis_lib/mapping/bayes/edges.py
       - thesis_lib/mapping/bayes/freespace.py
@@ -438,6 +440,7 @@ stages:
       - thesis_lib/mapping/bayes/__init__.py
       - thesis_lib/mapping/bayes/bounds.py
       - thesis_lib/mapping/bayes/combine.py
+      - thesis_lib/mapping/bayes/compiled.py
       - thesis_lib/mapping/bayes/echoes.py
       - thesis_lib/mapping/bayes/edges.py
       - thesis_lib/mapping/bayes/freespace.py
@@ -514,6 +517,7 @@ stages:
       - thesis_lib/mapping/bayes/__init__.py
       - thesis_lib/mapping/bayes/bounds.py
       - thesis_lib/mapping/bayes/combine.py
+      - thesis_lib/mapping/bayes/compiled.py
       - thesis_lib/mapping/bayes/echoes.py
       - thesis_lib/mapping/bayes/edges.py
       - thesis_lib/mapping/bayes/freespace.py
@@ -624,6 +628,7 @@ stages:
       - thesis_lib/mapping/bayes/__init__.py
       - thesis_lib/mapping/bayes/bounds.py
       - thesis_lib/mapping/bayes/combine.py
+      - thesis_lib/mapping/bayes/compiled.py
       - thesis_lib/mapping/bayes/echoes.py
       - thesis_lib/mapping/bayes/edges.py
       - thesis_lib/mapping/bayes/freespace.py
@@ -687,6 +692,7 @@ stages:
       - thesis_lib/mapping/bayes/__init__.py
       - thesis_lib/mapping/bayes/bounds.py
       - thesis_lib/mapping/bayes/combine.py
+      - thesis_lib/mapping/bayes/compiled.py
       - thesis_lib/mapping/bayes/echoes.py
       - thesis_lib/mapping/bayes/edges.py
       - thesis_lib/mapping/bayes/freespace.py
@@ -750,6 +756,7 @@ stages:
       - thesis_lib/mapping/bayes/__init__.py
       - thesis_lib/mapping/bayes/bounds.py
       - thesis_lib/mapping/bayes/combine.py
+      - thesis_lib/mapping/bayes/compiled.py
       - thesis_lib/mapping/bayes/echoes.py
       - thesis_lib/mapping/bayes/edges.py
       - thesis_lib/mapping/bayes/freespace.py
@@ -814,6 +821,7 @@ stages:
       - thesis_lib/mapping/bayes/__init__.py
       - thesis_lib/mapping/bayes/bounds.py
       - thesis_lib/mapping/bayes/combine.py
+      - thesis_lib/mapping/bayes/compiled.py
       - thesis_lib/mapping/bayes/echoes.py
       - thesis_lib/mapping/bayes/edges.py
       - thesis_lib/mapping/bayes/freespace.py
@@ -891,6 +899,7 @@ stages:
       - thesis_lib/mapping/bayes/__init__.py
       - thesis_lib/mapping/bayes/bounds.py
       - thesis_lib/mapping/bayes/combine.py
+      - thesis_lib/mapping/bayes/compiled.py
       - thesis_lib/mapping/bayes/echoes.py
       - thesis_lib/mapping/bayes/edges.py
       - thesis_lib/mapping/bayes/freespace.py
@@ -967,6 +976,7 @@ stages:
       - thesis_lib/mapping/bayes/__init__.py
       - thesis_lib/mapping/bayes/bounds.py
       - thesis_lib/mapping/bayes/combine.py
+      - thesis_lib/mapping/bayes/compiled.py
       - thesis_lib/mapping/bayes/echoes.py
       - thesis_lib/mapping/bayes/edges.py
       - thesis_lib/mapping/bayes/freespace.py
@@ -1113,6 +1123,7 @@ stages:
       - thesis_lib/mapping/bayes/__init__.py
       - thesis_lib/mapping/bayes/bounds.py
       - thesis_lib/mapping/bayes/combine.py
+      - thesis_lib/mapping/bayes/compiled.py
       - thesis_lib/mapping/bayes/echoes.py
       - thesis_lib/mapping/bayes/edges.py
       - thesis_lib/mapping/bayes/freespace.py
@@ -1181,6 +1192,7 @@ stages:
       - thesis_lib/mapping/bayes/__init__.py
       - thesis_lib/mapping/bayes/bounds.py
       - thesis_lib/mapping/bayes/combine.py
+      - thesis_lib/mapping/bayes/compiled.py
       - thesis_lib/mapping/bayes/echoes.py
       - thesis_lib/mapping/bayes/edges.py
       - thesis_lib/mapping/bayes/freespace.py
@@ -1243,6 +1255,7 @@ stages:
       - thesis_lib/mapping/bayes/__init__.py
       - thesis_lib/mapping/bayes/bounds.py
       - thesis_lib/mapping/bayes/combine.py
+      - thesis_lib/mapping/bayes/compiled.py
       - thesis_lib/mapping/bayes/echoes.py
       - thesis_lib/mapping/bayes/edges.py
       - thesis_lib/mapping/bayes/freespace.py
@@ -1309,6 +1322,7 @@ stages:
       - thesis_lib/mapping/bayes/__init__.py
       - thesis_lib/mapping/bayes/bounds.py
       - thesis_lib/mapping/bayes/combine.py
+      - thesis_lib/mapping/bayes/compiled.py
       - thesis_lib/mapping/bayes/echoes.py
       - thesis_lib/mapping/bayes/edges.py
       - thesis_lib/mapping/bayes/freespace.py
@@ -1690,6 +1704,7 @@ stages:
       - thesis_lib/mapping/bayes/__init__.py
       - thesis_lib/mapping/bayes/bounds.py
       - thesis_lib/mapping/bayes/combine.py
+      - thesis_lib/mapping/bayes/compiled.py
       - thesis_lib/mapping/bayes/echoes.py
       - thesis_lib/mapping/bayes/edges.py
       - thesis_lib/mapping/bayes/freespace.py
@@ -1759,6 +1774,7 @@ stages:
       - thesis_lib/mapping/bayes/__init__.py
       - thesis_lib/mapping/bayes/bounds.py
       - thesis_lib/mapping/bayes/combine.py
+      - thesis_lib/mapping/bayes/compiled.py
       - thesis_lib/mapping/bayes/echoes.py
       - thesis_lib/mapping/bayes/edges.py
       - thesis_lib/mapping/bayes/freespace.py
@@ -1844,6 +1860,7 @@ stages:
       - thesis_lib/mapping/bayes/__init__.py
       - thesis_lib/mapping/bayes/bounds.py
       - thesis_lib/mapping/bayes/combine.py
+      - thesis_lib/mapping/bayes/compiled.py
       - thesis_lib/mapping/bayes/echoes.py
       - thesis_lib/mapping/bayes/edges.py
       - thesis_lib/mapping/bayes/freespace.py

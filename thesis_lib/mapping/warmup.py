@@ -9,6 +9,8 @@ reference's callers use them), so that every kernel of :mod:`thesis_lib.mapping.
 stored in numba's cache (``__pycache__`` beside the sources; machine-specific, ignored by
 git and DVC). Later processes load the cached code instead of compiling it:
 the first ``thesis map bayes`` after set-up then takes seconds, not half a minute.
+:func:`main` then compiles the same kernels ahead of time (``bayes.compiled.build``), so a
+process that maps does not even import numba.
 """
 
 from __future__ import annotations
@@ -55,10 +57,45 @@ def _compile_the_rest(result) -> None:
                                    False)
 
 
+def build_ahead_of_time() -> Path | None:
+    """Under ``THESIS_KERNELS=jit``: :func:`warm_up`, then ``bayes.compiled.build``.
+
+    A failed ahead-of-time build (it needs a C compiler) is reported and leaves the JIT,
+    warmed up, to run the kernels: returns None then.
+    """
+    from thesis_lib.mapping.bayes import compiled
+
+    warm_up()
+    try:
+        return compiled.build()
+    except Exception as exc:  # noqa: BLE001 -- any failure leaves the JIT in place
+        print(f"thesis: the ahead-of-time build of the Bayesian mapper's kernels failed "
+              f"({type(exc).__name__}: {exc}); numba's JIT will run them", file=sys.stderr)
+        return None
+
+
 def main() -> int:
-    seconds = warm_up()
-    print(f"thesis: the Bayesian mapper's compiled kernels are cached ({seconds:.1f} s)",
-          file=sys.stderr)
+    """Fill numba's cache, then build the ahead-of-time module (``bayes.compiled``).
+
+    Both run in a child process under ``THESIS_KERNELS=jit``, whatever this process's
+    setting, so the JIT compiles (and caches) every kernel and the build sees it.
+    """
+    import os
+    import subprocess
+
+    env = {**os.environ, "THESIS_KERNELS": "jit"}
+    t0 = time.perf_counter()
+    code = "from thesis_lib.mapping import warmup; print(warmup.build_ahead_of_time())"
+    res = subprocess.run([sys.executable, "-c", code], env=env, stdout=subprocess.PIPE,
+                         text=True)
+    if res.returncode != 0:
+        print("thesis: building the Bayesian mapper's kernels failed (see above)",
+              file=sys.stderr)
+        return res.returncode
+    where = res.stdout.strip().splitlines()[-1] if res.stdout.strip() else "None"
+    done = "" if where == "None" else f" and compiled ahead of time into {where}"
+    print(f"thesis: the Bayesian mapper's kernels are cached{done} "
+          f"({time.perf_counter() - t0:.1f} s)", file=sys.stderr)
     return 0
 
 

@@ -24,7 +24,6 @@ from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
-from scipy.special import expit, j1, ndtr
 
 from thesis_lib import geometry
 from thesis_lib.errors import InputError
@@ -303,6 +302,7 @@ def piston_power(theta, ka: float):
     >>> round(float(piston_power(0.0, THESIS_MODEL.ka)), 6)
     1.0
     """
+    from scipy.special import j1  # here, not at import: 0.2 s
     x = ka * np.sin(np.asarray(theta, dtype=float))
     with np.errstate(invalid="ignore", divide="ignore"):
         g = np.where(np.abs(x) < 1e-8, 1.0, 2.0 * j1(x) / np.where(x == 0, 1.0, x))
@@ -425,6 +425,7 @@ def specular_wall(d, theta_b, model: SensorModel = THESIS_MODEL):
         Echo probability, mean range (m) and range s.d. (m), ``d`` and ``theta_b``
         broadcast.
     """
+    from scipy.special import expit  # here, not at import: 0.2 s
     s = model.specular
     lp = log_power(theta_b, s.ka, model.power_floor)
     d = np.asarray(d, dtype=float)
@@ -451,6 +452,7 @@ def sharp_edge(d, theta, model: SensorModel = THESIS_MODEL):
     p, mu, sigma : ndarray
         Echo probability, mean range (m) and range s.d. (m), ``d`` and ``theta`` broadcast.
     """
+    from scipy.special import expit  # here, not at import: 0.2 s
     e = model.edge
     lp = log_received_power(theta, d, model)
     d = np.asarray(d, dtype=float)
@@ -616,6 +618,7 @@ def bin_probabilities(r, p, mu, sigma, model: SensorModel = THESIS_MODEL):
     eq, ge, gt : ndarray
         ``P(X = r)``, ``P(X >= r)`` and ``P(X > r)``, all arguments broadcast.
     """
+    from scipy.special import ndtr  # here, not at import: 0.2 s
     r = np.asarray(r, dtype=float)
     h = model.resolution / 2
     none = ~np.isfinite(r) | (r >= model.max_range - h)

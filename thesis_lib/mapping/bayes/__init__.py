@@ -30,6 +30,7 @@ module                 thesis
 ``bounds``             reach bounds of the models, shared by the numpy and compiled code
 ``search_kernels``     compiled kernels of ``search``, ``edges``, ``walls``
 ``map_kernels``        compiled kernels of ``echoes``, ``combine``, ``freespace``
+``compiled``           how the kernels run: ahead of time (built by ``make setup``) or JIT
 =====================  ==================================================================
 
 Each compiled kernel has a numpy reference beside its caller; ``BayesParams(compiled=False)``

@@ -12,6 +12,7 @@ from functools import lru_cache
 
 import numpy as np
 
+from thesis_lib.mapping.bayes import compiled
 from thesis_lib.sonar.model import sharp_edge
 
 _HALF_PI = np.pi / 2
@@ -26,14 +27,19 @@ def edge_reach_table(model, params):
     """``theta_reach(d)``: beyond this off-axis angle an edge at distance >= d echoes with
     probability below ``p_negligible`` (8.4 model; tabulated every 5 cm)."""
     step = 0.05
-    reach = model.max_range + params.reach_margin
-    d = np.maximum(np.arange(0.0, reach + step, step), params.near_range)
-    th = np.linspace(0.0, _HALF_PI, 4001)
-    p, _, _ = sharp_edge(d[:, None], th[None, :], model)
-    over = p > params.p_negligible
-    last = np.where(over.any(axis=1), th.size - 1 - np.argmax(over[:, ::-1], axis=1), 0)
-    # a little slack for the table's angular step
-    return step, np.minimum(th[last] + 2 * (th[1] - th[0]), _HALF_PI)
+
+    def compute():
+        reach = model.max_range + params.reach_margin
+        d = np.maximum(np.arange(0.0, reach + step, step), params.near_range)
+        th = np.linspace(0.0, _HALF_PI, 4001)
+        p, _, _ = sharp_edge(d[:, None], th[None, :], model)
+        over = p > params.p_negligible
+        last = np.where(over.any(axis=1), th.size - 1 - np.argmax(over[:, ::-1], axis=1), 0)
+        # a little slack for the table's angular step
+        return np.minimum(th[last] + 2 * (th[1] - th[0]), _HALF_PI)
+
+    key = repr((model, params.reach_margin, params.near_range, params.p_negligible))
+    return step, compiled.cached_table("edge-reach", key, compute)
 
 
 def edge_mu_offset(model, params) -> float:

@@ -13,8 +13,8 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.special import gammaln
 
+from thesis_lib.mapping.bayes import compiled
 from thesis_lib.mapping.bayes import map_kernels as mk
 from thesis_lib.mapping.bayes.echoes import feature_bin_probabilities
 from thesis_lib.mapping.bayes.readings import Readings
@@ -104,7 +104,7 @@ def _log_prior_table(n_max: int, lam: float, feature_log_prior: float = 0.0) -> 
     """:func:`log_poisson` of ``n = 0 .. n_max`` (equation 9.2), the same arithmetic, plus
     ``n`` times the per-feature ``log P_f`` when that is not 0."""
     n = np.arange(n_max + 1)
-    out = -lam + n * math.log(lam) - gammaln(n + 1)
+    out = -lam + n * math.log(lam) - compiled.log_factorial(n)
     if feature_log_prior:
         out = out + n * feature_log_prior
     return out

@@ -38,7 +38,9 @@ Inputs are float64 / int64 / bool C arrays: readings as one ``(N, 5)`` table
 as wall endpoints, wall surfaces and edge positions with ``kind, index`` (K,) saying which
 column is which, and the viewpoints' directions. ``cache=True`` (machine code kept in
 ``__pycache__``), no ``fastmath``, no ``parallel``: deterministic. ``error_model="numpy"``:
-a division by zero gives inf/NaN as numpy does instead of raising.
+a division by zero gives inf/NaN as numpy does instead of raising. Entry points and the
+kernels they call are declared as in ``search_kernels`` (``compiled.export`` and
+``compiled.jit``).
 """
 
 from __future__ import annotations
@@ -46,10 +48,10 @@ from __future__ import annotations
 import math
 from functools import lru_cache
 
-import numba
 import numpy as np
 
 from thesis_lib import geometry
+from thesis_lib.mapping.bayes import compiled
 from thesis_lib.mapping.bayes.search_kernels import bessel_j1, normal_cdf, wrap_angle
 from thesis_lib.mapping.grid import DANGEROUS, FREE
 from thesis_lib.sonar.model import ENDPOINT_TOLERANCE, MAX_RETURN_ANGLE
@@ -65,7 +67,6 @@ WALL, EDGE = 0, 1
 _HALF_PI = math.pi / 2
 _FREE, _DANGEROUS = FREE, DANGEROUS  # globals: numba compiles them in as constants
 
-_njit = numba.njit(cache=True, error_model="numpy")
 
 
 def reading_table(readings) -> np.ndarray:
@@ -134,7 +135,7 @@ def viewpoint_angles(xy, a, b, pts) -> tuple[np.ndarray, np.ndarray]:
 
 
 # ---- the chapter 8 models, one (reading, feature) pair at a time ------------------------------
-@_njit
+@compiled.jit(error_model="numpy")
 def _log_power(theta, c):
     """``log P(theta)`` of the piston (8.3.3), ``P`` floored (``sonar.model.log_power``)."""
     x = c[KA] * math.sin(theta)
@@ -142,12 +143,12 @@ def _log_power(theta, c):
     return math.log(max(g * g, c[FLOOR]))
 
 
-@_njit
+@compiled.jit(error_model="numpy")
 def _expit(x):
     return 1.0 / (1.0 + math.exp(-x))
 
 
-@_njit
+@compiled.jit(error_model="numpy")
 def _wall_reach(sx, sy, ax, ay, bx, by, reach):
     """``(near, d)`` of a wall ``a-b`` from a sensor at ``(sx, sy)``: whether its nearest
     point is within ``reach`` (m; the cut of ``echoes.feature_echoes``, distance as
@@ -164,7 +165,7 @@ def _wall_reach(sx, sy, ax, ay, bx, by, reach):
     return near, math.hypot(ax + f * ex - sx, ay + f * ey - sy)
 
 
-@_njit
+@compiled.jit(error_model="numpy")
 def _wall_echo(head, d, near, normal, ang_a, ang_b, specular, top, c, quick):
     """``(p, mu, sigma)`` of a wall for a reading of heading ``head`` (rad) from a sensor
     at perpendicular distance ``d`` (m) of its line, with ``near`` of :func:`_wall_reach`
@@ -216,7 +217,7 @@ def _wall_echo(head, d, near, normal, ang_a, ang_b, specular, top, c, quick):
     return p, mu, sigma
 
 
-@_njit
+@compiled.jit(error_model="numpy")
 def _edge_echo(head, d, ang, top, c, quick):
     """``(p, mu, sigma)`` of a sharp edge at distance ``d`` (m) and direction ``ang`` (rad)
     from the sensor, for a reading of heading ``head`` (``sonar.model.edge_echo``: equation
@@ -240,7 +241,7 @@ def _edge_echo(head, d, ang, top, c, quick):
     return p, mu, c[E_SIGMA]
 
 
-@_njit
+@compiled.jit(error_model="numpy")
 def _beyond(d, eta, zeta, sigma, top):
     """Whether an echo of mean ``mu = d + eta + zeta (log P)^2`` (equations 8.2, 8.3) and
     s.d. ``sigma`` surely lies more than 9 s.d. beyond ``top`` (m), whatever ``log P``:
@@ -250,7 +251,7 @@ def _beyond(d, eta, zeta, sigma, top):
     return zeta >= 0.0 and (d + eta) - top > 9.0 * max(sigma, 1e-9) + 1e-9
 
 
-@_njit
+@compiled.jit(error_model="numpy")
 def _above(z):
     """``1 - ndtr(z)``, exactly: beyond |z| = 9 it rounds to 1 or 0 (ndtr(-9) = 1e-19)."""
     if z < -9.0:
@@ -260,7 +261,7 @@ def _above(z):
     return 1.0 - normal_cdf(z)
 
 
-@_njit
+@compiled.jit(error_model="numpy")
 def _bins(lo, hi, p, mu, sigma):
     """``P(X >= r)``, ``P(X > r)`` of the bin ``[lo, hi)`` (``sonar.model.bin_probabilities``;
     ``hi = inf``: censored, ``P(X > r) = 0``)."""
@@ -274,7 +275,7 @@ def _bins(lo, hi, p, mu, sigma):
     return ge, p * _above((hi - mu) / sig) + q
 
 
-@_njit
+@compiled.jit(error_model="numpy")
 def _echoes(rd, c, kind, index, a, b, specular, pts, vp, angles, full):
     """The loop of :func:`feature_echoes` (``full``: ``(p, mu, sigma)``) and
     :func:`bin_probabilities` (else: ``(ge, gt, unused)``), feature by feature so that
@@ -324,7 +325,7 @@ def _echoes(rd, c, kind, index, a, b, specular, pts, vp, angles, full):
     return out0, out1, out2
 
 
-@_njit
+@compiled.export(error_model="numpy")
 def feature_echoes(rd, c, kind, index, a, b, specular, pts, vp, angles):
     """``(p, mu, sigma)`` (N, K) of each feature's echo for each reading
     (``echoes.feature_echoes``): column k is the wall ``a[index[k]]-b[index[k]]`` (surface
@@ -334,7 +335,7 @@ def feature_echoes(rd, c, kind, index, a, b, specular, pts, vp, angles):
     return _echoes(rd, c, kind, index, a, b, specular, pts, vp, angles, True)
 
 
-@_njit
+@compiled.export(error_model="numpy")
 def bin_probabilities(rd, c, kind, index, a, b, specular, pts, vp, angles):
     """``P(X_k >= r_i)``, ``P(X_k > r_i)`` (N, K) of each reading and feature
     (``echoes.feature_bin_probabilities``; features as :func:`feature_echoes`): the
@@ -345,7 +346,7 @@ def bin_probabilities(rd, c, kind, index, a, b, specular, pts, vp, angles):
 
 
 # ---- 9.3.4: the hill-climbing ------------------------------------------------------------------
-@_njit
+@compiled.export(error_model="numpy")
 def hill_climb(ge, gt, keep_b, cur, p_min, log_prior, first_score):
     """The hill-climbing of 9.3.4 (``combine.combine_features``) from the empty map.
 
@@ -454,7 +455,7 @@ def hill_climb(ge, gt, keep_b, cur, p_min, log_prior, first_score):
 
 
 # ---- 9.4.1: the free-space map -----------------------------------------------------------------
-@_njit
+@compiled.jit(error_model="numpy")
 def _ray_segment(ox, oy, ux, uy, ax, ay, bx, by):
     """Distance along the ray ``o + t u`` to the segment ``a-b``, ``inf`` on a miss
     (``geometry.ray_segment_distance``, the same arithmetic)."""
@@ -470,7 +471,7 @@ def _ray_segment(ox, oy, ux, uy, ax, ay, bx, by):
     return np.inf
 
 
-@_njit
+@compiled.jit(error_model="numpy")
 def _in_beam(ua, ub, half):
     """Whether a segment whose ends lie at directions ``ua``, ``ub`` (rad, from the beam
     axis) may cross a ray within ``half`` of the axis: its arc (under pi wide; the
@@ -487,7 +488,7 @@ def _in_beam(ua, ub, half):
     return lo <= half and hi >= -half
 
 
-@_njit
+@compiled.export(error_model="numpy")
 def swept_free(rd, c, u, n_rays, explains, kind, index, a, b, pts, vp, angles, half_width,
                origin, res, ny, nx):
     """The cells of the ``(ny, nx)`` grid at ``origin`` (cell size ``res``, m) that the
@@ -558,7 +559,7 @@ def swept_free(rd, c, u, n_rays, explains, kind, index, a, b, pts, vp, angles, h
     return mask, reach
 
 
-@_njit
+@compiled.jit(error_model="numpy")
 def _segment_distance(px, py, ax, ay, bx, by):
     """Distance (m) from ``(px, py)`` to the segment ``a-b`` (the arithmetic of
     ``geometry.point_segment_distance``)."""
@@ -570,7 +571,7 @@ def _segment_distance(px, py, ax, ay, bx, by):
     return math.hypot(px - (ax + s * ex), py - (ay + s * ey))
 
 
-@_njit
+@compiled.export(error_model="numpy")
 def mark_dangerous(marks, origin, res, a, b, pts, robot_width):
     """Mark dangerous the free cells of ``marks`` (ny, nx; uint8, changed in place) whose
     centre lies within ``robot_width`` (m) of a wall ``a-b`` or an edge ``pts`` (9.4.1;
@@ -613,7 +614,7 @@ def mark_dangerous(marks, origin, res, a, b, pts, robot_width):
     return count
 
 
-@numba.njit(cache=True)
+@compiled.export()
 def beam_cells(o, u, length, cnt, step, origin, res, ny, nx):
     """Which cells of the ``(ny, nx)`` grid at ``origin`` (cell size ``res``, m) the rays
     ``o + s u`` (R, 2) sweep (9.4.1; ``freespace.beam_free_cells``): sample ``k`` of

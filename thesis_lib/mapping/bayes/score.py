@@ -17,8 +17,8 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from scipy.special import gammaln
 
+from thesis_lib.mapping.bayes import compiled
 from thesis_lib.mapping.bayes.echoes import feature_bin_probabilities
 from thesis_lib.mapping.bayes.readings import Readings
 
@@ -67,7 +67,7 @@ def log_poisson(n: int, lam: float) -> float:
     float
         ``-lambda + n log(lambda) - log(n!)``.
     """
-    return float(-lam + n * math.log(lam) - gammaln(n + 1))
+    return float(-lam + n * math.log(lam) - compiled.log_factorial(n))
 
 
 def reading_scores(readings: Readings, features) -> np.ndarray:

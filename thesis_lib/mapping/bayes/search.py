@@ -23,7 +23,6 @@ the two agree.
 from __future__ import annotations
 
 import numpy as np
-from scipy.special import ndtr
 
 from thesis_lib.mapping.bayes import bounds
 from thesis_lib.mapping.bayes import search_kernels as kern
@@ -105,6 +104,7 @@ def gain_terms(readings, ridx, p, mu, sigma):
     numpy.ndarray (K,)
         The gains (natural log).
     """
+    from scipy.special import ndtr  # here, not at import: 0.2 s
     lo = readings.lo[ridx]
     hi = readings.hi[ridx]
     sig = np.maximum(sigma, 1e-9)
@@ -140,6 +140,7 @@ def produces(readings, ridx, p, mu, sigma):
     numpy.ndarray of bool (K,)
         False for censored (no-echo) readings.
     """
+    from scipy.special import ndtr  # here, not at import: 0.2 s
     lo = readings.lo[ridx]
     hi = readings.hi[ridx]
     sig = np.maximum(sigma, 1e-9)

@@ -32,7 +32,10 @@ beside the numpy reference it must equal:
 
 Readings come as one ``(N, 11)`` table (:func:`reading_table`), the model and mapper
 constants as one vector (:func:`constants`). ``cache=True``: later processes load the
-machine code from ``__pycache__``; no ``fastmath``, no ``parallel``: deterministic.
+machine code from ``__pycache__``; no ``fastmath``, no ``parallel``: deterministic. The
+entry points are declared with ``compiled.export``, the kernels they call with
+``compiled.jit``: after ``make setup`` they run compiled ahead of time, without numba's
+start-up (:mod:`~thesis_lib.mapping.bayes.compiled`).
 """
 
 from __future__ import annotations
@@ -40,10 +43,9 @@ from __future__ import annotations
 import math
 from functools import lru_cache
 
-import numba
 import numpy as np
 
-from thesis_lib.mapping.bayes import bounds
+from thesis_lib.mapping.bayes import bounds, compiled
 from thesis_lib.mapping.bayes.bounds import BEAM_END_SPAN
 from thesis_lib.sonar.model import MAX_RETURN_ANGLE
 
@@ -126,7 +128,7 @@ _THPIO4 = 2.35619449019234492885
 _SQ2OPI = 0.79788456080286535588
 
 
-@numba.njit(cache=True)
+@compiled.jit()
 def _polevl(x, coef):
     ans = coef[0]
     for i in range(1, len(coef)):
@@ -134,7 +136,7 @@ def _polevl(x, coef):
     return ans
 
 
-@numba.njit(cache=True)
+@compiled.jit()
 def _p1evl(x, coef):
     ans = x + coef[0]
     for i in range(1, len(coef)):
@@ -142,7 +144,7 @@ def _p1evl(x, coef):
     return ans
 
 
-@numba.njit(cache=True)
+@compiled.jit()
 def bessel_j1(x):
     """Bessel function ``J1(x)`` (Cephes ``j1.c``, as ``scipy.special.j1``)."""
     if x < 0.0:
@@ -160,7 +162,7 @@ def bessel_j1(x):
     return p * _SQ2OPI / math.sqrt(x)
 
 
-@numba.njit(cache=True)
+@compiled.jit()
 def normal_cdf(a):
     """Standard normal CDF (Cephes ``ndtr``, as ``scipy.special.ndtr``)."""
     x = a * 0.70710678118654752440
@@ -171,13 +173,13 @@ def normal_cdf(a):
     return 1.0 - y if x > 0 else y
 
 
-@numba.njit(cache=True)
+@compiled.jit()
 def wrap_angle(a):
     """An angle (rad) wrapped into ``[-pi, pi)``."""
     return (a + math.pi) % _TWO_PI - math.pi
 
 
-@numba.njit(cache=True)
+@compiled.jit()
 def _log_power(theta, c):
     """``log P(theta)`` of the piston (8.3.3), ``P`` floored (sonar.model.log_power)."""
     x = c[KA] * math.sin(theta)
@@ -185,7 +187,7 @@ def _log_power(theta, c):
     return math.log(max(g * g, c[FLOOR]))
 
 
-@numba.njit(cache=True)
+@compiled.jit()
 def _gain_cdfs(rd, i, p, mu, sigma, p_min):
     """One reading's change of mean-field term (9.6), search.gain_terms, with the
     two normal CDFs it used: ``(gain, ndtr((mu - lo) / sigma), ndtr((mu - hi) / sigma))``;
@@ -208,13 +210,13 @@ def _gain_cdfs(rd, i, p, mu, sigma, p_min):
     return math.log(max(val, p_min)) - rd[i, BASE], n_lo, n_hi
 
 
-@numba.njit(cache=True)
+@compiled.jit()
 def _gain(rd, i, p, mu, sigma, p_min):
     """One reading's change of mean-field term (9.6): search.gain_terms."""
     return _gain_cdfs(rd, i, p, mu, sigma, p_min)[0]
 
 
-@numba.njit(cache=True)
+@compiled.jit()
 def _gain_support(rd, i, p, mu, sigma, p_min):
     """One reading's gain (:func:`_gain`) and whether the feature supports it: produces
     it with probability ``P(X_0 = r) > p_min`` and raises its term
@@ -226,7 +228,7 @@ def _gain_support(rd, i, p, mu, sigma, p_min):
     return g, in_bin > p_min
 
 
-@numba.njit(cache=True)
+@compiled.jit()
 def _edge_geometry(rd, i, px, py):
     """Distance (m) of ``(px, py)`` from reading ``i`` and the cosine and sine of its
     signed off-axis angle ``theta = heading - bearing`` (from the heading's cosine and sine
@@ -240,7 +242,7 @@ def _edge_geometry(rd, i, px, py):
     return d, (rd[i, COS] * vx + rd[i, SIN] * vy) / d, (rd[i, SIN] * vx - rd[i, COS] * vy) / d
 
 
-@numba.njit(cache=True)
+@compiled.jit()
 def _edge_gain_at(rd, i, d, cos_th, sin_th, c):
     """:func:`_edge_gain` from the point's :func:`_edge_geometry`: the 8.4 model with
     ``log P_r = log(lambda / d) + log P(theta)`` taken as one logarithm."""
@@ -254,7 +256,7 @@ def _edge_gain_at(rd, i, d, cos_th, sin_th, c):
     return _gain(rd, i, p, mu, c[E_SIGMA], c[P_MIN])
 
 
-@numba.njit(cache=True)
+@compiled.jit()
 def _edge_relevant_at(rd, i, d, cos_th, c, cos_table):
     """:func:`_edge_relevant` from the point's :func:`_edge_geometry` (``cos_table``: the
     cosines of the reach table's angles)."""
@@ -265,7 +267,7 @@ def _edge_relevant_at(rd, i, d, cos_th, c, cos_table):
     return dd <= min(dtop, c[REACH]) and ang_ok and cos_th > 1e-12
 
 
-@numba.njit(cache=True)
+@compiled.jit()
 def _edge_gain(rd, i, px, py, c):
     """Gain of an edge at ``(px, py)`` for reading ``i`` (8.4 model; _edge_gain_pairs)."""
     d, cos_th, sin_th = _edge_geometry(rd, i, px, py)
@@ -273,7 +275,7 @@ def _edge_gain(rd, i, px, py, c):
 
 
 # ---- edges ------------------------------------------------------------------------------------
-@numba.njit(cache=True)
+@compiled.export()
 def edge_grid(rd, c, table, ilo, ihi, gmin, nx, ny, radius, g):
     """The exhaustive edge search of 9.3.3 (``edges.edge_grid_gains``): each
     reading's box ``ilo..ihi`` of grid indices (N, 2), pruned by its reach ``radius``
@@ -303,7 +305,7 @@ def edge_grid(rd, c, table, ilo, ihi, gmin, nx, ny, radius, g):
     return out
 
 
-@numba.njit(cache=True)
+@compiled.export()
 def edge_point_gains(rd, c, table, px, py, offsets, counts, ridx, within_reach):
     """Gain (9.6 minus its feature-free value) of an edge at each point ``(px, py)``
     summed over the readings ``ridx[offsets[k]:offsets[k] + counts[k]]`` of point k, in
@@ -323,7 +325,7 @@ def edge_point_gains(rd, c, table, px, py, offsets, counts, ridx, within_reach):
 
 
 # ---- walls ------------------------------------------------------------------------------------
-@numba.njit(cache=True)
+@compiled.jit()
 def _wall_terms(rd, i, cos_tb, sin_tb, specular, c):
     """The wall model's terms for reading ``i`` and a wall met at incidence ``theta_b``,
     given as ``cos_tb, sin_tb`` (walls._wall_constants): ``(ok, dcap, p, mu0, mu1,
@@ -381,7 +383,7 @@ def _wall_terms(rd, i, cos_tb, sin_tb, specular, c):
     return True, dcap, 1.0, 0.0, mu1, s0, s1, tan_lo, tan_hi
 
 
-@numba.njit(cache=True)
+@compiled.jit()
 def _insertion_sort(v, n):
     """Sort ``v[:n]`` in place (few entries: a line's candidate ends)."""
     for i in range(1, n):
@@ -393,7 +395,7 @@ def _insertion_sort(v, n):
         v[j + 1] = x
 
 
-@numba.njit(cache=True)
+@compiled.jit()
 def _count_below(v, n, x, inclusive):
     """How many of the sorted ``v[:n]`` are ``< x`` (``<= x`` if ``inclusive``)."""
     lo, hi = 0, n
@@ -406,13 +408,13 @@ def _count_below(v, n, x, inclusive):
     return lo
 
 
-@numba.njit(cache=True)
+@compiled.jit()
 def _line_best(left, right, gain, sup, m, tiny):
     """:func:`_line_best_into` with scratch of its own."""
     return _line_best_into(left, right, gain, sup, m, tiny, np.empty((4, m + 1)))
 
 
-@numba.njit(cache=True)
+@compiled.jit()
 def _line_best_into(left, right, gain, sup, m, tiny, work):
     """Best sub-line gain ``max f(l2) - g(l1)`` over ``l1 < l2`` of one line's ``m``
     (reading) entries (figures 9.8, 9.9; walls._grouped_best): ``f(l)`` sums the
@@ -471,7 +473,7 @@ def _line_best_into(left, right, gain, sup, m, tiny, work):
     return best
 
 
-@numba.njit(cache=True)
+@compiled.jit()
 def _pair_ends(d, side, st, tan_lo, tan_hi):
     """Where the figure 9.3 beam meets the line: ``(left, right)`` along it (m)."""
     e_lo = d * tan_lo
@@ -481,7 +483,7 @@ def _pair_ends(d, side, st, tan_lo, tan_hi):
     return st - e_hi, st - e_lo
 
 
-@numba.njit(cache=True)
+@compiled.export()
 def wall_grid(rd, c, thetas, n_r, dr, specular):
     """The exhaustive wall search of 9.3.3 (``walls.wall_grid_gains``): the best
     sub-line gain of every Hough line ``(j dr, thetas[t])``, ``j < n_r``, as a flat
@@ -565,7 +567,7 @@ def wall_grid(rd, c, thetas, n_r, dr, specular):
     return out
 
 
-@numba.njit(cache=True)
+@compiled.jit()
 def _wall_gather(rd, c, ridx, specular):
     """What the wall objective's prefilter reads of each entry of ``ridx``, gathered in
     order as one ``(len(ridx), 5)`` table: sensor ``x, y``, ``cos, sin`` of the heading and
@@ -588,7 +590,7 @@ def _wall_gather(rd, c, ridx, specular):
     return out
 
 
-@numba.njit(cache=True)
+@compiled.jit()
 def _line_buffers(m):
     """Scratch for one line's entries at a time (:func:`_wall_line_entries` and the
     step functions): ``left, right, gain`` (m,), ``sup`` (m,) bool and ``work`` (4, m + 1)."""
@@ -596,7 +598,7 @@ def _line_buffers(m):
             np.empty((4, m + 1)))
 
 
-@numba.njit(cache=True)
+@compiled.jit()
 def _wall_line_gain(rd, c, r_h, theta_h, ridx, gathered, first, stop, specular, left, right,
                     gain, sup, work):
     """Best sub-line gain of the line ``(r_h, theta_h)`` over the readings
@@ -608,7 +610,7 @@ def _wall_line_gain(rd, c, r_h, theta_h, ridx, gathered, first, stop, specular, 
     return _line_best_into(left, right, gain, sup, m, -1.0, work)
 
 
-@numba.njit(cache=True)
+@compiled.jit()
 def _wall_line_entries(rd, c, r_h, theta_h, ridx, gathered, first, stop, specular, left,
                        right, gain, sup):
     """The (line, reading) pairs within reach of the line ``(r_h, theta_h)`` among the
@@ -652,7 +654,7 @@ def _wall_line_entries(rd, c, r_h, theta_h, ridx, gathered, first, stop, specula
     return m
 
 
-@numba.njit(cache=True)
+@compiled.export()
 def wall_line_gains(rd, c, r_h, theta_h, offsets, counts, ridx, specular):
     """Best sub-line gain of each line ``(r_h, theta_h)`` (B,) over its readings
     ``ridx[offsets[k]:offsets[k] + counts[k]]`` (``walls._wall_objective_gains``):
@@ -668,7 +670,7 @@ def wall_line_gains(rd, c, r_h, theta_h, offsets, counts, ridx, specular):
     return out
 
 
-@numba.njit(cache=True)
+@compiled.jit()
 def _sorted_unique(v, n):
     """Sort ``v[:n]`` in place and drop repeats; returns how many are left."""
     _insertion_sort(v, n)
@@ -680,7 +682,7 @@ def _sorted_unique(v, n):
     return k
 
 
-@numba.njit(cache=True)
+@compiled.jit()
 def _line_ends_into(left, right, gain, sup, m, work):
     """The best sub-line ``(gain, l1, l2)`` of one line's ``m`` entries, as
     ``walls.best_subline``: ``l1`` among the finite right ends and ``l2`` among the
@@ -735,7 +737,7 @@ def _line_ends_into(left, right, gain, sup, m, work):
     return best, l1, l2
 
 
-@numba.njit(cache=True)
+@compiled.export()
 def wall_line_ends(rd, c, r_h, theta_h, specular):
     """Best sub-line ``(gain, l1, l2)`` (B,) of each line ``(r_h, theta_h)`` over every
     reading (``walls.wall_line_gains``): its gain and its endpoints along the line
@@ -759,7 +761,7 @@ def wall_line_ends(rd, c, r_h, theta_h, specular):
 EDGE, WALL = 0, 1  # the objective of :func:`nelder_mead`
 
 
-@numba.njit(cache=True)
+@compiled.jit()
 def _objective(kind, k, x0, x1, rd, c, offsets, counts, ridx, gathered, specular, left,
                right, gain, sup, work):
     """Search ``k``'s objective at ``(x0, x1)`` over its readings: minus the edge gain at
@@ -780,7 +782,7 @@ def _objective(kind, k, x0, x1, rd, c, offsets, counts, ridx, gathered, specular
     return -g
 
 
-@numba.njit(cache=True)
+@compiled.jit()
 def _before(a, b):
     """``a`` sorts before ``b`` (numpy's order: NaN last)."""
     if math.isnan(a):
@@ -788,7 +790,7 @@ def _before(a, b):
     return math.isnan(b) or a < b
 
 
-@numba.njit(cache=True)
+@compiled.export()
 def nelder_mead(kind, x0, steps, ftol, max_iter, rd, c, offsets, counts, ridx, specular):
     """The downhill simplex of ``search.nelder_mead_batch`` (Press et al. 1993,
     10.4; fractional tolerance ``ftol``, at most ``max_iter`` iterations, 9.3.3), run
