@@ -26,6 +26,7 @@ $(STAMP): environment.lock pyproject.toml
 	$(BIN)/python -m pip install --quiet --disable-pip-version-check --no-deps --no-build-isolation -e .
 	$(BIN)/python -m ipykernel install --sys-prefix --name python3 --display-name "Python 3 (thesis .venv)" > /dev/null
 	$(BIN)/python -m thesis_lib.mapping.warmup
+	$(BIN)/python -m compileall -q thesis_lib > /dev/null
 	test -d .dvc || $(BIN)/dvc init --quiet
 	touch $(STAMP)
 
