@@ -39,6 +39,7 @@ import numpy as np  # noqa: E402
 
 from thesis_lib import trace  # noqa: E402
 from thesis_lib.mapping import bayes  # noqa: E402
+from thesis_lib.mapping.bayes import plausible  # noqa: E402
 from thesis_lib.robot.runs import simulate_run  # noqa: E402
 from thesis_lib.world import load_environment  # noqa: E402
 
@@ -169,6 +170,7 @@ def main() -> None:
     bayes.build(runs[0][:10], model=sensor)  # warm-up: lookup tables, imports
     print(f"first build in this process (10 scans): {time.perf_counter() - t0:.2f} s")
     medians = {}
+    threads = 2 if plausible._cores() > 1 else 1
     for n in COUNTS:
         cpu, wall, parts, kept, cands, feats = [], [], [], [], [], []
         for scans in runs:
@@ -183,8 +185,9 @@ def main() -> None:
         detail = ", ".join(f"{k} {np.median([p.get(k, 0.0) for p in parts]) * 1e3:.1f}"
                            for k in ("readings", "edges", "walls", "combine", "grid"))
         print(f"{n:>3} scans: median {np.median(cpu) * 1e3:6.1f} ms cpu "
-              f"({np.median(wall) * 1e3:6.1f} ms wall; min {min(cpu) * 1e3:6.1f}, max "
-              f"{max(cpu) * 1e3:6.1f} ms cpu)  "
+              f"(min {min(cpu) * 1e3:6.1f}, max {max(cpu) * 1e3:6.1f}); wall median "
+              f"{np.median(wall) * 1e3:6.1f} ms (min {min(wall) * 1e3:6.1f}, max "
+              f"{max(wall) * 1e3:6.1f}; edges and walls on {threads} thread(s))  "
               f"[{detail} ms]; scans kept {np.median(kept):.0f}, "
               f"candidates {np.median(cands):.0f}, features {np.median(feats):.0f}")
     peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024

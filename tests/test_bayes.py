@@ -534,6 +534,54 @@ def test_edge_kernels_equal_reference(noisy_readings):
     assert (got != 0).sum() > 100
 
 
+def test_edge_search_pairs_kernel_selects_the_reference_pairs(noisy_readings):
+    """The readings each edge search may need (``find_edges``): the kernel picks exactly
+    the pairs ``_edge_pairs_relevant`` keeps, in the same order, start after start."""
+    from thesis_lib.mapping.bayes import search_kernels as kern
+
+    r = noisy_readings
+    starts = np.random.default_rng(6).uniform([-1.0, -1.0], [4.0, 3.5], (300, 2))
+    rho = r.params.nm_max_move + r.params.nm_edge_step
+    n = len(r)
+    sidx, ridx = np.repeat(np.arange(len(starts)), n), np.tile(np.arange(n), len(starts))
+    ok = edge_search._edge_pairs_relevant(r, ridx, starts[sidx, 0], starts[sidx, 1], slack=rho)
+    rd, c, table = search.kernel_inputs(r)
+    counts, got = kern.edge_search_pairs(rd, c, table, search.f64(starts[:, 0]),
+                                         search.f64(starts[:, 1]), float(rho))
+    np.testing.assert_array_equal(counts, np.bincount(sidx[ok], minlength=len(starts)))
+    np.testing.assert_array_equal(got, ridx[ok])
+    assert 0 < ok.sum() < ok.size  # some pairs kept, some pruned
+
+
+def test_searches_on_two_threads_equal_one_after_the_other(noise_free, monkeypatch):
+    """``plausible_features`` runs the edge search on a second thread: the same candidates,
+    bit for bit, as on one."""
+    readings = noise_free[2].readings
+    monkeypatch.setattr(plausible, "_cores", lambda: 2)
+    two = plausible.plausible_features(readings)
+    monkeypatch.setattr(plausible, "_cores", lambda: 1)
+    one = plausible.plausible_features(readings)
+    assert len(one) > 3 and repr(two) == repr(one)
+
+
+def _map_features(scans):
+    return repr(bayes.build_map(scans, model=SHARP).features)
+
+
+def test_a_forked_worker_maps_after_its_parent_did(noise_free, monkeypatch):
+    """The edge search's thread belongs to the process that started it: a worker forked
+    after its parent mapped starts its own (instead of waiting for ever on the parent's)."""
+    import multiprocessing
+
+    monkeypatch.setattr(plausible, "_cores", lambda: 2)
+    scans = noise_free[1][:8]
+    here = _map_features(scans)
+    assert plausible._POOL is not None  # the parent's thread is running
+    with multiprocessing.get_context("fork").Pool(1) as pool:
+        there = pool.apply_async(_map_features, (scans,)).get(timeout=120)
+    assert there == here
+
+
 def test_wall_kernels_equal_reference(noisy_readings):
     r = noisy_readings
     rng = np.random.default_rng(5)

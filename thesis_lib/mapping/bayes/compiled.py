@@ -33,6 +33,7 @@ JIT only if Python calls it directly (the tests do), on that first call.
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import importlib.machinery
 import importlib.util
@@ -43,6 +44,7 @@ import re
 import shutil
 import sys
 import tempfile
+import threading
 from pathlib import Path
 
 import numpy as np
@@ -155,7 +157,15 @@ class _Deferred:
         return self.dispatcher(*args)
 
 
+_MATERIALISING = threading.Lock()  # the mapper may reach the JIT from two threads
+
+
 def _materialise() -> None:
+    with _MATERIALISING:
+        _materialise_unlocked()
+
+
+def _materialise_unlocked() -> None:
     import numba
 
     for d in _DEFERRED:
@@ -220,10 +230,12 @@ class _Exported:
         if self.accepts(args):
             return self.compiled_fn(*args)
         if self.dispatcher is None:
-            _materialise()
-            import numba
+            with _MATERIALISING:
+                if self.dispatcher is None:
+                    _materialise_unlocked()
+                    import numba
 
-            self.dispatcher = numba.njit(**self.options)(self.fn)
+                    self.dispatcher = numba.njit(**self.options)(self.fn)
         return self.dispatcher(*args)
 
 
@@ -246,7 +258,7 @@ def export(**options):
     """Decorator of a kernel that Python calls: under the ahead-of-time module an
     :class:`_Exported`, else ``numba.njit(cache=True, **options)``. An entry point has one
     signature (its callers pass float64 / int64 / bool C arrays and scalars)."""
-    options = {"cache": True, **options}
+    options = {"cache": True, "nogil": True, **options}
 
     def decorate(fn):
         if AOT is not None:
@@ -344,7 +356,8 @@ def build(out_dir: Path | None = None) -> Path:
             exec(f"def entry({args}):\n    return kernel({args})\n", namespace)  # noqa: S102
             cc.export(_symbol(module, name), sig)(namespace["entry"])
             signatures_of[_symbol(module, name)] = _signature_spec(sig)
-        cc.compile()
+        with _releasing_the_gil():
+            cc.compile()
         shutil.rmtree(out_dir / TABLES, ignore_errors=True)
         built = Path(tmp) / module_path().name
         target = out_dir / module_path().name
@@ -359,6 +372,29 @@ def build(out_dir: Path | None = None) -> Path:
                                         indent=1, sort_keys=True) + "\n")
         os.replace(stamp_tmp, out_dir / (MODULE + ".json"))
     return target
+
+
+@contextlib.contextmanager
+def _releasing_the_gil():
+    """pycc's exported functions release the GIL while they run, as ``nogil=True`` makes the
+    JIT's do (``plausible_features`` runs the edge and wall searches on two threads).
+    impl.: pycc compiles every export with a fresh ``numba.core.compiler.Flags`` and has no
+    option for it, so its ``Flags`` is replaced, for this build only, by one that sets
+    ``release_gil``; the flag changes only the Python wrapper, not the compiled arithmetic."""
+    from numba.pycc import compiler as pycc_compiler
+
+    plain = pycc_compiler.Flags
+
+    class Flags(plain):
+        def __init__(self, *args, **kwargs):
+            super().__init__(*args, **kwargs)
+            self.release_gil = True
+
+    pycc_compiler.Flags = Flags
+    try:
+        yield
+    finally:
+        pycc_compiler.Flags = plain
 
 
 def remove() -> None:

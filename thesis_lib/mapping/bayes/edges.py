@@ -5,9 +5,9 @@ Every grid point gets the mean-field gain (equation 9.6 less its feature-free va
 within reach, enumerated per reading from its beam's sector; every grid local maximum is
 refined by a batched Nelder-Mead (figures 9.4-9.6).
 
-The hot loops run as the kernels ``edge_grid``, ``edge_point_gains`` and ``nelder_mead``
-of :mod:`~thesis_lib.mapping.bayes.search_kernels`; the numpy versions here are the
-reference (``BayesParams(compiled=False)``).
+The hot loops run as the kernels ``edge_grid``, ``edge_search_pairs``, ``edge_point_gains``
+and ``nelder_mead`` of :mod:`~thesis_lib.mapping.bayes.search_kernels`; the numpy versions
+here are the reference (``BayesParams(compiled=False)``).
 
 Positions in metres, angles in radians; ``readings`` a
 :class:`~thesis_lib.mapping.bayes.readings.Readings`.
@@ -213,11 +213,16 @@ def find_edges(readings):
     n = len(readings)
     rho = params.nm_max_move + params.nm_edge_step
     # the readings each search may need: those within reach of its neighbourhood
-    sidx = np.repeat(np.arange(len(starts)), n)
-    ridx = np.tile(np.arange(n), len(starts))
-    ok = _edge_pairs_relevant(readings, ridx, starts[sidx, 0], starts[sidx, 1], slack=rho)
-    sidx, ridx = sidx[ok], ridx[ok]
-    counts = np.bincount(sidx, minlength=len(starts))
+    if params.compiled:
+        rd, c, table = kernel_inputs(readings)
+        counts, ridx = kern.edge_search_pairs(rd, c, table, f64(starts[:, 0]),
+                                              f64(starts[:, 1]), float(rho))
+    else:
+        sidx = np.repeat(np.arange(len(starts)), n)
+        ridx = np.tile(np.arange(n), len(starts))
+        ok = _edge_pairs_relevant(readings, ridx, starts[sidx, 0], starts[sidx, 1], slack=rho)
+        sidx, ridx = sidx[ok], ridx[ok]
+        counts = np.bincount(sidx, minlength=len(starts))
     offsets = np.cumsum(counts) - counts
 
     def objective(x, which):  # the reference (kernel: search_kernels._objective)

@@ -8,6 +8,8 @@ the combination of 9.3.4 chooses from.
 
 from __future__ import annotations
 
+import os
+
 import numpy as np
 
 from thesis_lib.mapping.bayes.edges import find_edges
@@ -36,16 +38,9 @@ def plausible_features(readings: Readings, timings: dict | None = None) -> list[
     list of dict
         The plausible features (positions in m).
     """
-    import time
-
-    t0 = time.perf_counter()
-    edges = find_edges(readings)
-    t1 = time.perf_counter()
-    walls = find_walls(readings)
-    t2 = time.perf_counter()
+    edges, walls, seconds = _search(readings)
     if timings is not None:
-        timings["edges"] = t1 - t0
-        timings["walls"] = t2 - t1
+        timings.update(seconds)
     base = float(readings.base.sum())
     out = []
     for pos, gain in edges:
@@ -57,6 +52,57 @@ def plausible_features(readings: Readings, timings: dict | None = None) -> list[
         f["score"] = gain + base
         out.append(f)
     return _dedupe(out, readings.params)
+
+
+def _timed(name, fn, *args):
+    import time
+
+    t0 = time.perf_counter()
+    out = fn(*args)
+    return out, {name: time.perf_counter() - t0}
+
+
+_POOL = None  # the edge search's thread, started at the first map
+
+
+def _no_pool_after_fork():
+    global _POOL
+    _POOL = None  # a forked worker has the pool but not its thread
+
+
+os.register_at_fork(after_in_child=_no_pool_after_fork)
+
+
+def _search(readings):
+    """``(find_edges(readings), find_walls(readings), seconds)``: with the compiled kernels
+    on a machine with two or more cores, the edge search runs on a second thread while this
+    one searches the walls (the kernels release the GIL; the two searches share nothing but
+    the readings, so the result is the same as one after the other, bit for bit)."""
+    global _POOL
+    if not (readings.params.compiled and len(readings) and _cores() > 1):
+        edges, t_e = _timed("edges", find_edges, readings)
+        walls, t_w = _timed("walls", find_walls, readings)
+        return edges, walls, {**t_e, **t_w}
+    from thesis_lib.mapping.bayes.search import kernel_inputs
+
+    kernel_inputs(readings)  # computed once, here, before both searches read it
+    if _POOL is None:
+        from concurrent.futures import ThreadPoolExecutor
+
+        _POOL = ThreadPoolExecutor(max_workers=1, thread_name_prefix="bayes-edges")
+    pending = _POOL.submit(_timed, "edges", find_edges, readings)
+    try:
+        walls, t_w = _timed("walls", find_walls, readings)
+    finally:
+        edges, t_e = pending.result()
+    return edges, walls, {**t_e, **t_w}
+
+
+def _cores() -> int:
+    try:
+        return len(os.sched_getaffinity(0))
+    except AttributeError:  # not Linux
+        return os.cpu_count() or 1
 
 
 FEATURE_DIGITS = 6  # decimals (m) a found feature is rounded to: 1 micrometre

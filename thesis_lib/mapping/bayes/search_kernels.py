@@ -13,7 +13,7 @@ SciPy's; the model's angles come from the cosines and sines of the headings by t
 angle-sum identities, not from ``atan2`` and trigonometric calls; and the step functions are
 summed per candidate end, not in sorted order.
 
-Six entry points, one signature each (float64 / int64 C arrays, a bool flag), each
+Seven entry points, one signature each (float64 / int64 C arrays, a bool flag), each
 beside the numpy reference it must equal:
 
 - :func:`edge_grid` -- the exhaustive edge search of 9.3.3 on the 10 cm grid
@@ -21,6 +21,8 @@ beside the numpy reference it must equal:
 - :func:`edge_point_gains` -- the gain of an edge at arbitrary points, over each point's
   readings (the Nelder-Mead objective of ``edges.find_edges``) or every reading within
   reach (``edges.edge_gains``);
+- :func:`edge_search_pairs` -- the readings each edge search may need
+  (``edges._edge_pairs_relevant`` over every start and reading);
 - :func:`wall_grid` -- the exhaustive wall search over the Hough grid, figure 9.7
   (``walls.wall_grid_gains``);
 - :func:`wall_line_gains` -- the best sub-line gain of arbitrary lines, the objective
@@ -322,6 +324,39 @@ def edge_point_gains(rd, c, table, px, py, offsets, counts, ridx, within_reach):
             s += _edge_gain_at(rd, r, d, cos_th, sin_th, c)
         out[k] = s
     return out
+
+
+@compiled.export()
+def edge_search_pairs(rd, c, table, sx, sy, slack):
+    """The readings each edge search from ``(sx[k], sy[k])`` may need
+    (``edges._edge_pairs_relevant`` with ``slack``, the farthest a search may move, over
+    every (start, reading) pair): ``(counts (K,), ridx)``, each start's readings in order,
+    start after start. The same arithmetic as the numpy version (``atan2``, ``hypot``,
+    ``asin``), so the same pairs."""
+    n = rd.shape[0]
+    ns = sx.shape[0]
+    counts = np.zeros(ns, np.int64)
+    ridx = np.empty(ns * n, np.int64)
+    m = 0
+    last = len(table) - 1
+    for k in range(ns):
+        first = m
+        for r in range(n):
+            vx = sx[k] - rd[r, X]
+            vy = sy[k] - rd[r, Y]
+            d = math.hypot(vx, vy)
+            dd = max(d - slack, 0.0)
+            if not dd <= min(rd[r, TOP] - c[E_MU_OFFSET] + c[N_SIGMA] * c[E_SIGMA], c[REACH]):
+                continue  # out of reach: the angles need not be computed
+            theta = abs(wrap_angle(rd[r, HEAD] - math.atan2(vy, vx)))
+            widen = math.asin(min(1.0, slack / max(d, 1e-9))) if slack > 0 else 0.0
+            if not theta < _HALF_PI + widen:
+                continue
+            if dd < c[NEAR] or theta <= table[min(int(dd / c[TABLE_STEP]), last)] + widen:
+                ridx[m] = r
+                m += 1
+        counts[k] = m - first
+    return counts, ridx[:m].copy()
 
 
 # ---- walls ------------------------------------------------------------------------------------

@@ -423,8 +423,8 @@ def line_endpoints(r_h, theta_h, l1, l2):
     return r_h * n + l1 * t, r_h * n + l2 * t
 
 
-def find_walls(readings):
-    """Plausible walls (9.3.3), for both surfaces.
+def find_walls(readings, surfaces=(False, True)):
+    """Plausible walls (9.3.3), for both surfaces (or those of ``surfaces``).
 
     Exhaustive search over the Hough grid (``r_h`` every 10 cm, ``theta_h`` every 30
     degrees) of the best finite sub-line of each infinite line; every grid local maximum
@@ -436,6 +436,8 @@ def find_walls(readings):
     ----------
     readings : Readings
         The readings.
+    surfaces : sequence of bool
+        The surfaces searched, in order: ``False`` rough, ``True`` specular.
 
     Returns
     -------
@@ -446,7 +448,7 @@ def find_walls(readings):
     out = []
     if len(readings) == 0:
         return out
-    for specular in (False, True):
+    for specular in surfaces:
         grid, rr, tt = wall_grid_gains(readings, specular)
         idx = local_maxima(grid, params.grid_min_gain, wrap_rows=True)
         if len(idx) == 0:
