@@ -16,7 +16,7 @@ world's calibration). Without those files the runs are simulated here in the phy
 world (``thesis simulate run --env walls --start K --steps 100 --seed K``) and mapped
 from odometry with the thesis's model; the first line says which.
 
-    .venv/bin/python benchmarks/bench_bayes.py [--runs 10] [--repeat 1] [--no-grid]
+    .venv/bin/python benchmarks/bench_bayes.py [--runs 10] [--repeat 1] [--no-grid] [--one-thread]
 """
 
 import os
@@ -78,10 +78,13 @@ def model():
     return load_default_model(None)
 
 
-def first_build_overhead(cache_dir: str | None) -> float:
+def first_build_overhead(cache_dir: str | None, jit: bool = False) -> float:
     """Seconds the first ``bayes.build`` of a fresh process takes beyond a warm one: the
-    kernels' compilation (``cache_dir`` empty) or loading them from the cache."""
+    kernels' compilation (``cache_dir`` empty) or loading them from numba's cache (``jit``),
+    else from the ahead-of-time module where it is current."""
     env = dict(os.environ)
+    if jit:
+        env["THESIS_KERNELS"] = "jit"
     if cache_dir is not None:
         env["NUMBA_CACHE_DIR"] = cache_dir
     out = subprocess.run([sys.executable, "-c", _COLD], env=env, capture_output=True,
@@ -154,12 +157,18 @@ def main() -> None:
     ap.add_argument("--runs", type=int, default=10, help="walls runs (start/seed 0..runs-1)")
     ap.add_argument("--repeat", type=int, default=1, help="builds per map (median)")
     ap.add_argument("--no-grid", action="store_true", help="skip timing the figure 9.13 grid")
+    ap.add_argument("--one-thread", action="store_true",
+                    help="the edge and wall searches one after the other (as on one core)")
     args = ap.parse_args()
+    if args.one_thread:
+        plausible._cores = lambda: 1
     with tempfile.TemporaryDirectory() as cache:
-        cold = first_build_overhead(cache)
-    warm_load = first_build_overhead(None)
-    print(f"numba kernels: cold compile {cold:.1f} s (empty cache); first build of a later "
-          f"process +{warm_load:.2f} s (loading the cache)")
+        cold = first_build_overhead(cache, jit=True)
+    warm_load = first_build_overhead(None, jit=True)
+    aot = first_build_overhead(None)
+    print(f"numba kernels: cold compile {cold:.1f} s (JIT, empty cache); first build of a "
+          f"later process +{warm_load:.2f} s (JIT, loading numba's cache), +{aot:.2f} s "
+          f"(the ahead-of-time module of make setup, when current)")
     t0 = time.perf_counter()
     runs, source = walls_runs(args.runs)
     sensor = model()
