@@ -544,24 +544,63 @@ def test_edge_search_pairs_kernel_selects_the_reference_pairs(noisy_readings):
     rho = r.params.nm_max_move + r.params.nm_edge_step
     n = len(r)
     sidx, ridx = np.repeat(np.arange(len(starts)), n), np.tile(np.arange(n), len(starts))
-    ok = edge_search._edge_pairs_relevant(r, ridx, starts[sidx, 0], starts[sidx, 1], slack=rho)
     rd, c, table = search.kernel_inputs(r)
-    counts, got = kern.edge_search_pairs(rd, c, table, search.f64(starts[:, 0]),
-                                         search.f64(starts[:, 1]), float(rho))
-    np.testing.assert_array_equal(counts, np.bincount(sidx[ok], minlength=len(starts)))
-    np.testing.assert_array_equal(got, ridx[ok])
-    assert 0 < ok.sum() < ok.size  # some pairs kept, some pruned
+    for slack in (rho, 0.0):
+        ok = edge_search._edge_pairs_relevant(r, ridx, starts[sidx, 0], starts[sidx, 1],
+                                              slack=slack)
+        counts, got = kern.edge_search_pairs(rd, c, table, search.f64(starts[:, 0]),
+                                             search.f64(starts[:, 1]), float(slack))
+        np.testing.assert_array_equal(counts, np.bincount(sidx[ok], minlength=len(starts)))
+        np.testing.assert_array_equal(got, ridx[ok])
+        assert 0 < ok.sum() < ok.size  # some pairs kept, some pruned
+    counts, got = kern.edge_search_pairs(rd, c, table, np.zeros(0), np.zeros(0), float(rho))
+    assert len(counts) == 0 and len(got) == 0
 
 
 def test_searches_on_two_threads_equal_one_after_the_other(noise_free, monkeypatch):
     """``plausible_features`` runs the edge search on a second thread: the same candidates,
     bit for bit, as on one."""
     readings = noise_free[2].readings
+    threads = []
+    start = plausible._edge_thread
+    monkeypatch.setattr(plausible, "_edge_thread", lambda: threads.append(1) or start())
     monkeypatch.setattr(plausible, "_cores", lambda: 2)
     two = plausible.plausible_features(readings)
+    assert threads == [1]  # the edge search ran on the second thread
     monkeypatch.setattr(plausible, "_cores", lambda: 1)
     one = plausible.plausible_features(readings)
+    assert threads == [1]  # ... and here on this one
     assert len(one) > 3 and repr(two) == repr(one)
+
+
+def test_a_wall_search_error_is_the_one_raised_and_nothing_outlives_it(noise_free,
+                                                                         monkeypatch):
+    """An error in the wall search (this thread) is the one raised; the edge search on the
+    other thread is cancelled or waited for, never left running; the next map is normal."""
+    readings = noise_free[2].readings
+    started, finished = [], []
+
+    def edges(r):
+        started.append(1)
+        out = edge_search.find_edges(r)
+        finished.append(1)
+        raise RuntimeError("edge search failed too")  # not the one the caller sees
+        return out
+
+    def walls(r):
+        raise ValueError("wall search failed")
+
+    want = repr(plausible.plausible_features(readings))
+    monkeypatch.setattr(plausible, "_cores", lambda: 2)
+    monkeypatch.setattr(plausible, "find_edges", edges)
+    monkeypatch.setattr(plausible, "find_walls", walls)
+    for _ in range(5):
+        with pytest.raises(ValueError, match="wall search failed"):
+            plausible.plausible_features(readings)
+        assert len(started) == len(finished)
+    monkeypatch.setattr(plausible, "find_edges", edge_search.find_edges)
+    monkeypatch.setattr(plausible, "find_walls", wall_search.find_walls)
+    assert repr(plausible.plausible_features(readings)) == want
 
 
 def _map_features(scans):

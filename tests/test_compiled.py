@@ -76,9 +76,16 @@ def test_an_out_of_date_or_missing_module_is_not_used(tmp_path, monkeypatch, cap
     built = {**compiled.stamp(), "sources": "0" * 64}  # built from other sources
     (tmp_path / (compiled.MODULE + ".json")).write_text(
         json.dumps({"built_from": built, "signatures": {}}))
-    assert compiled._load_aot("auto") is None  # not loaded: the bytes above are no module
+    assert compiled._load_aot("auto") is None  # not loaded: its stamp is not current
     assert "built from other sources" in capsys.readouterr().err
     with pytest.raises(RuntimeError, match="built from other sources"):
+        compiled._load_aot("aot")
+    # a current stamp beside a file that is no module (a truncated or foreign build)
+    (tmp_path / (compiled.MODULE + ".json")).write_text(
+        json.dumps({"built_from": compiled.stamp(), "signatures": {}}))
+    assert compiled._load_aot("auto") is None
+    assert "could not be loaded" in capsys.readouterr().err
+    with pytest.raises(RuntimeError, match="could not be loaded"):
         compiled._load_aot("aot")
 
 
@@ -111,12 +118,16 @@ def test_arguments_of_another_type_run_under_the_jit():
     assert not kernel.accepts((rd, c, thetas, 5.0, 0.1, False))  # a float for an int64
 
 
+@pytest.mark.skipif(compiled.AOT is None, reason="no ahead-of-time module: no table in use")
 def test_log_factorial_is_scipys_gammaln_bit_for_bit():
+    assert compiled._log_factorial_table() is not None
     n = np.arange(compiled.LOG_FACTORIAL_SIZE + 100)  # the table's range, and beyond it
     assert np.array_equal(compiled.log_factorial(n), gammaln(n + 1))
     for k in (0, 1, 7, 100, compiled.LOG_FACTORIAL_SIZE + 3):
         got = compiled.log_factorial(k)
         assert float(got) == float(gammaln(k + 1)) and np.ndim(got) == 0
+    for x in (2.5, np.array([0.5, 3.0])):  # not an integer: SciPy's value, not an index
+        np.testing.assert_array_equal(compiled.log_factorial(x), gammaln(np.asarray(x) + 1))
 
 
 def test_a_cached_table_is_computed_once_and_kept_exactly(tmp_path, monkeypatch):

@@ -34,6 +34,7 @@ JIT only if Python calls it directly (the tests do), on that first call.
 from __future__ import annotations
 
 import contextlib
+import functools
 import hashlib
 import importlib.machinery
 import importlib.util
@@ -95,8 +96,18 @@ def stamp() -> dict:
     for rel in SOURCES:
         digest.update(rel.encode() + b"\0" + (_PACKAGE / rel).read_bytes() + b"\0")
     return {"sources": digest.hexdigest(), "numba": _numba_version(),
+            "llvmlite": _version_of("llvmlite", "_version.py",
+                                    r"version_version\s*=\s*['\"]([^'\"]+)"),
+            "numpy": np.__version__,
             "scipy": _version_of("scipy", "version.py", r"(?m)^version\s*=\s*['\"]([^'\"]+)"),
             "python": sys.version.split()[0], "machine": platform.machine()}
+
+
+@functools.cache
+def _sources_digest() -> str:
+    """:func:`stamp`'s digest of the sources, once per process (:func:`cached_table`'s
+    tables are keyed by it, so a process still running older kernels never shares them)."""
+    return stamp()["sources"]
 
 
 def module_path() -> Path:
@@ -126,10 +137,17 @@ def _load_aot(mode: str):
             raise RuntimeError(f"{ENV}=aot: {message}")
         print(f"thesis: {message} (numba's JIT runs meanwhile)", file=sys.stderr)
         return None
-    spec = importlib.util.spec_from_file_location(MODULE, path)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    module.SIGNATURES = built["signatures"]
+    try:
+        spec = importlib.util.spec_from_file_location(MODULE, path)
+        module = importlib.util.module_from_spec(spec)
+        spec.loader.exec_module(module)
+        module.SIGNATURES = dict(built["signatures"])
+    except (ImportError, OSError, KeyError, TypeError, ValueError) as exc:
+        message = f"the ahead-of-time kernels at {path} could not be loaded ({exc}); {BUILD_HINT}"
+        if mode == "aot":
+            raise RuntimeError(f"{ENV}=aot: {message}") from exc
+        print(f"thesis: {message} (numba's JIT runs meanwhile)", file=sys.stderr)
+        return None
     return module
 
 
@@ -290,7 +308,8 @@ def log_factorial(n):
     about 0.2 s), else from SciPy."""
     table = _log_factorial_table()
     arr = np.asarray(n)
-    if table is not None and (arr.size == 0 or (arr.min() >= 0 and arr.max() < len(table))):
+    if (table is not None and arr.dtype.kind in "iu"
+            and (arr.size == 0 or (arr.min() >= 0 and arr.max() < len(table)))):
         return table[arr]
     from scipy.special import gammaln
 
@@ -307,7 +326,8 @@ def cached_table(kind: str, key: str, compute) -> np.ndarray:
     """
     if AOT is None:
         return compute()
-    path = CACHE / TABLES / f"{kind}-{hashlib.sha256(key.encode()).hexdigest()[:32]}.npy"
+    digest = hashlib.sha256(f"{_sources_digest()}\0{key}".encode()).hexdigest()[:32]
+    path = CACHE / TABLES / f"{kind}-{digest}.npy"
     try:
         return np.load(path)
     except (OSError, ValueError):
@@ -384,17 +404,22 @@ def _releasing_the_gil():
     from numba.pycc import compiler as pycc_compiler
 
     plain = pycc_compiler.Flags
+    made = []
 
     class Flags(plain):
         def __init__(self, *args, **kwargs):
             super().__init__(*args, **kwargs)
             self.release_gil = True
+            made.append(1)
 
     pycc_compiler.Flags = Flags
     try:
         yield
     finally:
         pycc_compiler.Flags = plain
+    if not made:  # a numba whose pycc no longer builds its Flags there
+        raise RuntimeError("numba.pycc did not use the GIL-releasing compile flags; the "
+                           "ahead-of-time kernels would hold the GIL")
 
 
 def remove() -> None:

@@ -8,7 +8,9 @@ the combination of 9.3.4 chooses from.
 
 from __future__ import annotations
 
+import contextvars
 import os
+import threading
 
 import numpy as np
 
@@ -63,38 +65,59 @@ def _timed(name, fn, *args):
 
 
 _POOL = None  # the edge search's thread, started at the first map
+_POOL_LOCK = threading.Lock()
 
 
 def _no_pool_after_fork():
-    global _POOL
-    _POOL = None  # a forked worker has the pool but not its thread
+    global _POOL, _POOL_LOCK
+    _POOL, _POOL_LOCK = None, threading.Lock()  # a forked worker has neither's thread
 
 
 os.register_at_fork(after_in_child=_no_pool_after_fork)
+
+
+def _edge_thread():
+    global _POOL
+    with _POOL_LOCK:
+        if _POOL is None:
+            from concurrent.futures import ThreadPoolExecutor
+
+            _POOL = ThreadPoolExecutor(max_workers=1, thread_name_prefix="bayes-edges")
+        return _POOL
 
 
 def _search(readings):
     """``(find_edges(readings), find_walls(readings), seconds)``: with the compiled kernels
     on a machine with two or more cores, the edge search runs on a second thread while this
     one searches the walls (the kernels release the GIL; the two searches share nothing but
-    the readings, so the result is the same as one after the other, bit for bit)."""
-    global _POOL
-    if not (readings.params.compiled and len(readings) and _cores() > 1):
+    the readings, so the result is the same as one after the other, bit for bit). The thread
+    runs in a copy of the caller's context (``numpy.errstate`` and the like); an error of the
+    wall search is raised before one of the edge search."""
+    serial = not (readings.params.compiled and len(readings) and _cores() > 1)
+    pending = None
+    if not serial:
+        from thesis_lib.mapping.bayes.search import kernel_inputs
+
+        kernel_inputs(readings)  # computed once, here, before both searches read it
+        try:
+            pending = _edge_thread().submit(contextvars.copy_context().run, _timed, "edges",
+                                            find_edges, readings)
+        except RuntimeError:  # the interpreter is shutting down: no new threads
+            pending = None
+    if pending is None:
         edges, t_e = _timed("edges", find_edges, readings)
         walls, t_w = _timed("walls", find_walls, readings)
         return edges, walls, {**t_e, **t_w}
-    from thesis_lib.mapping.bayes.search import kernel_inputs
-
-    kernel_inputs(readings)  # computed once, here, before both searches read it
-    if _POOL is None:
-        from concurrent.futures import ThreadPoolExecutor
-
-        _POOL = ThreadPoolExecutor(max_workers=1, thread_name_prefix="bayes-edges")
-    pending = _POOL.submit(_timed, "edges", find_edges, readings)
     try:
         walls, t_w = _timed("walls", find_walls, readings)
-    finally:
-        edges, t_e = pending.result()
+    except BaseException:
+        pending.cancel()
+        try:
+            pending.result()
+        except BaseException:  # noqa: S110 -- the wall search's error is the one raised
+            pass
+        raise
+    edges, t_e = pending.result()
     return edges, walls, {**t_e, **t_w}
 
 
