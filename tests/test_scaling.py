@@ -352,6 +352,33 @@ def test_streamed_map_memory_does_not_grow_with_the_trace(tmp_path, method):
     assert peaks[1] - peaks[0] < 600_000, peaks
 
 
+def test_localise_memory_does_not_grow_with_the_trace(tmp_path):
+    """`thesis localise` streams the trace through the EKF (issue 21 item 6): three times
+    the scans round the same loop grow its peak memory by far less than holding the extra
+    1,200 scans would (about 1.4 MB); what it keeps of a scan (line, pose, errors: 64
+    bytes) is within the slack of the test above. The localised trace is the one the whole
+    trace gives."""
+    from thesis_lib.commands.localise import localise_trace
+    from thesis_lib.mapping.ekf import localise
+
+    peaks = []
+    for steps in (600, 1800):
+        path, out = tmp_path / f"run-{steps}.jsonl", tmp_path / f"loc-{steps}.jsonl"
+        write_loop(path, steps)
+        tracemalloc.start()
+        try:
+            summary = localise_trace(path, out)
+            peaks.append(tracemalloc.get_traced_memory()[1])
+        finally:
+            tracemalloc.stop()
+        assert summary["scans"] == steps
+    assert peaks[1] - peaks[0] < 600_000, peaks
+    path, out = tmp_path / "run-600.jsonl", tmp_path / "loc-600.jsonl"
+    want = localise(trace.read_trace(path).scans).poses
+    got = np.array([sc.pose for sc in trace.read_trace(out).scans])
+    assert np.array_equal(got, np.round(want, 6) + 0.0)
+
+
 def test_streamed_map_of_a_cut_off_header_is_an_error(tmp_path, run_cli):
     path = tmp_path / "cut.jsonl"
     path.write_text('{"record": "header", "format": "thes')

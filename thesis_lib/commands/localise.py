@@ -28,30 +28,67 @@ def register(sub) -> None:
     p.set_defaults(func=_run)
 
 
+class _PosesByLine:
+    """Each localised scan's pose by its line number, packed (32 bytes a scan) for
+    :func:`~thesis_lib.trace.write_with_poses`."""
+
+    def __init__(self):
+        from array import array
+
+        self.lines, self.poses = array("q"), array("d")
+
+    def add(self, line: int, pose) -> None:
+        self.lines.append(line)
+        self.poses.extend(pose)
+
+    def get(self, line: int):
+        from bisect import bisect_left
+
+        k = bisect_left(self.lines, line)
+        if k == len(self.lines) or self.lines[k] != line:
+            return None
+        return self.poses[3 * k:3 * k + 3].tolist()
+
+
 def localise_trace(src: str | Path, out: str | Path) -> dict:
-    """Localise one trace file into ``out``; returns a summary (errors vs ``true_pose``)."""
+    """Localise one trace file into ``out``; returns a summary (errors vs ``true_pose``).
+
+    The scans are streamed (:func:`~thesis_lib.trace.iter_scans`) through the EKF
+    (:class:`~thesis_lib.mapping.ekf.Localiser`), which keeps its map; of each scan only
+    its line, its pose estimate and, for the summary, its errors are kept, so the memory
+    is set by the map, not by the trace's length (issue 21, item 6)."""
+    from array import array
+
     import numpy as np
 
     from thesis_lib import SOFTWARE, trace
-    from thesis_lib.mapping.ekf import localise, pose_errors
+    from thesis_lib.mapping.ekf import Localiser, pose_errors
 
-    tr = trace.read_trace(src)
-    result = localise(tr.scans)
-    poses = {sc.line: pose for sc, pose in zip(tr.scans, result.poses, strict=True)}
+    loc = Localiser()
+    poses = _PosesByLine()
+    errors = {k: array("d") for k in ("pe", "he", "po", "ho")}
+    n = used = 0
+    truth = True  # every scan has a true pose
+    for sc in trace.iter_scans(src):
+        x, _, note = loc.step(sc.odometry, sc.angles, sc.ranges)
+        poses.add(sc.line, x)
+        n += 1
+        used += note.used
+        truth = truth and sc.true_pose is not None
+        if truth:
+            for (pos, head), key in ((pose_errors(x, sc.true_pose), "e"),
+                                     (pose_errors(sc.odometry, sc.true_pose), "o")):
+                errors["p" + key].append(pos[0])
+                errors["h" + key].append(head[0])
     trace.write_with_poses(src, out, poses, {"method": "ekf", "software": SOFTWARE,
-                                             "features": len(result.mapper.features)})
-    summary = {"trace": str(out), "scans": len(tr.scans),
-               "features": len(result.mapper.features),
-               "readings_used": int(sum(c.used for c in result.corrections))}
-    truth = [sc.true_pose for sc in tr.scans]
-    if tr.scans and all(t is not None for t in truth):
-        odo = np.array([sc.odometry for sc in tr.scans])
-        pe, he = pose_errors(result.poses, truth)
-        po, ho = pose_errors(odo, truth)
-        summary |= {"position_rms_odometry": float(np.sqrt(np.mean(po ** 2))),
-                    "position_rms_ekf": float(np.sqrt(np.mean(pe ** 2))),
-                    "heading_rms_odometry": float(np.sqrt(np.mean(ho ** 2))),
-                    "heading_rms_ekf": float(np.sqrt(np.mean(he ** 2)))}
+                                             "features": len(loc.mapper.features)})
+    summary = {"trace": str(out), "scans": n, "features": len(loc.mapper.features),
+               "readings_used": int(used)}
+    if n and truth:
+        rms = {k: float(np.sqrt(np.mean(np.square(np.frombuffer(v))))) for k, v in
+               errors.items()}
+        summary |= {"position_rms_odometry": rms["po"], "position_rms_ekf": rms["pe"],
+                    "heading_rms_odometry": rms["ho"], "heading_rms_ekf": rms["he"]}
     return summary
 
 

@@ -236,8 +236,51 @@ class LocalisationResult:
     mapper: LeeRecceMapper
 
 
+class Localiser:
+    """Lee and Recce's localisation and map-maker together, one scan at a time (4.5.5).
+
+    :meth:`step` corrects one scan's pose against the map of the scans before it and then
+    adds the scan to the map (:attr:`mapper`). It keeps only the current estimate
+    (:attr:`x`, :attr:`p`) and the last odometry, so a caller that streams a trace holds
+    only what it keeps of each step. :func:`localise` is this over a whole run.
+
+    Parameters
+    ----------
+    params : EkfParams, optional
+        Default: ``EkfParams()``.
+    """
+
+    def __init__(self, params: EkfParams | None = None):
+        self.params = params or EkfParams()
+        self.mapper = LeeRecceMapper(self.params.mapper)
+        self.x: np.ndarray | None = None  # the current pose estimate (m, rad; map frame)
+        self.p: np.ndarray | None = None  # its covariance
+        self.prev_odo: np.ndarray | None = None
+
+    def step(self, odometry, angles, ranges):
+        """Fold in the next scan: its ``odometry`` pose ``(3,)`` (m, rad), sensor
+        ``angles`` (rad, robot frame) and ``ranges`` (m, NaN for no echo); never its true
+        pose. Returns its corrected pose ``(3,)`` (map frame: the first scan's odometry),
+        that pose's covariance ``(3, 3)`` and the correction's report, each the caller's
+        to keep."""
+        params = self.params
+        odo = np.asarray(odometry, float)
+        if self.x is None:
+            self.x, self.p = odo.copy(), np.zeros((3, 3))
+        else:
+            self.x, self.p = predict(self.x, self.p, odometry_increment(self.prev_odo, odo),
+                                     params)
+        self.prev_odo = odo
+        rcds = extract_rcds(angles, ranges, params.mapper.rcd_tolerance,
+                            params.mapper.max_range)
+        self.x, self.p, note = update(self.x, self.p, rcds, self.mapper.features, params)
+        self.mapper.add_scan(self.x, angles, ranges)
+        return self.x.copy(), self.p.copy(), note
+
+
 def localise(scans, params: EkfParams | None = None) -> LocalisationResult:
-    """Run Lee and Recce's localisation and map-maker together over a run's scans.
+    """Run Lee and Recce's localisation and map-maker together over a run's scans
+    (:class:`Localiser` over every scan, keeping every step).
 
     ``scans`` are :class:`~thesis_lib.trace.Scan` in order; only their ``odometry``,
     ``angles`` and ``ranges`` are used (never ``true_pose``).
@@ -253,27 +296,15 @@ def localise(scans, params: EkfParams | None = None) -> LocalisationResult:
     LocalisationResult
         Poses in the map frame (the first scan's odometry).
     """
-    params = params or EkfParams()
-    mapper = LeeRecceMapper(params.mapper)
+    loc = Localiser(params)
     poses, covs, notes = [], [], []
-    x = p = None
-    prev_odo = None
     for sc in scans:
-        odo = np.asarray(sc.odometry, float)
-        if x is None:
-            x, p = odo.copy(), np.zeros((3, 3))
-        else:
-            x, p = predict(x, p, odometry_increment(prev_odo, odo), params)
-        prev_odo = odo
-        rcds = extract_rcds(sc.angles, sc.ranges, params.mapper.rcd_tolerance,
-                            params.mapper.max_range)
-        x, p, note = update(x, p, rcds, mapper.features, params)
-        mapper.add_scan(x, sc.angles, sc.ranges)
-        poses.append(x.copy())
-        covs.append(p.copy())
+        x, p, note = loc.step(sc.odometry, sc.angles, sc.ranges)
+        poses.append(x)
+        covs.append(p)
         notes.append(note)
     return LocalisationResult(np.array(poses).reshape(-1, 3), np.array(covs).reshape(-1, 3, 3),
-                              notes, mapper)
+                              notes, loc.mapper)
 
 
 def pose_errors(poses, truth) -> tuple[np.ndarray, np.ndarray]:

@@ -56,7 +56,6 @@ from thesis_lib import geometry
 from thesis_lib.errors import InputError
 from thesis_lib.mapping import ekf
 from thesis_lib.mapping.grid import FREE, UNKNOWN
-from thesis_lib.mapping.leerecce import LeeRecceMapper, extract_rcds
 from thesis_lib.mapping.planning import CellGraph, distance_transform, path_nodes
 from thesis_lib.robot.explore import Command, PlannedMoves, WallFollower, WallFollowParams
 
@@ -133,34 +132,19 @@ class RandomWalk(PlannedMoves):
         return list(self.plan)
 
 
-class OnlineLocaliser:
-    """Lee and Recce's EKF and map-maker, one scan at a time (as :func:`ekf.localise`)."""
+class OnlineLocaliser(ekf.Localiser):
+    """Lee and Recce's EKF and map-maker, one scan at a time (:class:`ekf.Localiser`),
+    keeping the viewpoints."""
 
     def __init__(self, params: ekf.EkfParams):
-        self.params = params
-        self.mapper = LeeRecceMapper(params.mapper)
-        self.x: np.ndarray | None = None
-        self.p: np.ndarray | None = None
-        self.prev_odo: np.ndarray | None = None
+        super().__init__(params)
         self.viewpoints: list[np.ndarray] = []
 
     def add_scan(self, angles, ranges, odometry) -> np.ndarray:
         """Fold one scan in; the pose estimate it was taken at."""
-        odo = np.asarray(odometry, float)
-        if self.x is None:
-            self.x, self.p = odo.copy(), np.zeros((3, 3))
-        else:
-            self.x, self.p = ekf.predict(self.x, self.p,
-                                         ekf.odometry_increment(self.prev_odo, odo),
-                                         self.params)
-        self.prev_odo = odo
-        m = self.params.mapper
-        rcds = extract_rcds(angles, ranges, m.rcd_tolerance, m.max_range)
-        self.x, self.p, _ = ekf.update(self.x, self.p, rcds, self.mapper.features,
-                                       self.params)
-        self.mapper.add_scan(self.x, angles, ranges)
-        self.viewpoints.append(self.x[:2].copy())
-        return self.x.copy()
+        x, _, _ = self.step(odometry, angles, ranges)
+        self.viewpoints.append(x[:2].copy())
+        return x
 
 
 def clearance(pts: np.ndarray, direction: float, corridor: float, radius: float) -> float:
