@@ -9,8 +9,10 @@ installs the lock and compiles the kernels) with the clone's own ``thesis_lib`` 
 current (what ``make setup`` would have built there). Prints each stage's wall time, the
 total against the issue's target (a fresh-clone ``make repro`` in at most 6 minutes on 2
 cores; nothing is asserted), the peak resident memory of any stage's process, and whether
-the clone's outputs came back byte for byte (``git status`` and ``dvc status`` clean). Ends
-with a one-line summary.
+the clone's outputs came back byte for byte (``git status`` shows nothing but ``dvc.lock``,
+whose outputs' hashes are the committed ones; the code dependencies whose hashes changed
+are named: the lock to commit after an edit that changes no output). Ends with a one-line
+summary.
 
     .venv/bin/python benchmarks/bench_pipeline.py [STAGE ...] [--keep DIR]
 
@@ -85,14 +87,33 @@ def run_stages(where: Path, stages: list[str]) -> tuple[list[tuple[str, float]],
     return times, time.perf_counter() - t_start
 
 
-def clean(where: Path) -> tuple[bool, str]:
-    """Whether the clone's outputs are the committed ones (``git status`` clean) and
-    ``dvc status``'s verdict."""
+def _lock_hashes(text: str, kind: str) -> dict:
+    """``(stage, path) -> md5`` of a dvc.lock's ``deps`` or ``outs``."""
+    import yaml
+
+    stages = (yaml.safe_load(text) or {}).get("stages", {})
+    return {(name, e["path"]): e.get("md5") for name, st in stages.items()
+            for e in st.get(kind, [])}
+
+
+def clean(where: Path) -> tuple[bool, list[str], str]:
+    """Whether the clone's outputs are the committed ones: ``git status`` shows nothing
+    but ``dvc.lock``, whose outputs' hashes are the committed ones (its code dependencies'
+    hashes may differ: an edit since the lock was written that leaves every output as it
+    was); the dependencies whose hashes differ; and ``dvc status``'s verdict."""
     git = subprocess.run(["git", "status", "--porcelain"], cwd=where, capture_output=True,
-                         text=True, check=True).stdout.strip()
+                         text=True, check=True).stdout.splitlines()
+    others = [line for line in git if line[3:].strip() != "dvc.lock"]
+    old = subprocess.run(["git", "show", "HEAD:dvc.lock"], cwd=where, capture_output=True,
+                         text=True, check=True).stdout
+    new = (where / "dvc.lock").read_text()
+    same = not others and _lock_hashes(old, "outs") == _lock_hashes(new, "outs")
+    a, b = _lock_hashes(old, "deps"), _lock_hashes(new, "deps")
+    changed = sorted({path for key, path in set(a) | set(b) if a.get((key, path)) != b.get(
+        (key, path))})
     dvc = subprocess.run([str(Path(sys.executable).parent / "dvc"), "status"], cwd=where,
                          capture_output=True, text=True).stdout.strip()
-    return not git, dvc.splitlines()[-1] if dvc else ""
+    return same, changed, dvc.splitlines()[-1] if dvc else ""
 
 
 def main() -> None:
@@ -109,7 +130,7 @@ def main() -> None:
         print(f"cloned {ROOT} (HEAD) into {where} in {time.perf_counter() - t0:.1f} s; "
               f"{os.cpu_count()} cores")
         times, total = run_stages(where, args.stages)
-        same, dvc_verdict = clean(where)
+        same, changed, dvc_verdict = clean(where)
     peak = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / 1024
     width = max((len(s) for s, _ in times), default=5)
     for stage, sec in sorted(times, key=lambda t: -t[1]):
@@ -118,7 +139,9 @@ def main() -> None:
     target = f" (target for the whole pipeline <= {TARGET / 60:.0f} min)" if not args.stages else ""
     print(f"summary: {what} in {total / 60:.1f} min{target}; peak resident memory of a "
           f"stage's process {peak:.0f} MB; outputs byte-identical to the committed ones: "
-          f"{'yes' if same else 'NO'}; dvc status: {dvc_verdict or 'n/a'}")
+          f"{'yes' if same else 'NO'}"
+          + (f" (dvc.lock: new hashes of {', '.join(changed)})" if changed else "")
+          + f"; dvc status: {dvc_verdict or 'n/a'}")
 
 
 if __name__ == "__main__":

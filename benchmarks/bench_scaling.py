@@ -6,7 +6,9 @@ between its scans), it times in a fresh process each of:
 
 - ``read``: :func:`thesis_lib.trace.read_trace` (parse, validate, hold the trace);
 - ``elfes``, ``limcho``, ``neural``, ``leerecce``: the whole ``thesis map METHOD PREFIX --out MAP``
-  (streamed: one scan at a time as it is read).
+  (streamed: one scan at a time as it is read);
+- ``localise``: the whole ``thesis localise PREFIX --out TRACE`` (Lee and Recce's EKF,
+  streamed too: it keeps of each scan only its line, pose and errors).
 
 For each it prints the wall time, the time per 1,000 scans, the increment per 1,000
 scans from the previous size (linear scaling: the increments stay level) and the peak
@@ -28,7 +30,7 @@ import time
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
-TASKS = ("read", "elfes", "limcho", "neural", "leerecce")
+TASKS = ("read", "elfes", "limcho", "neural", "leerecce", "localise")
 READ = "import sys; from thesis_lib.trace import read_trace; read_trace(sys.argv[1])"
 
 
@@ -87,6 +89,9 @@ def main(argv: list[str] | None = None) -> int:
             for task in tasks:
                 if task == "read":
                     cmd = [sys.executable, "-c", READ, str(part)]
+                elif task == "localise":
+                    cmd = [*thesis, "localise", str(part), "--out",
+                           str(Path(tmp) / "localised.jsonl"), "--quiet"]
                 else:
                     cmd = [*thesis, "map", task, str(part), "--out",
                            str(Path(tmp) / f"{task}.json"), "--quiet"]
