@@ -375,8 +375,8 @@ def test_localise_memory_does_not_grow_with_the_trace(tmp_path):
     assert peaks[1] - peaks[0] < 600_000, peaks
     path, out = tmp_path / "run-600.jsonl", tmp_path / "loc-600.jsonl"
     want = localise(trace.read_trace(path).scans).poses
-    got = np.array([sc.pose for sc in trace.read_trace(out).scans])
-    assert np.array_equal(got, np.round(want, 6) + 0.0)
+    got = [list(sc.pose) for sc in trace.read_trace(out).scans]
+    assert got == [trace.rounded(list(p)) for p in want]  # as the file writes them
 
 
 def test_streamed_map_of_a_cut_off_header_is_an_error(tmp_path, run_cli):
