@@ -10,6 +10,7 @@ from __future__ import annotations
 import numpy as np
 
 TWO_PI = 2.0 * np.pi
+BOX_SLACK = 1e-6  # m, bounding boxes padded by this in segments_intersect's cull
 
 
 def wrap_angle(a):
@@ -72,10 +73,17 @@ def ray_segment_distance(origins, directions, a, b):
     >>> float(ray_segment_distance([[0, 0]], [[1, 0]], [[2, -1]], [[2, 1]])[0, 0])
     2.0
     """
-    o = np.asarray(origins, dtype=float)[:, None, :]
-    d = np.asarray(directions, dtype=float)[:, None, :]
-    a = np.asarray(a, dtype=float)[None, :, :]
-    e = np.asarray(b, dtype=float)[None, :, :] - a
+    return _ray_hits(np.asarray(origins, dtype=float)[:, None, :],
+                     np.asarray(directions, dtype=float)[:, None, :],
+                     np.asarray(a, dtype=float)[None, :, :],
+                     np.asarray(b, dtype=float)[None, :, :])
+
+
+def _ray_hits(o, d, a, b):
+    """:func:`ray_segment_distance` for rays ``o, d`` and segments ``a, b`` that broadcast
+    against each other (``(..., 2)``): elementwise, so each (ray, segment) pair's distance
+    is the same bits however the pairs are laid out."""
+    e = b - a
     denom = d[..., 0] * e[..., 1] - d[..., 1] * e[..., 0]
     ao = a - o
     with np.errstate(divide="ignore", invalid="ignore"):
@@ -146,12 +154,23 @@ def segments_intersect(p, q, a, b):
     """
     p = np.asarray(p, dtype=float)
     q = np.asarray(q, dtype=float)
+    a = np.asarray(a, dtype=float)
+    b = np.asarray(b, dtype=float)
     d = q - p
     length = np.hypot(d[:, 0], d[:, 1])
     with np.errstate(divide="ignore", invalid="ignore"):
         u = np.where(length[:, None] > 0, d / np.maximum(length, 1e-300)[:, None], 0.0)
-    t = ray_segment_distance(p, u, a, b)
-    return t <= length[:, None] + 1e-12
+    # only pairs whose bounding boxes meet (padded by BOX_SLACK) can cross; the exact test
+    # below is elementwise, so running it on those pairs alone gives the same answer
+    lo_pq, hi_pq = np.minimum(p, q), np.maximum(p, q)
+    lo_ab, hi_ab = np.minimum(a, b) - BOX_SLACK, np.maximum(a, b) + BOX_SLACK
+    near = ((lo_pq[:, None, 0] <= hi_ab[None, :, 0]) & (hi_pq[:, None, 0] >= lo_ab[None, :, 0])
+            & (lo_pq[:, None, 1] <= hi_ab[None, :, 1]) & (hi_pq[:, None, 1] >= lo_ab[None, :, 1]))
+    out = np.zeros(near.shape, dtype=bool)
+    i, j = np.nonzero(near)
+    if len(i):
+        out[i, j] = _ray_hits(p[i], u[i], a[j], b[j]) <= length[i] + 1e-12
+    return out
 
 
 def reflect(points, a, b):

@@ -175,6 +175,36 @@ class Feature:
         return float(np.hypot(*(self.b - self.a))) if self.kind == "line" else 0.0
 
 
+MERGE_SLACK = 0.5  # the cull's margin on the exponent of figure 6.1 (float error is ~1e-15)
+
+
+def _may_merge(changed: Feature, lines: list[Feature], params: OverlapParams) -> list[Feature]:
+    """The ``lines`` (in order) whose ``mutual_overlap`` with ``changed`` can exceed the
+    merge threshold: a superset, chosen from a bound computed for all at once. Each
+    overlap is at most ``exp(-theta^2 / C^2 - (d1 + d2)^2 / D^2)`` (``omega <= 1``), and
+    ``theta`` is the same both ways round, so a line whose exponent, with the smaller of
+    the two ways' ``d1 + d2``, exceeds ``-log(threshold)`` by ``MERGE_SLACK`` cannot merge.
+    Degenerate lines (zero length) give NaN and are kept for the exact test."""
+    if not lines or not params.merge_threshold > 0:
+        return lines
+    l = changed.segment
+    m = np.array([f.segment for f in lines])  # (K, 2, 2)
+    el = l[1] - l[0]
+    em = m[:, 1] - m[:, 0]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        nl = np.array([-el[1], el[0]]) / np.hypot(*el)
+        nm = np.column_stack([-em[:, 1], em[:, 0]]) / np.hypot(em[:, 0], em[:, 1])[:, None]
+        d_lm = (np.abs(np.einsum("ki,ki->k", l[0] - m[:, 0], nm))
+                + np.abs(np.einsum("ki,ki->k", l[1] - m[:, 0], nm)))
+        d_ml = np.abs((m[:, 0] - l[0]) @ nl) + np.abs((m[:, 1] - l[0]) @ nl)
+        theta = np.abs(geometry.wrap_angle(np.arctan2(el[1], el[0])
+                                           - np.arctan2(em[:, 1], em[:, 0])))
+        theta = np.minimum(theta, np.pi - theta)
+        exponent = theta ** 2 / params.C ** 2 + np.minimum(d_lm, d_ml) ** 2 / params.D ** 2
+    cut = -np.log(params.merge_threshold) + MERGE_SLACK
+    return [f for f, x in zip(lines, exponent, strict=True) if not x > cut]
+
+
 def merge_lines(features: list[Feature], changed: Feature,
                 params: OverlapParams = OverlapParams()) -> Feature:
     """Merge ``changed`` with every line that could be the same wall, recursively (6.1.1).
@@ -198,9 +228,8 @@ def merge_lines(features: list[Feature], changed: Feature,
     """
     while True:
         best, best_f = params.merge_threshold, None
-        for f in features:
-            if f is changed or f.kind != "line":
-                continue
+        others = [f for f in features if f is not changed and f.kind == "line"]
+        for f in _may_merge(changed, others, params):
             o = mutual_overlap(changed.segment, f.segment, params)
             if o > best:
                 best, best_f = o, f
