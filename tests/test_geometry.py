@@ -191,6 +191,42 @@ def test_segments_intersect():
     assert x.tolist() == [[False, False]]
 
 
+def dense_segments_intersect(p, q, a, b):
+    """segments_intersect as first written: the exact test on every pair."""
+    p, q = np.asarray(p, float), np.asarray(q, float)
+    d = q - p
+    length = np.hypot(d[:, 0], d[:, 1])
+    with np.errstate(divide="ignore", invalid="ignore"):
+        u = np.where(length[:, None] > 0, d / np.maximum(length, 1e-300)[:, None], 0.0)
+    return g.ray_segment_distance(p, u, a, b) <= length[:, None] + 1e-12
+
+
+def test_segments_intersect_cull_gives_the_dense_answer():
+    """The bounding-box cull (issue 21) changes no answer: random segments, axis-aligned
+    ones (a box of zero width), shared and touching endpoints, T-junctions, collinear and
+    parallel pairs, zero-length segments, on a coarse lattice so that exact contacts are
+    common."""
+    rng = np.random.default_rng(5)
+    pts = np.round(rng.uniform(0, 2, (400, 2)) * 4) / 4  # a 0.25 m lattice
+    p, q = pts[:200], pts[200:]
+    q[:20] = p[:20]  # zero length
+    q[20:60, 0] = p[20:60, 0]  # vertical
+    q[60:100, 1] = p[60:100, 1]  # horizontal
+    a, b = p[::-1].copy(), rng.uniform(0, 2, (200, 2))
+    b[:50] = q[:50]  # shared endpoints
+    b[50:80] = (p[50:80] + q[50:80]) / 2  # ending on the sight segments' midpoints
+    got = g.segments_intersect(p, q, a, b)
+    want = dense_segments_intersect(p, q, a, b)
+    assert 200 < got.sum() < got.size  # crossings and misses both
+    assert_array_equal(got, want)
+    # the sight lines of a scan against a map, the map-maker's use
+    s = np.array([1.0, 1.0])
+    ends = s + rng.uniform(-3, 3, (300, 2))
+    a2, b2 = rng.uniform(-2, 4, (150, 2)), rng.uniform(-2, 4, (150, 2))
+    assert_array_equal(g.segments_intersect(np.repeat(s[None], 300, 0), ends, a2, b2),
+                       dense_segments_intersect(np.repeat(s[None], 300, 0), ends, a2, b2))
+
+
 def test_reflect_in_one_line():
     m = g.reflect([[1, 2], [3, 0.5], [2, 2]], [0, 0], [2, 2])  # the line y = x
     assert_allclose(m, [[2, 1], [0.5, 3], [2, 2]])  # a point on the line stays

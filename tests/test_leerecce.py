@@ -159,6 +159,34 @@ def test_fit_line_by_regression_and_projection():
     assert n == pytest.approx(np.pi / 2)
 
 
+def test_merge_cull_keeps_every_line_that_could_merge():
+    """merge_lines' cull (issue 21) only drops lines whose mutual overlap cannot exceed
+    the threshold: among random lines near a changed one, many just above and just below
+    it, every line above is kept, and most far ones are dropped."""
+    from thesis_lib.mapping.features import OverlapParams, _may_merge, mutual_overlap
+
+    rng = np.random.default_rng(11)
+    params = OverlapParams()
+    changed = Feature("line", [np.array([0.0, 0.0]), np.array([1.0, 0.0])])
+    changed.refit()
+    lines = []
+    for _ in range(3000):
+        c = rng.uniform(-0.5, 1.5, 2) * [1.0, 0.3]
+        ang = rng.normal(0.0, 0.25)
+        half = rng.uniform(0.0, 0.8) * np.array([np.cos(ang), np.sin(ang)])
+        f = Feature("line", [c - half, c + half])
+        f.refit()
+        lines.append(f)
+    kept = {id(f) for f in _may_merge(changed, lines, params)}
+    over = [mutual_overlap(changed.segment, f.segment, params) for f in lines]
+    assert sum(o > params.merge_threshold for o in over) > 50
+    assert all(id(f) in kept for f, o in zip(lines, over, strict=True)
+               if o > params.merge_threshold)
+    near_miss = [f for f, o in zip(lines, over, strict=True) if 0.2 < o <= 0.3]
+    assert near_miss and all(id(f) in kept for f in near_miss)  # the slack keeps these
+    assert len(kept) < len(lines) / 2
+
+
 def test_merging_is_recursive():
     def line(x0, x1, y=0.0):
         f = Feature("line", [np.array([x, y]) for x in np.linspace(x0, x1, 5)])
