@@ -8,7 +8,7 @@ between its scans), it times in a fresh process each of:
 - ``elfes``, ``limcho``, ``neural``, ``leerecce``: the whole ``thesis map METHOD PREFIX --out MAP``
   (streamed: one scan at a time as it is read);
 - ``localise``: the whole ``thesis localise PREFIX --out TRACE`` (Lee and Recce's EKF,
-  streamed too: it keeps of each scan only its line, pose and errors).
+  streamed too: it keeps of each scan only its line, pose, odometry and true pose).
 
 For each it prints the wall time, the time per 1,000 scans, the increment per 1,000
 scans from the previous size (linear scaling: the increments stay level) and the peak

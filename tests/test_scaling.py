@@ -355,7 +355,7 @@ def test_streamed_map_memory_does_not_grow_with_the_trace(tmp_path, method):
 def test_localise_memory_does_not_grow_with_the_trace(tmp_path):
     """`thesis localise` streams the trace through the EKF (issue 21 item 6): three times
     the scans round the same loop grow its peak memory by far less than holding the extra
-    1,200 scans would (about 1.4 MB); what it keeps of a scan (line, pose, errors: 64
+    1,200 scans would (about 1.4 MB); what it keeps of a scan (line, pose, odometry, true pose: 80
     bytes) is within the slack of the test above. The localised trace is the one the whole
     trace gives."""
     from thesis_lib.commands.localise import localise_trace

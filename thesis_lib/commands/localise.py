@@ -55,8 +55,9 @@ def localise_trace(src: str | Path, out: str | Path) -> dict:
 
     The scans are streamed (:func:`~thesis_lib.trace.iter_scans`) through the EKF
     (:class:`~thesis_lib.mapping.ekf.Localiser`), which keeps its map; of each scan only
-    its line, its pose estimate and, for the summary, its errors are kept, so the memory
-    is set by the map, not by the trace's length (issue 21, item 6)."""
+    its line, its pose estimate and, for the summary, its odometry and true pose are kept
+    (80 bytes), so the memory is set by the map, not by the trace's length (issue 21,
+    item 6)."""
     from array import array
 
     import numpy as np
@@ -66,29 +67,32 @@ def localise_trace(src: str | Path, out: str | Path) -> dict:
 
     loc = Localiser()
     poses = _PosesByLine()
-    errors = {k: array("d") for k in ("pe", "he", "po", "ho")}
-    n = used = 0
-    truth = True  # every scan has a true pose
+    odo, truth = array("d"), array("d")  # truth: None once a scan has no true pose
+    used = 0
     for sc in trace.iter_scans(src):
         x, _, note = loc.step(sc.odometry, sc.angles, sc.ranges)
         poses.add(sc.line, x)
-        n += 1
         used += note.used
-        truth = truth and sc.true_pose is not None
-        if truth:
-            for (pos, head), key in ((pose_errors(x, sc.true_pose), "e"),
-                                     (pose_errors(sc.odometry, sc.true_pose), "o")):
-                errors["p" + key].append(pos[0])
-                errors["h" + key].append(head[0])
+        if truth is not None and sc.true_pose is None:
+            truth = None
+        elif truth is not None:
+            odo.extend(sc.odometry)
+            truth.extend(sc.true_pose)
     trace.write_with_poses(src, out, poses, {"method": "ekf", "software": SOFTWARE,
                                              "features": len(loc.mapper.features)})
+    n = len(poses.lines)
     summary = {"trace": str(out), "scans": n, "features": len(loc.mapper.features),
                "readings_used": int(used)}
-    if n and truth:
-        rms = {k: float(np.sqrt(np.mean(np.square(np.frombuffer(v))))) for k, v in
-               errors.items()}
-        summary |= {"position_rms_odometry": rms["po"], "position_rms_ekf": rms["pe"],
-                    "heading_rms_odometry": rms["ho"], "heading_rms_ekf": rms["he"]}
+    if n and truth is not None:
+        def rows(v):
+            return np.frombuffer(v).reshape(-1, 3)
+
+        pe, he = pose_errors(rows(poses.poses), rows(truth))
+        po, ho = pose_errors(rows(odo), rows(truth))
+        summary |= {"position_rms_odometry": float(np.sqrt(np.mean(po ** 2))),
+                    "position_rms_ekf": float(np.sqrt(np.mean(pe ** 2))),
+                    "heading_rms_odometry": float(np.sqrt(np.mean(ho ** 2))),
+                    "heading_rms_ekf": float(np.sqrt(np.mean(he ** 2)))}
     return summary
 
 
